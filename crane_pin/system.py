@@ -40,7 +40,7 @@ from .elements.friction import FrictionJoint, JointFriction
 from .elements.line_forces import LineForces
 from .elements.supports import Supports
 from .errors import NotSupportedError, ScenarioError, SolverError
-from .loads import attach_load
+from .rigging import attach_load
 from .model import CraneModel
 from .points import PointSet, cross_rows
 from .profiles import Profile

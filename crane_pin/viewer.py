@@ -577,7 +577,7 @@ def view(
     crane = load_model_text(urdf, source=f"{source}: attribute 'model'")
     scenario_text = results.attrs.get("scenario")
     if isinstance(scenario_text, str) and "[load]" in scenario_text:  # the load's bodies are the scenario's
-        from crane_pin.loads import attach_load
+        from crane_pin.rigging import attach_load
         from crane_pin.scenario import loads_scenario
 
         crane, _ = attach_load(crane, loads_scenario(scenario_text, name=f"{source}: attribute 'scenario'"))
