@@ -96,6 +96,5 @@ def static_equilibrium(
             f"(residual {norm:.3g}, {norm / scale:.3g} of the weight)"
         )
     x[layout.dq] = dq
-    system.evaluate(0.0, x)
-    x[layout.dependent] = system.dq[0, system.dependent]  # the loops' dependent coordinates, solved
+    x = system.closed_state(0.0, x)  # the loops' dependent coordinates, solved
     return Equilibrium(x=x, residual=norm, relative_residual=norm / scale, iterations=iterations)

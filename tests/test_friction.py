@@ -18,7 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from crane_pin.cli import main
-from crane_pin.elements.friction import JointFriction
+from crane_pin.dynamics.elements.friction import JointFriction
 from crane_pin.errors import ModelError
 from crane_pin.model import load_model, load_model_text
 from crane_pin.results import Results
@@ -172,9 +172,9 @@ def test_stribeck_curve_at_the_bristle_steady_state(tmp_path: Path, kind: str) -
     p = STRIBECK
     g = p.stribeck(v_c)
     z_ss = g * np.sign(v_c) / p.sigma0
-    zdot = friction.bristle(v_c / radius, z_ss)
-    np.testing.assert_allclose(zdot, 0.0, atol=1e-15)
-    tau = friction.torques(z_ss, np.full(v_c.size, normal))
+    bristles = friction.bristle(v_c / radius, z_ss)
+    np.testing.assert_allclose(bristles.rate, 0.0, atol=1e-15)
+    tau, _ = friction.torques(bristles, z_ss, np.full(v_c.size, normal))
     np.testing.assert_allclose(tau, -radius * (normal * g * np.sign(v_c) + p.sigma2 * v_c), rtol=1e-12)
 
 

@@ -7,7 +7,8 @@ import pinocchio as pin
 import pytest
 from conftest import STANDARD_GRAVITY
 
-from crane_pin.constraints import solve_closure
+from crane_pin.dynamics.cuts import solve_closure
+from crane_pin.dynamics.data_views import DataViews
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import build_system, initial_state, simulate
 from crane_pin.system import System
@@ -60,7 +61,7 @@ def _potential_energy(system: System, q0: np.ndarray, stroke: float) -> float:
     model, data = system.model, system.model.createData()
     dq = np.zeros(model.nv)
     dq[system.crane.joints["lift_stroke"].idx_v] = stroke
-    q, residual, _ = solve_closure(model, data, system.loops, q0, dq, system.dependent, tol=1e-14, max_iter=50)
+    q, residual, _ = solve_closure(model, data, DataViews(model, data), system.loops, q0, dq, system.dependent, tol=1e-14, max_iter=50)
     assert residual < 1e-13
     pin.forwardKinematics(model, data, q)
     load = system.load

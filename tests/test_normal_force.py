@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crane_pin.elements.friction import SMOOTH_NORM_EPS, FrictionJoint, JointFriction
+from crane_pin.dynamics.elements.friction import SMOOTH_NORM_EPS, FrictionJoint, JointFriction
 
 RNG = np.random.default_rng(20261213)
 

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from ..points import axis_frame
 
-__all__ = ["JointFriction", "FrictionJoint", "SMOOTH_NORM_EPS"]
+__all__ = ["JointFriction", "FrictionJoint", "Bristles", "SMOOTH_NORM_EPS"]
 
 SMOOTH_NORM_EPS = 1e-6  # [N] or [N m]: sqrt(x.x + eps^2) keeps the normal force differentiable at zero load
 
@@ -80,10 +81,18 @@ class FrictionJoint:
     preload: float = 0.0
 
 
-def _basis(axis: tuple[float, float, float] | np.ndarray) -> np.ndarray:
-    """Rows e, b1, b2 of a right-handed orthonormal basis with b1 x b2 = e, shape (3, 3)."""
-    frame = axis_frame(axis)
-    return np.array([frame[:, 2], frame[:, 0], frame[:, 1]])
+class Bristles(NamedTuple):
+    """The bristle kinematics of one evaluation, shape (b, n) each.
+
+    Attributes:
+        contact_velocity: v_c = r dq/dt (revolute) or dq/dt (prismatic) [m/s].
+        rate: dz/dt [m/s].
+        damping: sigma1(v_c) [s/m].
+    """
+
+    contact_velocity: np.ndarray
+    rate: np.ndarray
+    damping: np.ndarray
 
 
 class JointFriction:
@@ -106,6 +115,12 @@ class JointFriction:
 
     with smooth norms |x| = sqrt(x.x + eps^2). Terms are switched off per joint as the spec says. A prismatic
     guide whose centre is not the joint origin (offset c) takes its bending moment about the centre, m - c e x f.
+
+    Everything before the norms is linear in the reaction: U = G(q) R, with the six rows
+    U = [R_A (2, in b1, b2), R_B (2), f.e, m.e] and G(q) = G_0 + k(q) G_m + k(q) c(q) G_c, k = 2/l(q) (bending
+    switched on), c(q) the guide centre (the projection matrices). The friction-reaction loop uses that: the
+    reactions are affine in the normal forces, and so is U. The element holds parameters only; what it computes
+    is returned.
     """
 
     def __init__(self, joints: Sequence[FrictionJoint]) -> None:
@@ -134,89 +149,82 @@ class JointFriction:
         self.alpha = column("alpha")
         self.v_s = column("v_s")
         self.has_v_d = np.array([j.v_d is not None for j in self.joints], dtype=bool)  # sigma1(v) option
+        self.any_v_d = bool(self.has_v_d.any())
         self.v_d = np.array([j.v_d if j.v_d is not None else 1.0 for j in self.joints])
         self.mu_k = column("mu_k")
         self.mu_s = column("mu_s")
         self.radius = np.where(self.revolute, column("d_a") / 2.0, 1.0)  # [m] revolute, [-] prismatic
         self.preload = column("preload")
-        # Reactions are projected on a right-handed basis (b1, b2, e) per joint: rows of `basis`, in the order
-        # [f.e, f.b1, f.b2, m.e, m.b1, m.b2]. Then m_b x e = (m.b2) b1 - (m.b1) b2.
-        self.basis = np.zeros((self.n, 6, 6))
-        for k, e in enumerate(self.axis):
-            frame = _basis(e)
-            self.basis[k, :3, :3] = frame
-            self.basis[k, 3:, 3:] = frame
         # Bearing span a (revolute, constant) or guide length l(q) = length + length_rate q (prismatic).
         self.span = np.where(self.revolute, column("a"), column("guide_length"))
         self.span_rate = np.where(self.revolute, 0.0, column("guide_length_rate"))
+        self.constant_span = not bool(np.any(self.span_rate != 0.0))
         # Centre of the bearings (guide) along the axis from the joint origin: c(q) = offset + offset_rate q.
         self.centre = np.where(self.revolute, 0.0, column("guide_offset"))
         self.centre_rate = np.where(self.revolute, 0.0, column("guide_offset_rate"))
         self.has_centre = bool(np.any(self.centre != 0.0) or np.any(self.centre_rate != 0.0))
         # N = w_A |R_A| + w_B |R_B| + w_C |f.e| + w_T |m.e| + N_0; switched-off terms get zero weights.
         half_radius = 2.0 * self.radius
-        self.weight_a = np.where(self.revolute, column("d_a") / half_radius, 1.0)
-        self.weight_b = np.where(self.revolute, column("d_b") / half_radius, 1.0)
-        self.weight_c = np.where(self.revolute & flag("axial"), column("d_c") / half_radius, 0.0)
+        weight_a = np.where(self.revolute, column("d_a") / half_radius, 1.0)
+        weight_b = np.where(self.revolute, column("d_b") / half_radius, 1.0)
+        weight_c = np.where(self.revolute & flag("axial"), column("d_c") / half_radius, 0.0)
         has_width = np.array([j.guide_width is not None for j in self.joints], dtype=bool)
         use_torsion = ~self.revolute & flag("torsion") & has_width
-        self.weight_t = np.where(use_torsion, 1.0 / np.array([j.guide_width or 1.0 for j in self.joints]), 0.0)
-        self.use_radial = flag("radial").astype(float)
-        self.use_bending = flag("bending").astype(float)
-        # Bearing (guide) loads switched off entirely contribute nothing, not even the smoothing eps.
-        carried = flag("radial") | flag("bending")
-        self.weight_a = np.where(carried, self.weight_a, 0.0)
-        self.weight_b = np.where(carried, self.weight_b, 0.0)
-        # Results of the last evaluation, shape (b, n) for a batch of b states.
-        self.normal_force = np.zeros((1, self.n))
-        self.friction = np.zeros((1, self.n))
-        self.contact_velocity = np.zeros((1, self.n))
-        self.bristle_rate = np.zeros((1, self.n))
+        weight_t = np.where(use_torsion, 1.0 / np.array([j.guide_width or 1.0 for j in self.joints]), 0.0)
+        carried = flag("radial") | flag("bending")  # bearings switched off entirely add nothing, not even eps
+        # |R_A| = 0.5 sqrt(U0^2 + U1^2 + 4 eps^2): the 0.5 goes into the weight
+        self.weights = np.stack(
+            [np.where(carried, 0.5 * weight_a, 0.0), np.where(carried, 0.5 * weight_b, 0.0), weight_c, weight_t], axis=-1
+        )
+        eps2 = SMOOTH_NORM_EPS**2
+        self.norm_eps = np.array([4.0 * eps2, 4.0 * eps2, eps2, eps2])
+        self.pairs = np.zeros((6, 4))  # U^2 @ pairs: the squared norms of R_A, R_B, f.e, m.e
+        self.pairs[[0, 1, 2, 3, 4, 5], [0, 0, 1, 1, 2, 3]] = 1.0
+        self._projections(flag("radial").astype(float), flag("bending").astype(float))
 
-    def stribeck(self, v_c: np.ndarray) -> np.ndarray:
-        """g(v_c) = mu_k + (mu_s - mu_k) exp(-|v_c/v_S|^alpha) [-]."""
-        return self.mu_k + (self.mu_s - self.mu_k) * np.exp(-(np.abs(v_c / self.v_s) ** self.alpha))
+    def _projections(self, radial: np.ndarray, bending: np.ndarray) -> None:
+        """G_0, G_m, G_c of U = (G_0 + k G_m + k c G_c) R, with the basis rows b = (e, b1, b2) for f and m."""
+        n = self.n
+        basis = np.zeros((n, 6, 6))  # rows [f.e, f.b1, f.b2, m.e, m.b1, m.b2]
+        for k, e in enumerate(self.axis):
+            frame = axis_frame(e)
+            rows = np.array([frame[:, 2], frame[:, 0], frame[:, 1]])
+            basis[k, :3, :3] = rows
+            basis[k, 3:, 3:] = rows
+        f_e, f_1, f_2, m_e, m_1, m_2 = (basis[:, i] for i in range(6))
+        r = radial[:, None]
+        bend = bending[:, None]
+        zero = np.zeros_like(f_e)
+        # u_A = r_1 - d_1, r_2 - d_2 and u_B = r_1 + d_1, r_2 + d_2 with d_1 = k m_2', d_2 = -k m_1',
+        # m_1' = m_1 + c f_2, m_2' = m_2 - c f_1 (the moment about the guide centre)
+        self.g0 = np.stack([r * f_1, r * f_2, r * f_1, r * f_2, f_e, m_e], axis=1)
+        self.gm = np.stack([-bend * m_2, bend * m_1, bend * m_2, -bend * m_1, zero, zero], axis=1)
+        self.gc = np.stack([bend * f_1, bend * f_2, -bend * f_1, -bend * f_2, zero, zero], axis=1)
 
-    def relaxation_rate(self, v_c: np.ndarray) -> np.ndarray:
-        """sigma0 |v_c| / g(v_c) [1/s]: the bristle equation is dz/dt = v_c - rate z."""
-        return self.sigma0 * np.abs(v_c) / self.stribeck(v_c)
-
-    def bristle(self, qdot: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Contact velocities and the bristle rates dz/dt.
-
-        Args:
-            qdot: Joint velocities of the friction joints [rad/s] or [m/s], shape (b, n).
-            z: Bristle states [m], shape (b, n).
-
-        Returns:
-            dz/dt [m/s], shape (b, n) (also kept in :attr:`bristle_rate`; v_c in :attr:`contact_velocity`).
-        """
-        v_c = self.radius * qdot
-        self.contact_velocity = v_c
-        self.bristle_rate = v_c - self.relaxation_rate(v_c) * z
-        return self.bristle_rate
-
-    def damping_coefficient(self) -> np.ndarray:
-        """sigma1(v_c) [s/m] at the last :meth:`bristle`."""
-        if not self.has_v_d.any():
-            return self.sigma1
-        v_c = self.contact_velocity
-        return np.where(self.has_v_d, self.sigma1 * np.exp(-((v_c / self.v_d) ** 2)), self.sigma1)
-
-    def torques(self, z: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
-        """Generalized friction forces on the joint coordinates, at the last :meth:`bristle`.
+    def projection(self, q: np.ndarray) -> np.ndarray:
+        """G(q) with U = G(q) R for the reactions R of the joints.
 
         Args:
-            z: Bristle states [m], shape (b, n).
-            normal_force: Effective normal forces N [N], shape (b, n).
+            q: Joint positions of the friction joints [rad] or [m], shape (b, n).
 
         Returns:
-            tau_f [N m] or [N], shape (b, n); the friction force F is kept in :attr:`friction`.
+            G, shape (b, n, 6, 6).
         """
-        force = normal_force * (self.sigma0 * z + self.damping_coefficient() * self.bristle_rate)
-        force += self.sigma2 * self.contact_velocity
-        self.friction = force
-        return -self.radius * force
+        k = 2.0 / (self.span + self.span_rate * q)  # (b, n)
+        g = self.g0 + k[..., None, None] * self.gm
+        if self.has_centre:
+            c = self.centre + self.centre_rate * q
+            g = g + (k * c)[..., None, None] * self.gc
+        return g
+
+    def normal_from_projection(self, u: np.ndarray) -> np.ndarray:
+        """N from the projected reactions U [N], shape (..., n, 6) -> (..., n)."""
+        return (np.sqrt((u * u) @ self.pairs + self.norm_eps) * self.weights).sum(axis=-1) + self.preload
+
+    def normal_derivative(self, u: np.ndarray) -> np.ndarray:
+        """dN/dU, shape (..., n, 6), at the projected reactions U."""
+        norms = np.sqrt((u * u) @ self.pairs + self.norm_eps)  # (..., n, 4)
+        return u * ((self.weights / norms) @ self.pairs.T)
 
     def normal_forces(self, reactions: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Effective normal forces from the joint reaction wrenches.
@@ -226,34 +234,64 @@ class JointFriction:
             q: Joint positions of the friction joints [rad] or [m] (guide length of prismatic joints), shape (b, n).
 
         Returns:
-            N [N], shape (b, n) (also kept in :attr:`normal_force`).
+            N [N], shape (b, n).
         """
-        p = np.einsum("nij,bnj->ibn", self.basis, reactions)
-        f_e, f_1, f_2, m_e, m_1, m_2 = p
-        if self.has_centre:  # moment about the guide centre c e: m - c e x f, and e x f_r = (-f_2, f_1) in (b1, b2)
-            c = self.centre + self.centre_rate * q
-            m_1 = m_1 + c * f_2
-            m_2 = m_2 - c * f_1
-        k = self.use_bending * 2.0 / (self.span + self.span_rate * q)
-        d_1 = k * m_2  # Delta = (2/l) m_b x e in (b1, b2)
-        d_2 = -k * m_1
-        r_1 = self.use_radial * f_1
-        r_2 = self.use_radial * f_2
-        eps2 = 4.0 * SMOOTH_NORM_EPS**2
-        n_a = 0.5 * np.sqrt((r_1 - d_1) ** 2 + (r_2 - d_2) ** 2 + eps2)
-        n_b = 0.5 * np.sqrt((r_1 + d_1) ** 2 + (r_2 + d_2) ** 2 + eps2)
-        normal = self.weight_a * n_a
-        normal += self.weight_b * n_b
-        normal += self.weight_c * np.sqrt(f_e**2 + SMOOTH_NORM_EPS**2)
-        normal += self.weight_t * np.sqrt(m_e**2 + SMOOTH_NORM_EPS**2)
-        normal += self.preload
-        self.normal_force = normal
-        return normal
+        u = (self.projection(q) @ reactions[..., None])[..., 0]
+        return self.normal_from_projection(u)
+
+    def stribeck(self, v_c: np.ndarray) -> np.ndarray:
+        """g(v_c) = mu_k + (mu_s - mu_k) exp(-|v_c/v_S|^alpha) [-]."""
+        return self.mu_k + (self.mu_s - self.mu_k) * np.exp(-(np.abs(v_c / self.v_s) ** self.alpha))
+
+    def relaxation_rate(self, v_c: np.ndarray) -> np.ndarray:
+        """sigma0 |v_c| / g(v_c) [1/s]: the bristle equation is dz/dt = v_c - rate z."""
+        return self.sigma0 * np.abs(v_c) / self.stribeck(v_c)
+
+    def bristle(self, qdot: np.ndarray, z: np.ndarray) -> Bristles:
+        """Contact velocities, bristle rates dz/dt and sigma1(v_c).
+
+        Args:
+            qdot: Joint velocities of the friction joints [rad/s] or [m/s], shape (b, n).
+            z: Bristle states [m], shape (b, n).
+
+        Returns:
+            The bristle kinematics.
+        """
+        v_c = self.radius * qdot
+        rate = v_c - self.relaxation_rate(v_c) * z
+        if self.any_v_d:
+            damping = np.where(self.has_v_d, self.sigma1 * np.exp(-((v_c / self.v_d) ** 2)), self.sigma1)
+        else:
+            damping = np.broadcast_to(self.sigma1, v_c.shape)
+        return Bristles(v_c, rate, damping)
+
+    def unit_torque(self, bristles: Bristles, z: np.ndarray) -> np.ndarray:
+        """d tau_f / dN = -r (sigma0 z + sigma1 dz/dt) [m] or [-], shape (b, n)."""
+        return -self.radius * (self.sigma0 * z + bristles.damping * bristles.rate)
+
+    def viscous_torque(self, bristles: Bristles) -> np.ndarray:
+        """tau_f at N = 0: -r sigma2 v_c [N m] or [N], shape (b, n)."""
+        return -self.radius * self.sigma2 * bristles.contact_velocity
+
+    def torques(self, bristles: Bristles, z: np.ndarray, normal_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Generalized friction forces on the joint coordinates and the friction forces.
+
+        Args:
+            bristles: The bristle kinematics of the states.
+            z: Bristle states [m], shape (b, n).
+            normal_force: Effective normal forces N [N], shape (b, n).
+
+        Returns:
+            (tau_f [N m] or [N], F [N]), each shape (b, n).
+        """
+        force = normal_force * (self.sigma0 * z + bristles.damping * bristles.rate)
+        force += self.sigma2 * bristles.contact_velocity
+        return -self.radius * force, force
 
     def bristle_energy(self, z: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
         """Energy stored in the bristles, sum of N sigma0 z^2 / 2 [J], shape (b,)."""
         return 0.5 * np.sum(normal_force * self.sigma0 * z**2, axis=-1)
 
-    def power(self) -> np.ndarray:
-        """Power the friction takes out of the mechanism, sum of F v_c [W], shape (b,), at the last :meth:`torques`."""
-        return np.sum(self.friction * self.contact_velocity, axis=-1)
+    def power(self, bristles: Bristles, force: np.ndarray) -> np.ndarray:
+        """Power the friction takes out of the mechanism, sum of F v_c [W], shape (b,)."""
+        return np.sum(force * bristles.contact_velocity, axis=-1)

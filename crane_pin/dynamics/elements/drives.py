@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ..profiles import Profile
+from ...profiles import Profile
 
-__all__ = ["Drive", "Drives", "evaluate_profiles"]
+__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles"]
 
 _SCALAR_BATCH = 4  # below this many times, scalar profile calls beat the vectorized ones
 
@@ -59,8 +60,24 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray) -> np.ndar
     return out
 
 
+class DriveLoads(NamedTuple):
+    """The flexible and force drives of one evaluation.
+
+    Attributes:
+        reference: Position, velocity and acceleration of the flexible drives' references, shape (3, b, nFl).
+        error: q_dr - q and dq_dr/dt - dq/dt of the flexible drives, shape (2, b, nFl).
+        flexible: Flexible drive loads [N] or [N m], shape (b, nFl).
+        force: Force drive loads [N] or [N m], shape (b, nFo).
+    """
+
+    reference: np.ndarray
+    error: np.ndarray
+    flexible: np.ndarray
+    force: np.ndarray
+
+
 class Drives:
-    """The drives of a scenario, grouped by kind, evaluated for a batch of b states.
+    """The drives of a scenario, grouped by kind, evaluated for a batch of b states; parameters only.
 
     prescribed:  q_j = q_dr(t)  (eliminated: q, v, a of the joint are known functions of time)
     flexible:    tau_j = k_d (q_dr(t) - q_j) + c_d (dq_dr/dt - dq_j/dt)
@@ -87,49 +104,49 @@ class Drives:
         self._prescribed_profiles = [d.profile for d in self.prescribed]
         self._flexible_profiles = [d.profile for d in self.flexible]
         self._force_profiles = [d.profile for d in self.force]
-        # Results of the last evaluation, first axis = batch.
-        self.motion = np.zeros((3, 1, len(self.prescribed)))
-        self.reference = np.zeros((3, 1, len(self.flexible)))
-        self.flexible_error = np.zeros((2, 1, len(self.flexible)))
-        self.flexible_torque = np.zeros((1, len(self.flexible)))
-        self.force_torque = np.zeros((1, len(self.force)))
 
     def prescribed_motion(self, times: np.ndarray) -> np.ndarray:
         """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP)."""
-        self.motion = evaluate_profiles(self._prescribed_profiles, times)
-        return self.motion
+        return evaluate_profiles(self._prescribed_profiles, times)
 
-    def joint_torques(self, times: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
-        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv).
-
-        The results are kept in :attr:`flexible_torque` (b, nFl) and :attr:`force_torque` (b, nFo).
-        """
+    def loads(self, times: np.ndarray, q: np.ndarray, v: np.ndarray) -> DriveLoads:
+        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv)."""
+        b = len(times)
         if self.flexible:
-            self.reference = evaluate_profiles(self._flexible_profiles, times)
-            error = self.flexible_error = np.stack(
-                [self.reference[0] - q[:, self.flexible_q], self.reference[1] - v[:, self.flexible_v]]
-            )
-            self.flexible_torque = self.k * error[0] + self.c * error[1]
+            reference = evaluate_profiles(self._flexible_profiles, times)
+            error = np.stack([reference[0] - q[:, self.flexible_q], reference[1] - v[:, self.flexible_v]])
+            flexible = self.k * error[0] + self.c * error[1]
+        else:
+            reference, error, flexible = np.zeros((3, b, 0)), np.zeros((2, b, 0)), np.zeros((b, 0))
+        force = evaluate_profiles(self._force_profiles, times)[0] if self.force else np.zeros((b, 0))
+        return DriveLoads(reference, error, flexible, force)
+
+    def joint_torques(self, loads: DriveLoads, nv: int) -> np.ndarray:
+        """The flexible and force drive loads as generalized forces, shape (b, nv)."""
+        tau = np.zeros((loads.flexible.shape[0], nv))
+        if self.flexible:
+            tau[:, self.flexible_v] += loads.flexible
         if self.force:
-            self.force_torque = evaluate_profiles(self._force_profiles, times)[0]
+            tau[:, self.force_v] += loads.force
+        return tau
 
-    def elastic_energy(self) -> np.ndarray:
-        """Energy in the flexible drives' springs at the last :meth:`joint_torques` [J], shape (b,)."""
-        return 0.5 * np.sum(self.k * self.flexible_error[0] ** 2, axis=-1)
+    def elastic_energy(self, loads: DriveLoads) -> np.ndarray:
+        """Energy in the flexible drives' springs [J], shape (b,)."""
+        return 0.5 * np.sum(self.k * loads.error[0] ** 2, axis=-1)
 
-    def dissipation(self) -> np.ndarray:
+    def dissipation(self, loads: DriveLoads) -> np.ndarray:
         """Power dissipated in the flexible drives' dampers [W], shape (b,)."""
-        return np.sum(self.c * self.flexible_error[1] ** 2, axis=-1)
+        return np.sum(self.c * loads.error[1] ** 2, axis=-1)
 
-    def power(self, v: np.ndarray, prescribed_load: np.ndarray) -> np.ndarray:
+    def power(self, loads: DriveLoads, motion: np.ndarray, v: np.ndarray, prescribed_load: np.ndarray) -> np.ndarray:
         """Power the drives deliver [W], shape (b,).
 
         Prescribed: load * dq_dr/dt; flexible: tau * dq_dr/dt (the actuator moves the spring's reference end);
         force: F * dq/dt.
         """
-        power = np.sum(prescribed_load * self.motion[1], axis=-1)
+        power = np.sum(prescribed_load * motion[1], axis=-1)
         if self.flexible:
-            power = power + np.sum(self.flexible_torque * self.reference[1], axis=-1)
+            power = power + np.sum(loads.flexible * loads.reference[1], axis=-1)
         if self.force:
-            power = power + np.sum(self.force_torque * v[:, self.force_v], axis=-1)
+            power = power + np.sum(loads.force * v[:, self.force_v], axis=-1)
         return power

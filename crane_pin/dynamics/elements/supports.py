@@ -3,14 +3,31 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Supports"]
+__all__ = ["Supports", "SupportForces"]
+
+
+class SupportForces(NamedTuple):
+    """The support forces of one evaluation.
+
+    Attributes:
+        force: World forces on the bodies [N], shape (b, n, 3).
+        deflection: r_p - g [m], shape (b, n, 3).
+        velocity: dr_p/dt [m/s], shape (b, n, 3).
+        contact: Whether each support carries load, shape (b, n).
+    """
+
+    force: np.ndarray
+    deflection: np.ndarray
+    velocity: np.ndarray
+    contact: np.ndarray
 
 
 class Supports:
-    """All supports of a model, evaluated together.
+    """All supports of a model, evaluated together; parameters only.
 
     Each support is a point p on a body with a ground anchor g. Force on the body at p, in world axes:
 
@@ -42,13 +59,11 @@ class Supports:
         self.damping = np.array(damping, dtype=float).reshape(-1, 3)
         self.unilateral = np.array(unilateral, dtype=bool).reshape(-1)
         self.any_unilateral = bool(self.unilateral.any())
-        self.force = np.zeros((1, *self.anchors.shape))
-        self._deflection = np.zeros_like(self.force)
 
     def __len__(self) -> int:
         return len(self.names)
 
-    def compute(self, position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    def forces(self, position: np.ndarray, velocity: np.ndarray) -> SupportForces:
         """Support forces on the bodies for the given point kinematics.
 
         Args:
@@ -56,25 +71,22 @@ class Supports:
             velocity: World velocities of the support points [m/s], shape (b, n, 3).
 
         Returns:
-            World forces on the bodies [N], shape (b, n, 3) (also kept in :attr:`force`).
+            The forces and what they were computed from.
         """
-        self._deflection = position - self.anchors
-        force = -(self.stiffness * self._deflection + self.damping * velocity)
+        deflection = position - self.anchors
+        force = -(self.stiffness * deflection + self.damping * velocity)
         if self.any_unilateral:
-            force[self.unilateral & (force[..., 2] < 0.0)] = 0.0
-        self.force = force
-        return force
+            lifted = self.unilateral & (force[..., 2] < 0.0)
+            force[lifted] = 0.0
+            return SupportForces(force, deflection, velocity, ~lifted)
+        return SupportForces(force, deflection, velocity, np.ones(force.shape[:-1], dtype=bool))
 
-    def elastic_energy(self) -> np.ndarray:
-        """Spring energy of the supports in contact at the last :meth:`compute` [J], shape (b,)."""
-        energy = 0.5 * self.stiffness * self._deflection**2
-        if self.any_unilateral:
-            energy[self.unilateral & (self.force[..., 2] == 0.0)] = 0.0
-        return energy.sum(axis=(-2, -1))
+    def elastic_energy(self, state: SupportForces) -> np.ndarray:
+        """Spring energy of the supports in contact [J], shape (b,)."""
+        energy = 0.5 * self.stiffness * state.deflection**2
+        return (energy * state.contact[..., None]).sum(axis=(-2, -1))
 
-    def dissipation(self, velocity: np.ndarray) -> np.ndarray:
+    def dissipation(self, state: SupportForces) -> np.ndarray:
         """Power dissipated by the dampers of the supports in contact [W], shape (b,)."""
-        power = self.damping * velocity**2
-        if self.any_unilateral:
-            power[self.unilateral & (self.force[..., 2] == 0.0)] = 0.0
-        return power.sum(axis=(-2, -1))
+        power = self.damping * state.velocity**2
+        return (power * state.contact[..., None]).sum(axis=(-2, -1))

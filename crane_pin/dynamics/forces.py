@@ -1,0 +1,86 @@
+"""The applied forces of an evaluation: the point elements (supports, springs, ropes, slings) as joint wrenches,
+and the flexible and force drives as generalized forces; their energies and powers from the same record.
+
+Every point element takes the world positions and velocities of its rows of the system's point set and returns its
+world forces at them; the forces of all points become the wrenches on their joints in one expression
+(:meth:`PointSet.wrenches`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .assembly import Assembly
+    from .workspace import Evaluation
+
+__all__ = ["ElementForces"]
+
+
+class ElementForces:
+    """The point elements and drives of an assembly, evaluated over a record."""
+
+    def __init__(self, assembly: Assembly) -> None:
+        """Index the elements.
+
+        Args:
+            assembly: The built system.
+        """
+        self.assembly = assembly
+        self.points = assembly.points
+        self.supports, self.lines, self.drives = assembly.supports, assembly.lines, assembly.drives
+        self.support_rows, self.line_rows = assembly.support_rows.rows, assembly.line_rows.rows
+        self.n_wrench = len(assembly.wrench_joints)
+        self.nv = assembly.model.nv
+
+    def apply(self, record: Evaluation) -> None:
+        """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau."""
+        asm, points, b = self.assembly, self.points, record.batch
+        wrench = np.zeros((b, self.n_wrench, 6))
+        if points.n:
+            position = points.positions(record.rotation, record.translation)
+            velocity = points.velocities(record.rotation, record.joint_velocity)
+            record.point_velocity = velocity
+            force = np.empty((b, points.n, 3))
+            if len(self.supports):
+                rows = self.support_rows
+                record.supports = self.supports.forces(position[:, rows], velocity[:, rows])
+                force[:, rows] = record.supports.force
+            if len(self.lines):
+                rows = self.line_rows
+                record.lines = self.lines.forces(record.times, position[:, rows], velocity[:, rows])
+                force[:, rows] = record.lines.force
+            wrench[:, asm.point_slots] = points.wrenches(record.rotation, force)[:, asm.point_on_body]
+        record.wrench = wrench
+        record.drive = self.drives.loads(record.times, record.q, record.v)
+        record.joint_tau = self.drives.joint_torques(record.drive, self.nv)
+
+    def elastic_energy(self, record: Evaluation) -> np.ndarray:
+        """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,)."""
+        assert record.drive is not None
+        energy = self.drives.elastic_energy(record.drive)
+        if record.supports is not None:
+            energy = energy + self.supports.elastic_energy(record.supports)
+        if record.lines is not None:
+            energy = energy + self.lines.elastic_energy(record.lines)
+        return energy
+
+    def dissipation(self, record: Evaluation) -> np.ndarray:
+        """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
+        assert record.drive is not None
+        power = self.drives.dissipation(record.drive)
+        if record.supports is not None:
+            power = power + self.supports.dissipation(record.supports)
+        if record.lines is not None:
+            power = power + self.lines.dissipation(record.lines)
+        return power
+
+    def drive_power(self, record: Evaluation) -> np.ndarray:
+        """Power the drives and winches deliver [W], shape (b,)."""
+        assert record.drive is not None
+        power = self.drives.power(record.drive, record.motion, record.v, record.drive_load)
+        if record.lines is not None:
+            power = power + self.lines.winch_power(record.lines)
+        return power

@@ -1,0 +1,183 @@
+"""Output samples from an evaluation record: the results datasets of ARCHITECTURE.md.
+
+One function turns a record into every dataset; nothing here reads a previous evaluation. The joint reactions take
+one rnea per state with all external wrenches (elements and cut joints); the output points and body CoGs, the energies
+and the loop outputs take one forwardKinematics(q, v, a) per state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+if TYPE_CHECKING:
+    from .assembly import Assembly
+    from .forces import ElementForces
+    from .rigid_body import RigidBody
+    from .workspace import Evaluation
+
+__all__ = ["Outputs"]
+
+
+class Outputs:
+    """The output datasets of an assembly, computed from evaluation records."""
+
+    def __init__(self, assembly: Assembly, rigid: RigidBody, forces: ElementForces) -> None:
+        """Index the outputs.
+
+        Args:
+            assembly: The built system.
+            rigid: Its pinocchio passes.
+            forces: Its element forces.
+        """
+        self.assembly, self.rigid, self.forces = assembly, rigid, forces
+        crane = assembly.crane
+        self.joints = list(crane.joints.values())
+        self.joint_index = np.array([ref.index for ref in self.joints], dtype=int)
+        self.output_joints = assembly.output_set.unique
+        self.load_joints = [crane.joints[name].index for name in assembly.load_joint_names]
+
+    def sample(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """Every output quantity of the record's states, by results dataset name.
+
+        Returns:
+            Dataset name -> array whose first axis is the batch.
+        """
+        asm, rigid = self.assembly, self.rigid
+        q, v, a = record.q, record.v, record.a
+        reactions = rigid.rnea(record, a, record.total_wrench, joints=self.joint_index)
+        out: dict[str, np.ndarray] = {"q": q.copy(), "v": v.copy(), "a": a.copy()}
+        for k, ref in enumerate(self.joints):
+            out[f"joints/{ref.name}/reaction"] = reactions[:, k]
+            if ref.kind in ("revolute", "prismatic"):
+                out[f"joints/{ref.name}/position"] = q[:, ref.idx_q].copy()
+                out[f"joints/{ref.name}/velocity"] = v[:, ref.idx_v].copy()
+                out[f"joints/{ref.name}/acceleration"] = a[:, ref.idx_v].copy()
+        out.update(self.friction_outputs(record))
+        out.update(self.drive_outputs(record))
+        out.update(self.element_outputs(record))
+        passes = rigid.output_pass(record, self.output_joints, self.load_joints)
+        if asm.load is not None:
+            out["energy/load_kinetic"] = passes["load_kinetic"]
+        out.update(self._point_outputs(passes))
+        out.update(self._energies(record, passes["kinetic"], passes["potential"]))
+        if len(asm.loops):
+            out.update(self._loop_outputs(record))
+        return out
+
+    def friction_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """joints/<j>/normal_force, joints/<j>/friction and lugre/z."""
+        asm = self.assembly
+        out: dict[str, np.ndarray] = {}
+        for k, name in enumerate(asm.friction.names):
+            out[f"joints/{name}/normal_force"] = record.normal[:, k].copy()
+            out[f"joints/{name}/friction"] = record.friction_torque[:, k].copy()
+        if asm.friction.n:
+            out["lugre/z"] = record.states[:, asm.layout.z].copy()
+        return out
+
+    def drive_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """drives/<j>/load of every drive."""
+        drives, drive = self.assembly.drives, record.drive
+        assert drive is not None
+        out: dict[str, np.ndarray] = {}
+        for k, item in enumerate(drives.prescribed):
+            out[f"drives/{item.joint}/load"] = record.drive_load[:, k].copy()
+        for k, item in enumerate(drives.flexible):
+            out[f"drives/{item.joint}/load"] = drive.flexible[:, k].copy()
+        for k, item in enumerate(drives.force):
+            out[f"drives/{item.joint}/load"] = drive.force[:, k].copy()
+        return out
+
+    def element_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """supports/<s>/force, springs/<s>/{tension,length}, ropes/<r>/{tension,length,sway}."""
+        asm = self.assembly
+        out: dict[str, np.ndarray] = {}
+        if record.supports is not None:
+            for k, name in enumerate(asm.supports.names):
+                out[f"supports/{name}/force"] = record.supports.force[:, k].copy()
+        lines = record.lines
+        if lines is not None:
+            for k, name in enumerate(asm.lines.names):
+                kind = "ropes" if asm.lines.tension_only[k] else "springs"
+                out[f"{kind}/{name}/tension"] = lines.tension[:, k].copy()
+                out[f"{kind}/{name}/length"] = lines.length[:, k].copy()
+                if kind == "ropes":  # angles of the rope (upper end to lower end) to the vertical, in world x-z, y-z
+                    u = lines.direction[:, k]
+                    out[f"ropes/{name}/sway"] = np.stack([np.arctan2(u[:, 0], -u[:, 2]), np.arctan2(u[:, 1], -u[:, 2])],
+                                                         1)
+        return out
+
+    def _point_outputs(self, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        asm = self.assembly
+        points = asm.output_set
+        rotation = passes["rotation"]
+        position = points.positions(rotation, passes["translation"])
+        velocity = points.velocities(rotation, passes["velocity"])
+        acceleration = points.accelerations(rotation, passes["velocity"], passes["acceleration"])
+        n_points = len(asm.output_points)
+        out: dict[str, np.ndarray] = {}
+        link_rotation = rotation[:, points.slot[:n_points]] @ asm.point_axes
+        for k, name in enumerate(asm.output_points):
+            out[f"points/{name}/position"] = position[:, k]
+            out[f"points/{name}/velocity"] = velocity[:, k]
+            out[f"points/{name}/acceleration"] = acceleration[:, k]
+            # in the axes of the point's link (the operator's seat turns with the column)
+            out[f"points/{name}/acceleration_local"] = (acceleration[:, k, None, :] @ link_rotation[:, k])[:, 0]
+        for k, name in enumerate(asm.output_bodies):
+            out[f"bodies/{name}/com_position"] = position[:, n_points + k]
+            out[f"bodies/{name}/com_velocity"] = velocity[:, n_points + k]
+            out[f"bodies/{name}/com_acceleration"] = acceleration[:, n_points + k]
+        return out
+
+    def _energies(self, record: Evaluation, kinetic: np.ndarray, potential: np.ndarray) -> dict[str, np.ndarray]:
+        """energy/{kinetic,potential,elastic,dissipated,drive_work} [J], each (b,)."""
+        asm, states = self.assembly, record.states
+        elastic = self.forces.elastic_energy(record)
+        bristle = np.zeros(len(states))
+        if asm.friction.n:
+            bristle = asm.friction.bristle_energy(states[:, asm.layout.z], record.normal)
+        return {
+            "energy/kinetic": kinetic,
+            "energy/potential": potential,
+            "energy/elastic": elastic + bristle,
+            "energy/dissipated": states[:, asm.layout.dissipated] - bristle,
+            "energy/drive_work": states[:, asm.layout.drive_work].copy(),
+        }
+
+    def _loop_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """loops/<name>/force: the cut joint's wrench [f, m] on link_b in the axes of the cut frame on link_a;
+        loops/<name>/residual: |r_B - r_A| [m]."""
+        rigid, loops = self.rigid, self.assembly.loops
+        model, data, views = rigid.model, rigid.data, rigid.views
+        b = record.batch
+        force = np.zeros((b, len(loops), 6))
+        gap = np.zeros((b, len(loops)))
+        for i in range(b):
+            pin.forwardKinematics(model, data, record.q[i])
+            pin.updateFramePlacements(model, data)
+            geometries = loops.geometries(views)
+            gap[i] = [np.linalg.norm(g.d) for g in geometries]
+            for k, (loop, (f, m)) in enumerate(zip(loops.loops, loops.wrenches(geometries, record.multipliers[i]),
+                                                    strict=True)):
+                axes = views.frame_rotation[loop.frame_a]
+                force[i, k, :3] = axes.T @ f
+                force[i, k, 3:] = axes.T @ m
+        out = {}
+        for k, name in enumerate(loops.names):
+            out[f"loops/{name}/force"] = force[:, k]
+            out[f"loops/{name}/residual"] = gap[:, k]
+        return out
+
+    def dataset_attrs(self) -> Mapping[str, Mapping[str, Any]]:
+        """Per-dataset attributes of the results (column names)."""
+        asm = self.assembly
+        names = list(asm.crane.joints)
+        attrs: dict[str, dict[str, Any]] = {"q": {"joint_names": names}, "v": {"joint_names": names},
+                                            "a": {"joint_names": names}}
+        if asm.friction.n:
+            attrs["lugre/z"] = {"joint_names": list(asm.friction.names)}
+        return attrs

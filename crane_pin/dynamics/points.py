@@ -1,0 +1,116 @@
+"""Points on bodies: vectorized world kinematics, and the external wrenches of forces applied at them.
+
+Force elements (supports, springs, ropes) and output points all reduce to a set of points fixed in the frames of
+pinocchio joints. A PointSet computes all of them for a batch of b states from the joint placements, velocities and
+accelerations (read through :class:`~crane_pin.dynamics.data_views.DataViews`): one numpy expression over
+(batch, point).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = ["PointSet", "cross_rows", "axis_frame"]
+
+
+def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
+    """A right-handed orthonormal frame whose z axis is the given axis: columns (x, y, e), x x y = e, shape (3, 3)."""
+    e = np.asarray(axis, dtype=float)
+    e = e / np.linalg.norm(e)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(e[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = helper - np.dot(helper, e) * e
+    x /= np.linalg.norm(x)
+    y = np.array([e[1] * x[2] - e[2] * x[1], e[2] * x[0] - e[0] * x[2], e[0] * x[1] - e[1] * x[0]])
+    return np.column_stack([x, y, e])
+
+
+def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product along the last axis (np.cross is several times slower on small arrays).
+
+    Args:
+        a: Left factors, shape (..., 3).
+        b: Right factors, shape (..., 3), broadcastable with a.
+
+    Returns:
+        a x b, shape (..., 3).
+    """
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+class PointSet:
+    """Points fixed in pinocchio joint frames, evaluated together for a batch of states.
+
+    For a point p (joint frame) on joint j with placement (R, t), spatial velocity (v, w) and spatial acceleration
+    (a_o, alpha) in the joint frame (pinocchio's data.oMi[j], data.v[j], data.a[j]):
+
+        r = R p + t                                                         [m]
+        dr/dt = R (v + w x p)                                               [m/s]
+        d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p))                 [m/s^2]
+
+    A world force F at p is the joint-frame wrench (R^T F, p x R^T F) on joint j; the wrenches of all points on one
+    joint add up. Joint 0 is the world: its points are fixed and its wrench is ignored.
+
+    The joint arrays are gathered per joint of :attr:`unique`: rotation (b, m, 3, 3), translation (b, m, 3),
+    velocity and acceleration (b, m, 6) [linear, angular], m = len(unique).
+    """
+
+    def __init__(self, joints: Sequence[int], local: np.ndarray) -> None:
+        """Create the set.
+
+        Args:
+            joints: Pinocchio joint index of each point, length n.
+            local: Point positions in their joint frames [m], shape (n, 3).
+        """
+        self.joints = np.asarray(joints, dtype=int).reshape(-1)
+        self.local = np.array(local, dtype=float).reshape(-1, 3)
+        self.n = len(self.joints)
+        self.unique = np.unique(self.joints)
+        self.slot = np.searchsorted(self.unique, self.joints)
+        self._local_column = self.local[..., None]
+        # membership[k, i] = 1 if point i is on joint unique[k]: sums wrenches per joint in one product
+        self._membership = (self.slot[None, :] == np.arange(len(self.unique))[:, None]).astype(float)
+
+    def world_positions(self, data: pin.Data) -> np.ndarray:
+        """World positions of the points of one state, after forwardKinematics (through the accessors) [m], (n, 3)."""
+        return np.array([data.oMi[int(j)].act(p) for j, p in zip(self.joints, self.local, strict=True)]).reshape(-1, 3)
+
+    def positions(self, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+        """World positions [m], shape (b, n, 3)."""
+        return (rotation[:, self.slot] @ self._local_column)[..., 0] + translation[:, self.slot]
+
+    def velocities(self, rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """World velocities [m/s], shape (b, n, 3)."""
+        motion = velocity[:, self.slot]
+        local = motion[..., :3] + cross_rows(motion[..., 3:], self.local)
+        return (rotation[:, self.slot] @ local[..., None])[..., 0]
+
+    def accelerations(self, rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+        """Classical world accelerations [m/s^2], shape (b, n, 3)."""
+        motion, accel = velocity[:, self.slot], acceleration[:, self.slot]
+        w, p = motion[..., 3:], self.local
+        local = accel[..., :3] + cross_rows(w, motion[..., :3]) + cross_rows(accel[..., 3:], p)
+        local += cross_rows(w, cross_rows(w, p))
+        return (rotation[:, self.slot] @ local[..., None])[..., 0]
+
+    def wrenches(self, rotation: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """Joint-frame wrenches [f, m] of world forces at the points, summed per joint.
+
+        Args:
+            rotation: Joint rotations, shape (b, m, 3, 3).
+            forces: World forces at the points [N], shape (b, n, 3).
+
+        Returns:
+            Wrenches on the joints of :attr:`unique`, shape (b, m, 6), [N] and [N m].
+        """
+        local_force = (forces[..., None, :] @ rotation[:, self.slot])[..., 0, :]  # R^T F as a row
+        wrench = np.concatenate([local_force, cross_rows(self.local, local_force)], axis=-1)
+        return self._membership @ wrench

@@ -1,0 +1,82 @@
+"""The state vector's layout and the evaluation counters."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["StateLayout", "EvaluationStats"]
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Slices of the state vector x = [dq_F, v_F, z, (N_lag), E_dissipated, W_drives, dq_D].
+
+    Attributes:
+        n_free: Number of free coordinates nF.
+        n_friction: Number of friction joints nf.
+        lagged: Whether the lagged normal forces are states.
+        n_dependent: Number of the loops' dependent coordinates nD.
+    """
+
+    n_free: int
+    n_friction: int
+    lagged: bool
+    n_dependent: int = 0
+
+    @property
+    def dq(self) -> slice:
+        """Configuration increments of the free coordinates."""
+        return slice(0, self.n_free)
+
+    @property
+    def v(self) -> slice:
+        """Velocities of the free coordinates."""
+        return slice(self.n_free, 2 * self.n_free)
+
+    @property
+    def z(self) -> slice:
+        """LuGre bristle states [m]."""
+        return slice(2 * self.n_free, 2 * self.n_free + self.n_friction)
+
+    @property
+    def normal(self) -> slice:
+        """Lagged normal forces [N] (empty unless lagged)."""
+        start = self.z.stop
+        return slice(start, start + (self.n_friction if self.lagged else 0))
+
+    @property
+    def dissipated(self) -> int:
+        """Index of the dissipated energy [J] (friction work and dampers)."""
+        return self.normal.stop
+
+    @property
+    def drive_work(self) -> int:
+        """Index of the work done by the drives [J]."""
+        return self.normal.stop + 1
+
+    @property
+    def dependent(self) -> slice:
+        """Start values of the loops' dependent coordinates (their Newton guess)."""
+        start = self.normal.stop + 2
+        return slice(start, start + self.n_dependent)
+
+    @property
+    def size(self) -> int:
+        """Length of x."""
+        return self.dependent.stop
+
+
+@dataclass
+class EvaluationStats:
+    """Counters of the right-hand side (solver statistics in the results file)."""
+
+    evaluations: int = 0
+    friction_iterations: int = 0
+    friction_max_iterations: int = 0
+    friction_unconverged: int = 0
+    friction_max_residual: float = 0.0
+
+    def as_dict(self) -> dict[str, Any]:
+        """The counters as a plain dict."""
+        return dict(self.__dict__)

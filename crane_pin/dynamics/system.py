@@ -1,0 +1,418 @@
+"""System: the equations of motion of a crane in a scenario, as a first-order ODE x' = f(t, x).
+
+State (ARCHITECTURE.md), with F the free coordinates (all of v but the prescribed drives, which are eliminated, and
+the loops' dependent coordinates D):
+
+    x = [dq_F (nF), v_F (nF), z (nf), N_lag (nf, lagged friction loop only), E_dissipated, W_drives, dq_D (nD)]
+
+    q = integrate(q_ref, dq),  dq_P = q_dr(t) - q_ref,P,  v_P = dq_dr/dt,  a_P = d2q_dr/dt2
+
+With closed loops, Phi(q) = 0 is solved for q_D by Newton's method in every evaluation, starting from the state's
+dq_D (which keeps f(t, x) a function of x and the mechanism on its branch); C v = 0 and C a + gamma = 0 give
+
+    v = T v_F + v_known,  a = T a_F + a_known,   T = [I; -C_D^-1 C_F; 0],
+    a_known = [0; -C_D^-1 (C_P a_P + gamma); a_P]
+
+Equations (PHYSICS.md eq. 1, reduced):
+
+    (T^T M T) a_F = T^T (tau - b + tau_f(N)),   b = rnea(q, v, a_known, f_ext) = M a_known + h - J^T f_ext
+    d(dq_F)/dt = J_exp(dq)^-1 v_F           (identity but for free-flyer joints: SE(3) exp Jacobian)
+    dz/dt = v_c - sigma0 |v_c| z / g(v_c)
+    cut-joint reactions lambda = C_D^-T r_D and drive loads tau_P = r_P - C_P^T lambda, r = rnea(q, v, a) - tau
+
+The friction normal forces N depend on the joint reactions, which depend on a: the loop is solved exactly
+(friction_loop.py) from a deterministic start, so that f(t, x) is a pure function; or, with friction_loop =
+"lagged", N is a state updated once per accepted step.
+
+The facade composes the concerns: assembly (built once), rigid-body passes, element forces, the reduced solve, the
+friction loop, loop reactions and outputs; each evaluation writes one record (workspace.py) and every output is
+computed from a record.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import SolverError
+from ..model import CraneModel
+from ..scenario import Scenario
+from .assembly import Assembly
+from .forces import ElementForces
+from .friction_loop import FrictionLoop
+from .outputs import Outputs
+from .rigid_body import RigidBody
+from .solve import ReducedSolve
+from .state import EvaluationStats, StateLayout
+from .workspace import Evaluation, Workspace
+
+__all__ = ["System"]
+
+
+class System:
+    """The equations of motion of a crane model in a scenario. Owns the pinocchio Data and all scratch arrays."""
+
+    def __init__(self, crane: CraneModel, scenario: Scenario) -> None:
+        """Build the system: apply the payload and gravity, resolve every name, allocate the scratch.
+
+        Args:
+            crane: The loaded model.
+            scenario: What to run.
+
+        Raises:
+            ScenarioError: If the scenario names a joint, link or point the model does not have.
+            NotSupportedError: If the model uses an element whose physics is not available yet.
+        """
+        self.assembly = asm = Assembly(crane, scenario)
+        self.stats = EvaluationStats()
+        self.rigid = RigidBody(asm)
+        self.forces = ElementForces(asm)
+        self.reduced = ReducedSolve(asm.free, len(asm.loops) > 0)
+        self.friction_loop = FrictionLoop(asm, self.rigid, self.reduced, self.stats)
+        self.outputs = Outputs(asm, self.rigid, self.forces)
+        self.workspace = Workspace(
+            asm.model.nq, asm.model.nv, len(asm.points.unique), asm.friction_rows, len(asm.loops.kept),
+            len(asm.wrench_joints), len(asm.cut_friction), asm.selection,
+        )
+        self.evaluate(0.0, self.initial_state())
+
+    # ------------------------------------------------------------------------------------------------ the model
+    @property
+    def crane(self) -> CraneModel:
+        """The model, with the scenario's load bodies."""
+        return self.assembly.crane
+
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario."""
+        return self.assembly.scenario
+
+    @property
+    def model(self) -> pin.Model:
+        """The pinocchio model (gravity, payload, cut frames, load bodies)."""
+        return self.assembly.model
+
+    @property
+    def data(self) -> pin.Data:
+        """The system's pinocchio data (scratch)."""
+        return self.rigid.data
+
+    @property
+    def layout(self) -> StateLayout:
+        """The state layout."""
+        return self.assembly.layout
+
+    def __getattr__(self, name: str) -> Any:
+        """The assembly's indices and elements (q_ref, free, dependent, prescribed, drives, friction, loops, ...)."""
+        if name in _ASSEMBLY_ATTRIBUTES:
+            return getattr(self.assembly, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def weight_scale(self) -> float:
+        """Total weight of the model [N] (a scale for force residuals)."""
+        return self.assembly.weight
+
+    # ------------------------------------------------------------------------------------------------ state
+    def initial_state(self) -> np.ndarray:
+        """The state at the reference configuration: dq = 0, the scenario's start velocities, z = 0, shape (n,)."""
+        asm = self.assembly
+        x = np.zeros(asm.layout.size)
+        for name, value in asm.scenario.initial.v.items():
+            idx = asm.crane.joints[name].idx_v
+            if idx in asm.free_position:
+                x[asm.layout.v.start + asm.free_position[idx]] = float(value)
+        return x
+
+    def state_from(self, q: np.ndarray, v: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+        """The state of a configuration, velocities and bristle states (e.g. a sample of a results file).
+
+        The energy integrals start at 0 and, with the lagged loop, the normal forces at 0 (updated after the first
+        step).
+
+        Args:
+            q: Configuration, shape (nq,).
+            v: Velocities, shape (nv,).
+            z: Bristle states, shape (nf,) (default 0).
+
+        Returns:
+            x, shape (layout.size,).
+        """
+        asm, layout = self.assembly, self.assembly.layout
+        dq = pin.difference(asm.model, asm.q_ref, np.asarray(q, dtype=float))
+        x = np.zeros(layout.size)
+        x[layout.dq] = dq[asm.free]
+        x[layout.v] = np.asarray(v, dtype=float)[asm.free]
+        if z is not None and asm.friction.n:
+            x[layout.z] = z
+        x[layout.dependent] = dq[asm.dependent]
+        return x
+
+    def _record(self, times: np.ndarray, states: np.ndarray) -> Evaluation:
+        """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses)."""
+        asm, layout = self.assembly, self.assembly.layout
+        motion = asm.drives.prescribed_motion(times)
+        record = self.workspace.record(times, states, motion)
+        dq, v, a = record.dq, record.v, record.a_known
+        dq[:, asm.free] = states[:, layout.dq]
+        dq[:, asm.prescribed] = motion[0] - asm.q_ref[asm.prescribed_q]
+        dq[:, asm.dependent] = states[:, layout.dependent]
+        v[:, asm.free] = states[:, layout.v]
+        v[:, asm.prescribed] = motion[1]
+        a[:] = 0.0
+        a[:, asm.prescribed] = motion[2]
+        return record
+
+    def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The pinocchio configuration q at (t, x), the loops closed, shape (nq,)."""
+        record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
+        self.rigid.kinematics(record, with_mass=False)
+        return record.q[0].copy()
+
+    # ------------------------------------------------------------------------------------------------ dynamics
+    def forward(self, times: np.ndarray, states: np.ndarray, *, iterate: bool = False) -> Evaluation:
+        """One evaluation of a batch of states: the record with every intermediate result and x'.
+
+        Args:
+            times: Times [s], shape (b,).
+            states: States, shape (b, layout.size).
+            iterate: Solve the friction loop even with the lagged loop (whose evaluations take the state's normal
+                forces); the iterated loop always solves it.
+
+        Returns:
+            The evaluation record (valid until the next evaluation of the same batch size).
+        """
+        asm, layout, rigid = self.assembly, self.assembly.layout, self.rigid
+        self.stats.evaluations += len(times)
+        record = self._record(times, states)
+        rigid.kinematics(record)
+        self.forces.apply(record)
+        record.bias = rigid.rnea(record, record.a_known, record.wrench)
+        record.factor = self.reduced.factor(record.mass, record.transfer, times)
+        record.rhs_free = ((record.joint_tau - record.bias)[:, None, :] @ record.transfer)[:, 0, :]
+        if asm.friction.n:
+            a_free = self.friction_loop.forward(record, iterate=iterate or not asm.layout.lagged)
+        else:
+            a_free = self.reduced.solve(record.factor, record.rhs_free[..., None])[..., 0]
+            record.friction_tau = np.zeros_like(record.joint_tau)
+            record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
+        if not np.all(np.isfinite(a_free)):
+            raise SolverError(f"t={float(times[0]):.6g} s: the accelerations are not finite (the state diverged)")
+        record.a_free = a_free
+        record.a = record.a_known + (record.transfer @ a_free[..., None])[..., 0]
+        self._reactions(record, record.joint_tau + record.friction_tau)
+        record.xdot = self._derivative(record)
+        return record
+
+    def _reactions(self, record: Evaluation, tau: np.ndarray) -> None:
+        """Drive loads, and with loops the cut-joint reactions and the wrenches that include them."""
+        residual = record.bias + ((record.a - record.a_known)[:, None, :] @ record.mass)[:, 0, :] - tau
+        loops = self.rigid.loop_reactions
+        if loops.active:
+            every = slice(None)
+            record.multipliers = loops.multipliers(record, residual, every)
+            record.total_wrench = loops.wrench(record, record.multipliers, every)
+            residual = residual - loops.generalized(record, record.multipliers)
+        else:
+            record.total_wrench = record.wrench
+        record.drive_load = residual[:, self.assembly.prescribed]
+
+    def _derivative(self, record: Evaluation) -> np.ndarray:
+        asm, layout = self.assembly, self.assembly.layout
+        v, b = record.v, record.batch
+        xdot = np.empty((b, layout.size))
+        xdot[:, layout.dq] = v[:, asm.free]
+        for idx, pos in asm.lie_blocks:  # v = Jexp6(dq) d(dq)/dt, solved as is (exact for rotations below 2 pi)
+            for i in range(b):
+                xdot[i, pos : pos + 6] = np.linalg.solve(pin.Jexp6(record.dq[i, idx : idx + 6]), v[i, idx : idx + 6])
+        xdot[:, layout.v] = record.a_free
+        if asm.friction.n:
+            assert record.bristles is not None
+            xdot[:, layout.z] = record.bristles.rate
+            xdot[:, layout.normal] = 0.0
+        dissipation = self.forces.dissipation(record)
+        if asm.friction.n:
+            assert record.bristles is not None
+            dissipation = dissipation + asm.friction.power(record.bristles, record.friction_force)
+        xdot[:, layout.dissipated] = dissipation
+        xdot[:, layout.drive_work] = self.forces.drive_power(record)
+        xdot[:, layout.dependent] = v[:, asm.dependent]
+        return xdot
+
+    def evaluate(self, t: float, x: np.ndarray) -> np.ndarray:
+        """One evaluation of the equations of motion: x' = f(t, x).
+
+        Args:
+            t: Time [s].
+            x: State, shape (layout.size,).
+
+        Returns:
+            A new array x', shape (layout.size,).
+        """
+        return self.forward(np.array([float(t)]), np.asarray(x, dtype=float)[None, :]).xdot[0]
+
+    __call__ = evaluate
+
+    def evaluate_batch(self, times: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """The derivatives x' for a batch of states (Jacobian columns, output samples), shape (b, layout.size)."""
+        return self.forward(np.asarray(times, dtype=float), np.asarray(states, dtype=float)).xdot
+
+    def jacobian(self, t: float, x: np.ndarray) -> np.ndarray:
+        """df/dx for the implicit integrators, by forward differences evaluated as one batch.
+
+        The columns of the energy bookkeeping states are zero (nothing depends on them) and are skipped; so are
+        the lagged normal forces (constant between steps) and the loops' dependent coordinates (Newton start
+        values: the solution does not depend on them).
+
+        Args:
+            t: Time [s].
+            x: State.
+
+        Returns:
+            The Jacobian, shape (n, n).
+        """
+        n = x.size
+        columns = self.layout.z.stop
+        steps = 1e-7 * np.maximum(np.abs(x[:columns]), self.assembly.fd_scale[:columns])
+        states = np.repeat(x[None, :], columns + 1, axis=0)
+        states[np.arange(1, columns + 1), np.arange(columns)] += steps
+        f = self.evaluate_batch(np.full(columns + 1, float(t)), states)
+        jac = np.zeros((n, n))
+        jac[:, :columns] = ((f[1:] - f[0]) / steps[:, None]).T
+        return jac
+
+    def lagged_normal_forces(self, t: float, x: np.ndarray) -> np.ndarray:
+        """Converged normal forces at (t, x): the once-per-accepted-step update of the lagged loop [N], shape (nf,)."""
+        if not self.assembly.friction.n:
+            return np.zeros(0)
+        record = self.forward(np.array([float(t)]), np.asarray(x, dtype=float)[None, :], iterate=True)
+        return record.normal[0].copy()
+
+    def bristle_linear_part(self, t: float, x: np.ndarray) -> tuple[slice, np.ndarray]:
+        """The stiff diagonal part of the bristle equations: dz/dt = v_c - lambda z, returns (z slice, -lambda).
+
+        lambda = sigma0 |v_c| / g(v_c) [1/s] (up to 6e7 1/s for the sliding telescope); integrators treat it
+        exponentially or implicitly. The contact velocities need the closed loop with loops (one kinematics pass).
+        """
+        asm = self.assembly
+        record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
+        if len(asm.loops):
+            self.rigid.kinematics(record, with_mass=False)
+        qdot = (record.friction_rows @ record.v[..., None])[0, :, 0]
+        return asm.layout.z, -asm.friction.relaxation_rate(asm.friction.radius * qdot)
+
+    def static_residuals(self, dq_free: np.ndarray) -> np.ndarray:
+        """Generalized force balance T^T (tau - b) at rest at t = 0 (zero at a static equilibrium) [N] or [N m].
+
+        Args:
+            dq_free: Configuration increments of the free coordinates, shape (b, nF) for b trial points.
+
+        Returns:
+            tau_F - b_F at v = 0, z = 0 (friction carries nothing), shape (b, nF).
+        """
+        dq_free = np.atleast_2d(dq_free)
+        states = np.zeros((len(dq_free), self.layout.size))
+        states[:, self.layout.dq] = dq_free
+        return self.forward(np.zeros(len(dq_free)), states).rhs_free.copy()
+
+    def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
+        """x with the loops' dependent coordinates replaced by their closed values at (t, x)."""
+        record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
+        self.rigid.kinematics(record, with_mass=False)
+        out = np.array(x, dtype=float)
+        out[self.layout.dependent] = record.dq[0, self.assembly.dependent]
+        return out
+
+    # ------------------------------------------------------------------------------------------------ inverse
+    def inverse_record(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                       z: np.ndarray) -> Evaluation:
+        """Inverse dynamics of a known motion: the record with reactions, normal forces, friction and drive loads.
+
+        With a known, the element forces and drive torques are the forward evaluation's (forces.py), the reactions
+        follow from rnea, the normal forces from the same friction loop (with loops the cut-joint reactions depend
+        on the friction), and the drive load is the residual r = rnea - tau of the prescribed rows minus C_P^T
+        lambda: a cross-check of the forward dynamics, which solves for a.
+
+        Args:
+            times: Times [s], shape (b,) (flexible and force drives).
+            q: Configurations, shape (b, nq).
+            v: Velocities, shape (b, nv).
+            a: Accelerations, shape (b, nv).
+            z: Bristle states, shape (b, nf).
+        """
+        asm, rigid = self.assembly, self.rigid
+        times = np.asarray(times, dtype=float)
+        states = np.zeros((len(times), asm.layout.size))
+        if asm.friction.n:
+            states[:, asm.layout.z] = z
+        record = self.workspace.record(times, states, asm.drives.prescribed_motion(times))
+        record.q[:] = q
+        record.v[:] = v
+        record.a_known[:] = a
+        rigid.kinematics(record, with_mass=False, close=False)
+        self.forces.apply(record)
+        record.bias = rigid.rnea(record, record.a_known, record.wrench)
+        record.a = record.a_known.copy()
+        record.mass[:] = 0.0  # M (a - a_known) = 0: the residual is bias - tau
+        if asm.friction.n:
+            self.friction_loop.inverse(record, record.a)
+        else:
+            record.friction_tau = np.zeros_like(record.joint_tau)
+            record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
+        self._reactions(record, record.joint_tau + record.friction_tau)
+        return record
+
+    def inverse_dynamics(
+        self, times: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, z: np.ndarray
+    ) -> np.ndarray:
+        """Drive loads of the prescribed drives from a known motion, in Drives.prescribed order [N] or [N m], (b, nP).
+
+        See :meth:`inverse_record`.
+        """
+        return self.inverse_record(times, q, v, a, z).drive_load.copy()
+
+    def inverse_outputs(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                        z: np.ndarray) -> dict[str, np.ndarray]:
+        """The load datasets of a known motion: drives/<j>/load, joints/<j>/reaction, normal_force and friction,
+        supports/<s>/force, ropes and springs, loops/<l>/force (shapes as in a results file)."""
+        record = self.inverse_record(times, q, v, a, z)
+        outputs = self.outputs
+        out: dict[str, np.ndarray] = {}
+        reactions = self.rigid.rnea(record, record.a, record.total_wrench, joints=outputs.joint_index)
+        for k, ref in enumerate(outputs.joints):
+            out[f"joints/{ref.name}/reaction"] = reactions[:, k]
+        out.update(outputs.friction_outputs(record))
+        out.update(outputs.drive_outputs(record))
+        out.update(outputs.element_outputs(record))
+        return out
+
+    # ------------------------------------------------------------------------------------------------ outputs
+    def sample(self, t: float, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Every output quantity at (t, x), by results dataset name (one sample)."""
+        return {name: value[0] for name, value in self.sample_batch(np.array([float(t)]), x[None, :]).items()}
+
+    def sample_batch(self, times: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
+        """Every output quantity for a batch of states, by results dataset name (ARCHITECTURE.md).
+
+        Args:
+            times: Times [s], shape (b,).
+            states: States, shape (b, layout.size).
+
+        Returns:
+            Dataset name -> array whose first axis is the batch.
+        """
+        record = self.forward(np.asarray(times, dtype=float), np.asarray(states, dtype=float))
+        return self.outputs.sample(record)
+
+    def dataset_attrs(self) -> Mapping[str, Mapping[str, Any]]:
+        """Per-dataset attributes of the results (column names)."""
+        return self.outputs.dataset_attrs()
+
+
+_ASSEMBLY_ATTRIBUTES = frozenset({
+    "q_ref", "free", "dependent", "prescribed", "prescribed_q", "n_free", "drives", "friction", "loops", "load",
+    "supports", "lines", "points", "output_points", "output_bodies", "lagged",
+})

@@ -1,0 +1,143 @@
+"""The evaluation record: every intermediate result of one evaluation of the equations of motion.
+
+An evaluation is a function of (t, x) alone. What it computes on the way (the configuration, the kinematics of the
+element points, M and its factor, the element wrenches, the reactions, the normal forces, the friction, the
+multipliers, the drive loads) is written into one :class:`Evaluation`, which is passed along: every output (the
+derivative, energies, powers, reactions, samples) is computed from a record, never from "the last call".
+
+The per-state arrays that the pinocchio passes fill are preallocated once per batch size in a :class:`Workspace`;
+a record is valid until the next evaluation of the same batch size (like pinocchio's Data).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .elements import Bristles, DriveLoads, LineState, SupportForces
+
+__all__ = ["Evaluation", "Workspace"]
+
+
+@dataclass
+class Evaluation:
+    """One evaluation of a batch of b states (shapes with b first; nv, nq: pinocchio sizes; nF free coordinates).
+
+    Attributes:
+        times: (b,) [s].
+        states: (b, layout.size).
+        motion: (3, b, nP) position, velocity, acceleration of the prescribed drives.
+        dq: (b, nv) configuration increments from q_ref (dependent ones: solved).
+        q: (b, nq) configuration.
+        v: (b, nv) velocities (dependent ones from C v = 0).
+        a_known: (b, nv) the accelerations' known part: prescribed and, with loops, -C_D^-1 (C_P a_P + gamma).
+        a: (b, nv) the accelerations, a_known + T a_F (after the solve).
+        mass: (b, nv, nv) M, symmetric.
+        transfer: (b, nv, nF) T.
+        rotation, translation, joint_velocity: the element points' joints (b, m, 3, 3), (b, m, 3), (b, m, 6).
+        point_velocity: (b, n_points, 3) world velocities of the element points.
+        supports, lines: what the support and line elements computed.
+        wrench: (b, nW, 6) element wrenches on the wrench joints, joint frames [f, m].
+        drive: the flexible and force drives' loads; joint_tau (b, nv) their generalized forces.
+        bias: (b, nv) rnea(q, v, a_known, f_ext) = M a_known + h - J^T f_ext.
+        factor: the reduced mass matrix T^T M T, factored (Cholesky), per state.
+        rhs_free: (b, nF) T^T (tau - bias).
+        bristles: the bristle kinematics; normal (b, nf) [N]; friction_torque, friction_force (b, nf).
+        friction_tau: (b, nv) the friction as generalized forces.
+        friction_rows: (b, nf, nv) the velocity rows g of the friction elements.
+        loop_jacobian, loop_solve: (b, rows, nv) C (kept rows), (b, rows, rows) C_D^-1.
+        loop_wrench_matrix: (b, nW, 6, rows) joint wrenches per unit multiplier.
+        cut_reaction_matrix: (b, n_cut_friction, 6, rows) cut-joint reactions in the cut frames per unit multiplier.
+        multipliers: (b, rows) lambda; total_wrench (b, nW, 6) element and cut-joint wrenches.
+        drive_load: (b, nP) loads of the prescribed drives.
+        a_free: (b, nF); xdot: (b, layout.size).
+    """
+
+    times: np.ndarray
+    states: np.ndarray
+    motion: np.ndarray
+    dq: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a_known: np.ndarray
+    mass: np.ndarray
+    transfer: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    joint_velocity: np.ndarray
+    friction_rows: np.ndarray
+    loop_jacobian: np.ndarray
+    loop_solve: np.ndarray
+    loop_wrench_matrix: np.ndarray
+    cut_reaction_matrix: np.ndarray
+    a: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    point_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
+    supports: SupportForces | None = None
+    lines: LineState | None = None
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6)))
+    drive: DriveLoads | None = None
+    joint_tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    bias: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    factor: Any = None
+    rhs_free: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    bristles: Bristles | None = None
+    normal: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    friction_torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    friction_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    friction_tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    multipliers: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    total_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6)))
+    drive_load: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    a_free: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    xdot: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+    @property
+    def batch(self) -> int:
+        """Number of states b."""
+        return len(self.times)
+
+
+class Workspace:
+    """Per batch size, the arrays that the per-state pinocchio passes fill, allocated once.
+
+    Args:
+        nq, nv, n_free, n_state: Sizes of q, v, the free coordinates and the state.
+        n_point_joints: Joints of the element points.
+        n_friction: Friction elements; friction_rows: their constant velocity rows (nf, nv).
+        n_rows, n_wrench, n_cut_friction: Kept closure rows, wrench joints, friction elements on cut joints.
+        selection: T without loops (nv, nF).
+    """
+
+    def __init__(self, nq: int, nv: int, n_point_joints: int, friction_rows: np.ndarray, n_rows: int,
+                 n_wrench: int, n_cut_friction: int, selection: np.ndarray) -> None:
+        self.sizes = (nq, nv, n_point_joints, n_rows, n_wrench, n_cut_friction)
+        self.friction_rows = friction_rows
+        self.selection = selection
+        self._arrays: dict[int, dict[str, np.ndarray]] = {}
+
+    def arrays(self, b: int) -> dict[str, np.ndarray]:
+        """The preallocated arrays of batch size b (created on first use)."""
+        arrays = self._arrays.get(b)
+        if arrays is None:
+            nq, nv, m, rows, n_wrench, n_cut = self.sizes
+            arrays = {
+                "dq": np.zeros((b, nv)), "q": np.zeros((b, nq)), "v": np.zeros((b, nv)),
+                "a_known": np.zeros((b, nv)), "mass": np.zeros((b, nv, nv)),
+                "transfer": np.repeat(self.selection[None], b, axis=0),
+                "rotation": np.zeros((b, m, 3, 3)), "translation": np.zeros((b, m, 3)),
+                "joint_velocity": np.zeros((b, m, 6)),
+                "friction_rows": np.repeat(self.friction_rows[None], b, axis=0),
+                "loop_jacobian": np.zeros((b, rows, nv)), "loop_solve": np.zeros((b, rows, rows)),
+                "loop_wrench_matrix": np.zeros((b, n_wrench, 6, rows)),
+                "cut_reaction_matrix": np.zeros((b, n_cut, 6, rows)),
+            }
+            if len(self._arrays) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
+                self._arrays.clear()
+            self._arrays[b] = arrays
+        return arrays
+
+    def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray) -> Evaluation:
+        """A fresh record over the arrays of batch size len(times)."""
+        return Evaluation(times=times, states=states, motion=motion, **self.arrays(len(times)))
