@@ -70,7 +70,7 @@ class ElementForces:
     def dissipation(self, record: Evaluation) -> np.ndarray:
         """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
         assert record.drive is not None
-        power = self.drives.dissipation(record.drive)
+        power = self.drives.dissipation(record.drive) if self.drives.flexible else np.zeros(record.batch)
         if record.supports is not None:
             power = power + self.supports.dissipation(record.supports)
         if record.lines is not None:

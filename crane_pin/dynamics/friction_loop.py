@@ -11,7 +11,8 @@ c = sigma0 z + sigma1 dz/dt, and the reactions are affine in the torques and acc
 
 1 + n_f reaction evaluations give R_0 and B exactly. The normal-force split is linear up to its norms, U = G(q) R
 (:meth:`JointFriction.projection`), so the fixed point N = Psi(U_0 + G B N_f) runs on these small arrays from the
-frictionless start N_f = 0 (deterministic: f(t, x) stays pure) until max |N_k+1 - N_k| <= tol (max |N_k| + 1 N),
+frictionless start N_f = 0 (deterministic: f(t, x) stays pure) until max |N_k+1 - N_k| <= tol (max |N_k| + 1 N)
+(one state: tol (max |N_0| + 1 N), the frictionless normal forces N_0 setting the scale),
 with Newton's method (analytic Jacobian) for the states where plain iteration does not contract. A state of a batch
 that has converged is not iterated further. A trial state without a fixed point (an implicit solver's, far off the
 bristles' physical range) gets a deterministic, finite answer: the normal forces of the frictionless reactions.
@@ -166,6 +167,10 @@ class FrictionLoop:
         if n_active == 0:
             return frictionless
         gain = projection @ slopes.transpose(0, 2, 3, 1)  # (b, nf, 6, n_active): dU/dN_active
+        if b == 1:
+            converged = self._single(u0, gain, active, frictionless)
+            if converged is not None:
+                return converged
 
         def split(values: np.ndarray, index: np.ndarray) -> np.ndarray:
             return friction.normal_from_projection(u0[index] + (gain[index] @ values[:, None, :, None])[..., 0])
@@ -197,6 +202,32 @@ class FrictionLoop:
         stats.friction_max_iterations = max(stats.friction_max_iterations, iteration)
         stats.friction_max_residual = max(stats.friction_max_residual, float(residual.max()))
         return normal
+
+    def _single(self, u0: np.ndarray, gain: np.ndarray, active: np.ndarray, start: np.ndarray) -> np.ndarray | None:
+        """The fixed point of one state on flat arrays (a dozen numpy calls per iteration).
+
+        Returns:
+            N, shape (1, nf); None if the iteration does not contract (the batch path's Newton takes over).
+        """
+        friction, stats, tol = self.friction, self.stats, self.tol
+        u_flat = u0.reshape(-1)
+        gain_flat = gain.reshape(-1, gain.shape[-1])
+        normal = start[0]
+        previous = np.inf
+        scale = 1.0 / (float(normal.max()) + 1.0)  # N > 0: the frictionless normal forces set the scale
+        for iteration in range(1, self.max_iter + 1):
+            updated = friction.normal_flat(u_flat + gain_flat @ normal[active])
+            change = float(np.abs(updated - normal).max()) * scale
+            normal = updated
+            stats.friction_iterations += 1
+            if change <= tol:
+                stats.friction_max_iterations = max(stats.friction_max_iterations, iteration)
+                stats.friction_max_residual = max(stats.friction_max_residual, change)
+                return normal[None, :]
+            if iteration >= 4 and change > 0.5 * previous:
+                return None
+            previous = change
+        return None
 
     def _newton(self, normal: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray, index: np.ndarray,
                 residual: np.ndarray) -> None:

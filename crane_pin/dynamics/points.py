@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["PointSet", "cross_rows", "axis_frame"]
+__all__ = ["PointSet", "cross_rows", "skew", "axis_frame"]
 
 
 def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -27,8 +27,14 @@ def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, e])
 
 
+_NEXT = np.array([1, 2, 0])
+_PREVIOUS = np.array([2, 0, 1])
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product along the last axis (np.cross is several times slower on small arrays).
+
+    a x b = a[(1, 2, 0)] b[(2, 0, 1)] - a[(2, 0, 1)] b[(1, 2, 0)] componentwise.
 
     Args:
         a: Left factors, shape (..., 3).
@@ -37,12 +43,15 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Returns:
         a x b, shape (..., 3).
     """
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
+    return a[..., _NEXT] * b[..., _PREVIOUS] - a[..., _PREVIOUS] * b[..., _NEXT]
+
+
+def skew(p: np.ndarray) -> np.ndarray:
+    """[p]x with [p]x f = p x f, shape (..., 3, 3) for p of shape (..., 3)."""
+    out = np.zeros((*p.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -p[..., 2], p[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = p[..., 2], -p[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -p[..., 1], p[..., 0]
     return out
 
 
@@ -76,6 +85,9 @@ class PointSet:
         self.unique = np.unique(self.joints)
         self.slot = np.searchsorted(self.unique, self.joints)
         self._local_column = self.local[..., None]
+        self._skew = skew(self.local)  # p x f = [p]x f, w x p = -[p]x w
+        # [f_local; p x f_local] = lift @ f_local: the wrench of a joint-frame force at p
+        self._lift = np.concatenate([np.broadcast_to(np.eye(3), (self.n, 3, 3)), self._skew], axis=1)
         # membership[k, i] = 1 if point i is on joint unique[k]: sums wrenches per joint in one product
         self._membership = (self.slot[None, :] == np.arange(len(self.unique))[:, None]).astype(float)
 
@@ -89,9 +101,9 @@ class PointSet:
 
     def velocities(self, rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """World velocities [m/s], shape (b, n, 3)."""
-        motion = velocity[:, self.slot]
-        local = motion[..., :3] + cross_rows(motion[..., 3:], self.local)
-        return (rotation[:, self.slot] @ local[..., None])[..., 0]
+        motion = velocity[:, self.slot, :, None]
+        local = motion[..., :3, :] - self._skew @ motion[..., 3:, :]
+        return (rotation[:, self.slot] @ local)[..., 0]
 
     def accelerations(self, rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
         """Classical world accelerations [m/s^2], shape (b, n, 3)."""
@@ -111,6 +123,5 @@ class PointSet:
         Returns:
             Wrenches on the joints of :attr:`unique`, shape (b, m, 6), [N] and [N m].
         """
-        local_force = (forces[..., None, :] @ rotation[:, self.slot])[..., 0, :]  # R^T F as a row
-        wrench = np.concatenate([local_force, cross_rows(self.local, local_force)], axis=-1)
-        return self._membership @ wrench
+        local_force = (forces[..., None, :] @ rotation[:, self.slot]).transpose(0, 1, 3, 2)  # R^T F, (b, n, 3, 1)
+        return self._membership @ (self._lift @ local_force)[..., 0]

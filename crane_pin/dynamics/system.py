@@ -34,8 +34,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import math
+
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
 from ..errors import SolverError
 from ..model import CraneModel
@@ -77,6 +80,8 @@ class System:
             asm.model.nq, asm.model.nv, len(asm.points.unique), asm.friction_rows, len(asm.loops.kept),
             len(asm.wrench_joints), len(asm.cut_friction), asm.selection,
         )
+        self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
+        self._loops = len(asm.loops) > 0
         self.evaluate(0.0, self.initial_state())
 
     # ------------------------------------------------------------------------------------------------ the model
@@ -154,7 +159,12 @@ class System:
     def _record(self, times: np.ndarray, states: np.ndarray) -> Evaluation:
         """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses)."""
         asm, layout = self.assembly, self.assembly.layout
-        motion = asm.drives.prescribed_motion(times)
+        if len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
+            motion = self._motion
+        else:
+            motion = asm.drives.prescribed_motion(times)
+            if len(times) == 1:
+                self._motion_time, self._motion = float(times[0]), motion
         record = self.workspace.record(times, states, motion)
         dq, v, a = record.dq, record.v, record.a_known
         dq[:, asm.free] = states[:, layout.dq]
@@ -192,17 +202,24 @@ class System:
         self.forces.apply(record)
         record.bias = rigid.rnea(record, record.a_known, record.wrench)
         record.factor = self.reduced.factor(record.mass, record.transfer, times)
-        record.rhs_free = ((record.joint_tau - record.bias)[:, None, :] @ record.transfer)[:, 0, :]
+        if self._loops:
+            record.rhs_free = ((record.joint_tau - record.bias)[:, None, :] @ record.transfer)[:, 0, :]
+        else:  # T selects the free coordinates
+            record.rhs_free = (record.joint_tau - record.bias)[:, asm.free]
         if asm.friction.n:
             a_free = self.friction_loop.forward(record, iterate=iterate or not asm.layout.lagged)
         else:
             a_free = self.reduced.solve(record.factor, record.rhs_free[..., None])[..., 0]
             record.friction_tau = np.zeros_like(record.joint_tau)
             record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
-        if not np.all(np.isfinite(a_free)):
+        if not math.isfinite(float(a_free.sum())):
             raise SolverError(f"t={float(times[0]):.6g} s: the accelerations are not finite (the state diverged)")
         record.a_free = a_free
-        record.a = record.a_known + (record.transfer @ a_free[..., None])[..., 0]
+        if self._loops:
+            record.a = record.a_known + (record.transfer @ a_free[..., None])[..., 0]
+        else:
+            record.a = record.a_known.copy()
+            record.a[:, asm.free] = a_free
         self._reactions(record, record.joint_tau + record.friction_tau)
         record.xdot = self._derivative(record)
         return record
@@ -227,17 +244,20 @@ class System:
         xdot[:, layout.dq] = v[:, asm.free]
         for idx, pos in asm.lie_blocks:  # v = Jexp6(dq) d(dq)/dt, solved as is (exact for rotations below 2 pi)
             for i in range(b):
-                xdot[i, pos : pos + 6] = np.linalg.solve(pin.Jexp6(record.dq[i, idx : idx + 6]), v[i, idx : idx + 6])
+                rate, info = lapack.dgesv(pin.Jexp6(record.dq[i, idx : idx + 6]), v[i, idx : idx + 6])[2:]
+                if info != 0:
+                    raise SolverError(f"t={float(record.times[i]):.6g} s: the free-flyer rate of joint at v[{idx}] is "
+                                      "singular (a rotation of a multiple of 2 pi in one state)")
+                xdot[i, pos : pos + 6] = rate
         xdot[:, layout.v] = record.a_free
         if asm.friction.n:
             assert record.bristles is not None
             xdot[:, layout.z] = record.bristles.rate
             xdot[:, layout.normal] = 0.0
-        dissipation = self.forces.dissipation(record)
+        xdot[:, layout.dissipated] = self.forces.dissipation(record)
         if asm.friction.n:
             assert record.bristles is not None
-            dissipation = dissipation + asm.friction.power(record.bristles, record.friction_force)
-        xdot[:, layout.dissipated] = dissipation
+            xdot[:, layout.dissipated] += asm.friction.power(record.bristles, record.friction_force)
         xdot[:, layout.drive_work] = self.forces.drive_power(record)
         xdot[:, layout.dependent] = v[:, asm.dependent]
         return xdot

@@ -11,7 +11,6 @@ a record is valid until the next evaluation of the same batch size (like pinocch
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,7 +20,23 @@ from .elements import Bristles, DriveLoads, LineState, SupportForces
 __all__ = ["Evaluation", "Workspace"]
 
 
-@dataclass
+_EMPTY = np.zeros(0)
+_EMPTY.setflags(write=False)
+
+_REQUIRED = (
+    "times", "states", "motion", "dq", "q", "v", "a_known", "mass", "transfer", "rotation", "translation",
+    "joint_velocity", "friction_rows", "loop_jacobian", "loop_solve", "loop_wrench_matrix", "cut_reaction_matrix",
+)
+_COMPUTED = (
+    "a", "point_velocity", "wrench", "joint_tau", "bias", "rhs_free", "normal", "friction_torque",
+    "friction_force", "friction_tau", "multipliers", "total_wrench", "drive_load", "a_free", "xdot",
+)
+
+
+_START: dict[str, Any] = {name: _EMPTY for name in _COMPUTED}
+_START.update(supports=None, lines=None, drive=None, bristles=None, factor=None)
+
+
 class Evaluation:
     """One evaluation of a batch of b states (shapes with b first; nv, nq: pinocchio sizes; nF free coordinates).
 
@@ -72,26 +87,31 @@ class Evaluation:
     loop_solve: np.ndarray
     loop_wrench_matrix: np.ndarray
     cut_reaction_matrix: np.ndarray
-    a: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    point_velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3)))
-    supports: SupportForces | None = None
-    lines: LineState | None = None
-    wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6)))
-    drive: DriveLoads | None = None
-    joint_tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    bias: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    factor: Any = None
-    rhs_free: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    bristles: Bristles | None = None
-    normal: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    friction_torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    friction_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    friction_tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    multipliers: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    total_wrench: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 6)))
-    drive_load: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    a_free: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    xdot: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    a: np.ndarray
+    point_velocity: np.ndarray
+    wrench: np.ndarray
+    joint_tau: np.ndarray
+    bias: np.ndarray
+    rhs_free: np.ndarray
+    normal: np.ndarray
+    friction_torque: np.ndarray
+    friction_force: np.ndarray
+    friction_tau: np.ndarray
+    multipliers: np.ndarray
+    total_wrench: np.ndarray
+    drive_load: np.ndarray
+    a_free: np.ndarray
+    xdot: np.ndarray
+    supports: SupportForces | None
+    lines: LineState | None
+    drive: DriveLoads | None
+    bristles: Bristles | None
+    factor: Any
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        """A record over the given arrays (the required fields); the computed ones start empty."""
+        self.__dict__.update(_START)
+        self.__dict__.update(arrays)
 
     @property
     def batch(self) -> int:
@@ -140,4 +160,6 @@ class Workspace:
 
     def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray) -> Evaluation:
         """A fresh record over the arrays of batch size len(times)."""
-        return Evaluation(times=times, states=states, motion=motion, **self.arrays(len(times)))
+        arrays = self.arrays(len(times))
+        arrays["times"], arrays["states"], arrays["motion"] = times, states, motion
+        return Evaluation(arrays)

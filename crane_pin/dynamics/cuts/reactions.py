@@ -13,10 +13,11 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.linalg import lapack
 
 from ...errors import SolverError
 from ..data_views import DataViews
-from ..points import cross_rows
+from ..points import skew
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -39,9 +40,23 @@ class LoopReactions:
             assembly: The built system.
         """
         self.assembly = assembly
-        self.loops = assembly.loops
-        self.kept = assembly.loops.kept
+        self.loops = loops = assembly.loops
+        self.kept = kept = assembly.loops.kept
         self.active = len(assembly.loops) > 0
+        self._identity = np.eye(len(kept))
+        # Per kept row: the joints and points of its cut's two sides, their skew matrices, and one-hot maps from
+        # rows to the wrench joints (zero for the world), so that the unit wrenches of all rows are one expression.
+        row_loop = np.repeat(np.arange(len(loops)), np.diff(loops.offsets))[kept]
+        sides = []
+        for joint_of, local_of in (("joint_b", "local_b"), ("joint_a", "local_a")):
+            joints = np.array([getattr(loops.loops[k], joint_of) for k in row_loop], dtype=int)
+            local = np.array([getattr(loops.loops[k], local_of) for k in row_loop]).reshape(-1, 3)
+            onehot = np.zeros((len(assembly.wrench_joints), len(row_loop)))
+            for r, j in enumerate(joints):
+                if j != 0:
+                    onehot[assembly.wrench_slot[int(j)], r] = 1.0
+            sides.append((joints, skew(local), onehot))
+        self._sides = sides
 
     def state_geometry(self, i: int, record: Evaluation, data: pin.Data, views: DataViews) -> None:
         """C (kept rows), C_D^-1 and the unit cut-joint wrenches of state i, from data at its q.
@@ -56,9 +71,8 @@ class LoopReactions:
         full, rotation_rows = loops.jacobians(data, geometries)
         jac = full[self.kept]
         block = jac[:, asm.dependent]
-        try:
-            solve = np.linalg.inv(block)
-        except np.linalg.LinAlgError:
+        solve, info = lapack.dgesv(block, self._identity)[2:]
+        if info != 0:
             solve = np.full_like(block, np.inf)
         if not np.abs(solve).max() * np.abs(block).max() < SINGULAR_CONDITION:
             raise SolverError(
@@ -74,22 +88,24 @@ class LoopReactions:
             record.cut_reaction_matrix[i, c] = self._cut_reaction_matrix(views, loop, unit[loop])
 
     def _wrench_matrix(self, views: DataViews, unit: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
-        """Joint-frame wrenches per unit multiplier of each kept closure row, (nW, 6, rows)."""
-        loops, slot = self.loops, self.assembly.wrench_slot
-        out = np.zeros((len(self.assembly.wrench_joints), 6, loops.n_rows))
-        for k, (loop, (force, moment, extra)) in enumerate(zip(loops.loops, unit, strict=True)):
-            rows = slice(int(loops.offsets[k]), int(loops.offsets[k + 1]))
-            for joint, local, sign, torque in (
-                (loop.joint_b, loop.local_b, 1.0, moment),
-                (loop.joint_a, loop.local_a, -1.0, extra - moment),
-            ):
-                if joint == 0:
-                    continue
-                rotation = views.rotation[joint]
-                f_local = sign * (force @ rotation)  # rows of R^T F
-                out[slot[joint], :3, rows] += f_local.T
-                out[slot[joint], 3:, rows] += (torque @ rotation + cross_rows(local, f_local)).T
-        return out[:, :, self.kept]
+        """Joint-frame wrenches per unit multiplier of each kept closure row, (nW, 6, rows).
+
+        B takes the force F and moment M_B of a row at r_B; A takes -F at r_A and the moment M_A - M_B (M_A: the
+        planar rows' n_k x d). In a side's joint frame: f = R^T F, m = R^T M + p x f.
+        """
+        kept = self.kept
+        force = np.concatenate([u[0] for u in unit])[kept]
+        moment_b = np.concatenate([u[1] for u in unit])[kept]
+        moment_a = np.concatenate([u[2] for u in unit])[kept] - moment_b
+        out = np.zeros((len(self.assembly.wrench_joints), 6, len(kept)))
+        for (joints, skew_local, onehot), sign, moment in zip(self._sides, (1.0, -1.0), (moment_b, moment_a),
+                                                              strict=True):
+            rotation = views.rotation[joints]
+            f_local = sign * (force[:, None, :] @ rotation)[:, 0, :]  # rows of R^T F
+            m_local = (moment[:, None, :] @ rotation)[:, 0, :] + (skew_local @ f_local[..., None])[..., 0]
+            out[:, :3] += onehot[:, None, :] * f_local.T[None]
+            out[:, 3:] += onehot[:, None, :] * m_local.T[None]
+        return out
 
     def _cut_reaction_matrix(self, views: DataViews, loop: int,
                              unit: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:

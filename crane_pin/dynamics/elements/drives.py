@@ -49,14 +49,14 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray) -> np.ndar
     Returns:
         Shape (3, b, k): value, rate, second rate.
     """
-    out = np.zeros((3, len(times), len(profiles)))
-    if len(times) < _SCALAR_BATCH:
-        for i, t in enumerate(times):
-            for k, profile in enumerate(profiles):
-                out[:, i, k] = profile(float(t))
-    else:
-        for k, profile in enumerate(profiles):
-            out[:, :, k] = profile.evaluate(times)
+    if not profiles:
+        return np.zeros((3, len(times), 0))
+    if len(times) < _SCALAR_BATCH:  # scalar calls, one array at the end
+        values = [[profile(t) for profile in profiles] for t in times.tolist()]
+        return np.array(values).transpose(2, 0, 1)
+    out = np.empty((3, len(times), len(profiles)))
+    for k, profile in enumerate(profiles):
+        out[:, :, k] = profile.evaluate(times)
     return out
 
 
@@ -132,10 +132,14 @@ class Drives:
 
     def elastic_energy(self, loads: DriveLoads) -> np.ndarray:
         """Energy in the flexible drives' springs [J], shape (b,)."""
+        if not self.flexible:
+            return np.zeros(loads.flexible.shape[0])
         return 0.5 * np.sum(self.k * loads.error[0] ** 2, axis=-1)
 
     def dissipation(self, loads: DriveLoads) -> np.ndarray:
         """Power dissipated in the flexible drives' dampers [W], shape (b,)."""
+        if not self.flexible:
+            return np.zeros(loads.flexible.shape[0])
         return np.sum(self.c * loads.error[1] ** 2, axis=-1)
 
     def power(self, loads: DriveLoads, motion: np.ndarray, v: np.ndarray, prescribed_load: np.ndarray) -> np.ndarray:
@@ -144,7 +148,7 @@ class Drives:
         Prescribed: load * dq_dr/dt; flexible: tau * dq_dr/dt (the actuator moves the spring's reference end);
         force: F * dq/dt.
         """
-        power = np.sum(prescribed_load * motion[1], axis=-1)
+        power = np.einsum("bk,bk->b", prescribed_load, motion[1])
         if self.flexible:
             power = power + np.sum(loads.flexible * loads.reference[1], axis=-1)
         if self.force:

@@ -154,6 +154,9 @@ class JointFriction:
         self.mu_k = column("mu_k")
         self.mu_s = column("mu_s")
         self.radius = np.where(self.revolute, column("d_a") / 2.0, 1.0)  # [m] revolute, [-] prismatic
+        self._inv_v_s = 1.0 / self.v_s if self.n else self.v_s
+        self._mu_drop = self.mu_s - self.mu_k
+        self.quadratic = bool(np.all(self.alpha == 2.0))
         self.preload = column("preload")
         # Bearing span a (revolute, constant) or guide length l(q) = length + length_rate q (prismatic).
         self.span = np.where(self.revolute, column("a"), column("guide_length"))
@@ -180,6 +183,14 @@ class JointFriction:
         self.norm_eps = np.array([4.0 * eps2, 4.0 * eps2, eps2, eps2])
         self.pairs = np.zeros((6, 4))  # U^2 @ pairs: the squared norms of R_A, R_B, f.e, m.e
         self.pairs[[0, 1, 2, 3, 4, 5], [0, 0, 1, 1, 2, 3]] = 1.0
+        # The same for one state with U flattened to (6 n,): block-diagonal pairs (6n, 4n) and weights (4n, n), so
+        # that N = sqrt(U^2 @ P + eps) @ W + N_0 takes five numpy calls (the friction loop's scalar path).
+        n = self.n
+        self.flat_pairs = np.kron(np.eye(n), self.pairs)
+        self.flat_eps = np.tile(self.norm_eps, n)
+        self.flat_weights = np.zeros((4 * n, n))
+        for k in range(n):
+            self.flat_weights[4 * k : 4 * k + 4, k] = self.weights[k]
         self._projections(flag("radial").astype(float), flag("bending").astype(float))
 
     def _projections(self, radial: np.ndarray, bending: np.ndarray) -> None:
@@ -221,6 +232,10 @@ class JointFriction:
         """N from the projected reactions U [N], shape (..., n, 6) -> (..., n)."""
         return (np.sqrt((u * u) @ self.pairs + self.norm_eps) * self.weights).sum(axis=-1) + self.preload
 
+    def normal_flat(self, u: np.ndarray) -> np.ndarray:
+        """N of one state from its projected reactions flattened to (6 n,) [N], shape (n,)."""
+        return np.sqrt((u * u) @ self.flat_pairs + self.flat_eps) @ self.flat_weights + self.preload
+
     def normal_derivative(self, u: np.ndarray) -> np.ndarray:
         """dN/dU, shape (..., n, 6), at the projected reactions U."""
         norms = np.sqrt((u * u) @ self.pairs + self.norm_eps)  # (..., n, 4)
@@ -241,7 +256,10 @@ class JointFriction:
 
     def stribeck(self, v_c: np.ndarray) -> np.ndarray:
         """g(v_c) = mu_k + (mu_s - mu_k) exp(-|v_c/v_S|^alpha) [-]."""
-        return self.mu_k + (self.mu_s - self.mu_k) * np.exp(-(np.abs(v_c / self.v_s) ** self.alpha))
+        ratio = v_c * self._inv_v_s
+        if self.quadratic:  # the usual Gaussian Stribeck curve, alpha = 2: no power
+            return self.mu_k + self._mu_drop * np.exp(-(ratio * ratio))
+        return self.mu_k + self._mu_drop * np.exp(-(np.abs(ratio) ** self.alpha))
 
     def relaxation_rate(self, v_c: np.ndarray) -> np.ndarray:
         """sigma0 |v_c| / g(v_c) [1/s]: the bristle equation is dz/dt = v_c - rate z."""
@@ -290,8 +308,8 @@ class JointFriction:
 
     def bristle_energy(self, z: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
         """Energy stored in the bristles, sum of N sigma0 z^2 / 2 [J], shape (b,)."""
-        return 0.5 * np.sum(normal_force * self.sigma0 * z**2, axis=-1)
+        return 0.5 * np.einsum("bk,bk,k->b", normal_force * z, z, self.sigma0)
 
     def power(self, bristles: Bristles, force: np.ndarray) -> np.ndarray:
         """Power the friction takes out of the mechanism, sum of F v_c [W], shape (b,)."""
-        return np.sum(force * bristles.contact_velocity, axis=-1)
+        return np.einsum("bk,bk->b", force, bristles.contact_velocity)

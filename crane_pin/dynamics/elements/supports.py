@@ -83,10 +83,11 @@ class Supports:
 
     def elastic_energy(self, state: SupportForces) -> np.ndarray:
         """Spring energy of the supports in contact [J], shape (b,)."""
-        energy = 0.5 * self.stiffness * state.deflection**2
-        return (energy * state.contact[..., None]).sum(axis=(-2, -1))
+        return 0.5 * np.einsum("bnk,bnk,nk,bn->b", state.deflection, state.deflection, self.stiffness,
+                               state.contact)
 
     def dissipation(self, state: SupportForces) -> np.ndarray:
         """Power dissipated by the dampers of the supports in contact [W], shape (b,)."""
-        power = self.damping * state.velocity**2
-        return (power * state.contact[..., None]).sum(axis=(-2, -1))
+        if not self.any_unilateral:
+            return np.einsum("bnk,bnk,nk->b", state.velocity, state.velocity, self.damping)
+        return np.einsum("bnk,bnk,nk,bn->b", state.velocity, state.velocity, self.damping, state.contact)

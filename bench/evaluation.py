@@ -1,0 +1,236 @@
+"""Cost of one evaluation of the equations of motion, before and after a change, measured side by side in one run.
+
+For the forest crane with friction off and with friction set 1, and for the loader crane (2 loops, 10 friction
+joints): the CPU time of one `System.evaluate` (the scalar call scipy makes) at states of a real run, the cost of the
+stiff solvers' Jacobian (batched forward differences, against pinocchio's analytical rigid-body derivatives for
+scale), a breakdown of where the time goes, and the whole-cycle wall time and real-time factor of
+`crane-pin simulate` for the shipped cranes.
+
+"Before" is a git revision (default: the last commit before the dynamics core was split, 5ac59a5), checked out in a
+temporary worktree and imported from there in a child process; "after" is this checkout. Both measure the same
+states, interleaved, so that the machine's load falls on both alike. Times are CPU times of the measuring process
+(time.process_time), minimum over repetitions.
+
+    python bench/evaluation.py                       # evaluations, breakdown, and the whole cycles
+    python bench/evaluation.py --no-cycles           # evaluations and breakdown only
+    python bench/evaluation.py --before HEAD~3
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = ("forest-crane-nofriction", "forest-crane", "mobile-crane")
+STATE_TIMES = (2.0, 5.0, 9.0)  # [s]: the lift, the slew, before the telescope (all three cycles still move)
+CYCLES = ("forest-crane", "forest-crane-nofriction", "mobile-crane", "mobile-crane-rigid", "mobile-crane-slings")
+
+
+# ------------------------------------------------------------------------------------------------ child side
+def _states(path: Path) -> None:
+    """Write the states of a short run of each case (this checkout) to path (npz)."""
+    from crane_pin.simulate import simulate
+
+    arrays: dict[str, np.ndarray] = {}
+    for name in CASES:
+        results = simulate(name, overrides=[f"duration={max(STATE_TIMES) + 0.01}"])
+        rows = [int(np.argmin(np.abs(results.time - t))) for t in STATE_TIMES]
+        arrays[f"{name}/t"] = results.time[rows]
+        arrays[f"{name}/q"] = results["q"][rows]
+        arrays[f"{name}/v"] = results["v"][rows]
+        if "lugre/z" in results:
+            arrays[f"{name}/z"] = results["lugre/z"][rows]
+    np.savez(path, **arrays)
+
+
+def _probe(path: Path, reps: int, breakdown: bool) -> None:
+    """Print (JSON) the evaluation cost of each case at the states in path, with this interpreter's crane_pin."""
+    from crane_pin.scenario import load_scenario
+    from crane_pin.simulate import build_system
+
+    data = np.load(path)
+    out: dict[str, dict[str, float]] = {}
+    for name in CASES:
+        system = build_system(load_scenario(name))
+        z = data[f"{name}/z"] if f"{name}/z" in data else [None] * len(STATE_TIMES)
+        states = [(float(t), system.state_from(q, v, zz if system.friction.n else None))
+                  for t, q, v, zz in zip(data[f"{name}/t"], data[f"{name}/q"], data[f"{name}/v"], z, strict=True)]
+        for t, x in states:
+            system.evaluate(t, x)
+        best = np.inf
+        for _ in range(reps):
+            start = time.process_time()
+            for _ in range(50):
+                for t, x in states:
+                    system.evaluate(t, x)
+            best = min(best, (time.process_time() - start) / (50 * len(states)))
+        t, x = states[1]
+        jac_best = np.inf
+        for _ in range(reps):
+            start = time.process_time()
+            for _ in range(5):
+                system.jacobian(t, x)
+            jac_best = min(jac_best, (time.process_time() - start) / 5)
+        out[name] = {"evaluation_us": best * 1e6, "jacobian_us": jac_best * 1e6, "columns": float(x.size)}
+        if breakdown:
+            out[name].update(_breakdown(system, states))
+    print(json.dumps(out))
+
+
+def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[str, float]:
+    """Where one evaluation's time goes, by wrapping the core's passes with timers (after only)."""
+    import pinocchio as pin
+
+    from crane_pin.dynamics import cuts, forces, friction_loop, rigid_body
+
+    spent: dict[str, float] = {}
+    originals = []
+
+    def wrap(owner: object, attribute: str, label: str) -> None:
+        function = getattr(owner, attribute)
+        originals.append((owner, attribute, function))
+
+        def timed(*args: object, **kwargs: object) -> object:
+            start = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[label] = spent.get(label, 0.0) + time.process_time() - start
+
+        setattr(owner, attribute, timed)
+
+    wrap(rigid_body.RigidBody, "rnea", "pinocchio rnea (bias, friction trials)")
+    wrap(cuts.loops, "solve_closure", "loops: Newton closure")
+    wrap(cuts.reactions.LoopReactions, "state_geometry", "loops: C, C_D^-1, unit wrenches")
+    wrap(cuts.loops.Loops, "gamma", "loops: gamma")
+    wrap(forces.ElementForces, "apply", "elements (supports, ropes, drives)")
+    wrap(friction_loop.FrictionLoop, "_normal_forces", "friction loop: normal-force fixed point")
+    rigid_body.solve_closure = cuts.loops.solve_closure  # the module imported it by name
+    n = 100
+    total_start = time.process_time()
+    for _ in range(n):
+        for t, x in states:
+            system.evaluate(t, x)  # type: ignore[attr-defined]
+    total = time.process_time() - total_start
+    for owner, attribute, function in originals:
+        setattr(owner, attribute, function)
+    rigid_body.solve_closure = cuts.loops.solve_closure
+    count = n * len(states)
+    out = {f"part: {label}": value / count * 1e6 for label, value in spent.items()}
+    out["part: everything else (kinematics, crba, numpy glue)"] = (total - sum(spent.values())) / count * 1e6
+    model = system.model  # type: ignore[attr-defined]
+    data = model.createData()
+    q, v = pin.neutral(model), np.zeros(model.nv)
+    start = time.process_time()
+    for _ in range(1000):
+        pin.computeABADerivatives(model, data, q, v, v)
+    out["pinocchio computeABADerivatives_us"] = (time.process_time() - start) / 1000 * 1e6
+    start = time.process_time()
+    for _ in range(1000):
+        pin.crba(model, data, q)
+        pin.rnea(model, data, q, v, v)
+    out["pinocchio crba + rnea_us"] = (time.process_time() - start) / 1000 * 1e6
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ parent side
+def _worktree(revision: str, where: Path) -> Path:
+    """Check out revision in a worktree under where; its package data are linked where the package looks."""
+    tree = where / "before"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(tree), revision], check=True)
+    for name in ("models", "viz"):  # models/ and viz/ ship as crane_pin.models and crane_pin.viz
+        link = tree / "crane_pin" / name
+        if not link.exists():
+            link.symlink_to(tree / name)
+    return tree
+
+
+def _child(args: list[str], tree: Path | None) -> str:
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree)
+    return subprocess.run([sys.executable, __file__, *args], check=True, capture_output=True, text=True,
+                          env=env, cwd=tree or ROOT).stdout
+
+
+def _cycle(name: str, tree: Path | None, out: Path) -> tuple[float, str]:
+    """Wall time [s] of `crane-pin simulate NAME` as a process, and how it ended."""
+    env = dict(os.environ)
+    command = [sys.executable, "-c", "import sys; from crane_pin.cli import main; sys.exit(main(sys.argv[1:]))",
+               "simulate", name, "-o", str(out), "--no-progress"]
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree)
+    start = time.perf_counter()
+    done = subprocess.run(command, env=env, capture_output=True, text=True, cwd=out.parent)
+    wall = time.perf_counter() - start
+    message = "complete" if done.returncode == 0 else " ".join(done.stderr.strip().splitlines()[-1:])[:90]
+    return wall, message
+
+
+def main() -> None:
+    """Measure and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--before", default="5ac59a5", help="git revision to compare with (default: 5ac59a5)")
+    parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
+    parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
+    parser.add_argument("--probe", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--states", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--breakdown", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.states:
+        _states(args.states)
+        return
+    if args.probe:
+        _probe(args.probe, args.reps, args.breakdown)
+        return
+    with tempfile.TemporaryDirectory() as tmp:
+        where = Path(tmp)
+        tree = _worktree(args.before, where)
+        try:
+            states = where / "states.npz"
+            _child(["--states", str(states)], None)
+            before = json.loads(_child(["--probe", str(states), "--reps", str(args.reps)], tree))
+            after = json.loads(_child(["--probe", str(states), "--reps", str(args.reps), "--breakdown"], None))
+            again = json.loads(_child(["--probe", str(states), "--reps", str(args.reps)], tree))
+            print(f"One evaluation (CPU time, min of {args.reps}; before = {args.before}, measured before and after "
+                  "the new code)\n")
+            print("| case | before [us] | after [us] | speed-up | Jacobian before [ms] | after [ms] | columns |")
+            print("|---|---|---|---|---|---|---|")
+            for name in CASES:
+                b = min(before[name]["evaluation_us"], again[name]["evaluation_us"])
+                a = after[name]["evaluation_us"]
+                jb = min(before[name]["jacobian_us"], again[name]["jacobian_us"]) / 1e3
+                ja = after[name]["jacobian_us"] / 1e3
+                print(f"| {name} | {b:.0f} | {a:.0f} | {b / a:.1f} | {jb:.2f} | {ja:.2f} | "
+                      f"{int(after[name]['columns'])} |")
+            print("\nWhere one evaluation's time goes (after) [us]\n")
+            for name in CASES:
+                print(f"{name}:")
+                for key, value in after[name].items():
+                    if key.startswith("part: ") or key.startswith("pinocchio"):
+                        print(f"    {key.removeprefix('part: '):60s} {value:8.1f}")
+            if not args.no_cycles:
+                print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up)\n")
+                print("| scenario | before wall [s] | before RTF | after wall [s] | after RTF | speed-up | before | after |")
+                print("|---|---|---|---|---|---|---|---|")
+                for name in CYCLES:
+                    wb, mb = _cycle(name, tree, where / f"{name}-before.h5")
+                    wa, ma = _cycle(name, None, where / f"{name}-after.h5")
+                    duration = 20.0
+                    print(f"| {name} | {wb:.1f} | {duration / wb:.2f} | {wa:.1f} | {duration / wa:.2f} | "
+                          f"{wb / wa:.1f} | {mb} | {ma} |")
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
+
+
+if __name__ == "__main__":
+    main()
