@@ -62,6 +62,24 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("results", type=Path)
     p.add_argument("--html", type=Path, help="write a self-contained replay page instead of serving")
     p.add_argument("--port", type=int, help="port of the live viewer (127.0.0.1)")
+    p.add_argument(
+        "--plot", nargs="+", metavar="DATASET[:COLUMN]",
+        help="outputs plotted beside the scene, e.g. points/seat/acceleration:2 drives/j2/load "
+        "(default: the seat acceleration and the largest drive load)",
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second of simulated time (30)")
+
+    p = sub.add_parser("chart", help="quasi-static load charts: drive loads, support forces, rated load over a grid")
+    _add_scenario(p)
+    p.add_argument(
+        "--grid", action="append", required=True, metavar="JOINT=A:B:N",
+        help="a driven joint's values: A:B:N (N evenly spaced) or V1,V2,... (repeatable: one grid axis each)",
+    )
+    p.add_argument("--payload", metavar="M1,M2,...|A:B:N", help="payload masses of the tables [kg] "
+                   "(default: 0 and the scenario's payload)")
+    p.add_argument("--tipping-factor", type=float, default=0.75,
+                   help="rated load as a fraction of the tipping load (default 0.75: the 75 %% rule)")
+    p.add_argument("-o", "--output", type=Path, default=Path("chart"), help="output folder (default: chart)")
 
     p = sub.add_parser("plot", help="write the seed's figures of a results file as PNG")
     p.add_argument("results", type=Path)
@@ -73,24 +91,47 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export", help="export a results file to CSV")
     p.add_argument("results", type=Path)
-    p.add_argument("--csv", type=Path, required=True, help="CSV file to write")
+    p.add_argument("--csv", type=Path, required=True, help="CSV file to write, or - for standard output")
     p.add_argument("--names", nargs="*", help="datasets to export (default: all time series)")
+
+    p = sub.add_parser("sweep", help="parameter study: the cases of a grid and samples, on processes or Dask")
+    p.add_argument("study", help="study file or shipped study (seed000, seed001), or a scenario file or name")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a grid axis: TOML values split at top-level commas (repeatable; scenario=NAME,... too)")
+    p.add_argument("--sample", action="append", default=[], metavar="KEY=DIST",
+                   help="a sampled key: uniform:a:b, normal:mu:sigma or choice:v1,v2,... (repeatable)")
+    p.add_argument("--samples", type=int, help="number of draws of the sampled keys")
+    p.add_argument("--seed", type=int, help="seed of the draws (default 0)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key in every case (repeatable)")
+    p.add_argument("--metrics", metavar="NAME,...", help="summary metrics (default: the study's, or all defaults)")
+    p.add_argument("-o", "--output", type=Path, help="output folder (default: NAME-sweep)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="run on N local processes")
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="run on a Dask cluster: tcp://HOST:PORT, or local:N for a LocalCluster of N workers")
+    p.add_argument("--gather", action="store_true", help="return the case files over the wire (no shared disk)")
+    p.add_argument("--plots", action=argparse.BooleanOptionalAction, default=None,
+                   help="write the comparison plots of the cases (default: as the study says)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
 def _simulate(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
-    from .simulate import SimulationInterrupted, simulate
+    from .simulate import SimulationInterrupted, simulate, termination_as_interrupt
 
     scenario = load_scenario(args.scenario, args.overrides)
     output = args.output or Path(f"{scenario.name}.h5")
     try:
-        results = simulate(scenario, method=args.method, progress=not args.no_progress)
+        with termination_as_interrupt():  # SIGTERM and SIGHUP save like Ctrl-C
+            results = simulate(scenario, method=args.method, progress=not args.no_progress, output=output,
+                               memory_limit=0)
     except SimulationInterrupted as stop:
-        path = stop.results.write(output)
-        print(f"crane-pin: {stop}; {len(stop.results.time)} samples written to {path}", file=sys.stderr)
-        return 130 if str(stop).startswith("interrupted") else 2
-    path = results.write(output)
+        kept = f"; {len(stop.results)} samples written to {stop.path}" if stop.path is not None else ""
+        print(f"crane-pin: {stop}{kept}", file=sys.stderr)
+        return 128 + stop.signum if stop.signum is not None else 2
+    path = output
     stats = results.attrs["solver_stats"]
     print(
         f"{scenario.name}: {stats['simulated_time']:.3f} s simulated in {stats['wall_time']:.2f} s wall "
@@ -102,14 +143,22 @@ def _simulate(args: argparse.Namespace) -> int:
 
 def _loads(args: argparse.Namespace) -> int:
     from .inverse import drive_loads
+    from .results import check_output
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario, args.overrides)
+    output = args.output or Path(f"{scenario.name}-loads.h5")
+    check_output(output)  # before the run
     results = drive_loads(scenario)
-    path = results.write(args.output or Path(f"{scenario.name}-loads.h5"))
+    path = results.write(output)
+    largest = 0.0
     for name in results.group("drives"):
         load = results[f"drives/{name}/load"]
+        largest = max(largest, float(abs(load).max()))
         print(f"{name}: drive load min {load.min():.6g}, max {load.max():.6g}")
+    difference = float(results.attrs["max_load_difference"])
+    relative = f" ({difference / largest:.3g} of the largest |load|)" if largest > 0 else ""
+    print(f"cross-check: max |forward - inverse| drive load difference {difference:.6g}{relative}")
     print(f"-> {path}")
     return 0
 
@@ -120,14 +169,31 @@ def _view(args: argparse.Namespace) -> int:
 
     results = Results.read(args.results)
     if args.html is not None:
-        path = view(results, html=args.html, port=args.port)
+        path = view(results, html=args.html, port=args.port, plot=args.plot, fps=args.fps)
         print(f"replay written to {path}")
         return 0
-    view(results, port=args.port)
+    view(results, port=args.port, plot=args.plot, fps=args.fps)
     try:
         serve_forever()
     except KeyboardInterrupt:
         pass
+    return 0
+
+
+def _chart(args: argparse.Namespace) -> int:
+    from .charts import load_chart, parse_grid, parse_values
+
+    axes = [parse_grid(text) for text in args.grid]
+    payloads = None if args.payload is None else parse_values(args.payload, label=f"--payload {args.payload!r}")
+    chart = load_chart(
+        args.scenario, axes, payloads=payloads, tipping_factor=args.tipping_factor, overrides=args.overrides
+    )
+    for path in chart.write(args.output):
+        print(path)
+    finite = chart.rated_load[chart.rated_load < float("inf")]
+    if finite.size:
+        print(f"{chart.scenario}: {chart.rated_load.size} configurations, rated load {finite.min():.6g} .. "
+              f"{finite.max():.6g} kg (tipping factor {chart.tipping_factor:g})")
     return 0
 
 
@@ -146,8 +212,9 @@ def _plot(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from .results import Results
 
-    path = Results.read(args.results).to_csv(args.csv, names=args.names or None)
-    print(f"-> {path}")
+    path = Results.open(args.results).to_csv(args.csv, names=args.names or None)  # block by block
+    if path is not None:  # (not when the CSV went to standard output)
+        print(f"-> {path}")
     return 0
 
 
@@ -158,8 +225,33 @@ def _info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    import contextlib
+
+    from . import simulate as simulate_module
+    from .study import load_study
+    from .sweep import sweep
+
+    study = load_study(
+        args.study, grids=args.grid, samples_specs=args.sample, samples=args.samples, seed=args.seed,
+        overrides=args.overrides, metrics=None if args.metrics is None else args.metrics.split(","),
+    )
+    # SIGTERM/SIGHUP (batch schedulers) stop a sweep like Ctrl-C: the summary is written, the cases on disk stay
+    stop_on_signals = getattr(simulate_module, "termination_as_interrupt", contextlib.nullcontext)
+    with stop_on_signals():
+        summary = sweep(study, args.output, workers=args.workers, scheduler=args.scheduler, gather=args.gather,
+                        progress=not args.no_progress, plots=args.plots)
+    failed = summary.count("failed")
+    print(f"{summary.study}: {len(summary.rows)} cases, {summary.count('ok')} ok, {failed} failed, "
+          f"{sum(bool(row['reused']) for row in summary.rows)} from disk, {summary.wall_time:.1f} s wall "
+          f"-> {', '.join(str(path) for path in summary.files)}"
+          + (f", {len(summary.plots)} plots in {summary.plots[0].parent}" if summary.plots else ""))
+    return 1 if failed else 0
+
+
 COMMANDS = {
     "simulate": _simulate, "loads": _loads, "view": _view, "plot": _plot, "export": _export, "info": _info,
+    "chart": _chart, "sweep": _sweep,
 }
 
 
@@ -191,9 +283,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CranePinError as exc:
         print(f"crane-pin: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM/SIGHUP (simulate.Terminated) outside a run's steps
         print("crane-pin: interrupted", file=sys.stderr)
-        return 130
+        return 128 + int(getattr(stop, "signum", 2))
 
 
 if __name__ == "__main__":

@@ -51,6 +51,7 @@ __all__ = [
     "weighted_acceleration",
     "weighted_rms",
     "seat_comfort",
+    "SeatComfort",
 ]
 
 WeightingName = Literal["k", "d"]
@@ -226,21 +227,67 @@ def seat_comfort(acc: np.ndarray, fs: float, k: tuple[float, float, float] = (1.
         ``crest_x, crest_y, crest_z`` crest factors [-] (NaN where a_w = 0); ``vdv_x, vdv_y, vdv_z`` vibration dose
         values [m/s^1.75]; ``duration`` n / fs [s].
     """
-    array = _check_signal(acc, "acc")
-    if array.ndim != 2 or array.shape[1] != 3:
-        raise ValueError(f"acc shape={array.shape}: must be (n, 3) [m/s^2]")
-    _check_rate(fs)
-    weighted = np.column_stack([weighted_acceleration(array[:, i], fs, w) for i, w in enumerate(AXIS_WEIGHTINGS)])
-    rms = np.sqrt(np.mean(weighted * weighted, axis=0))
-    peak = np.max(np.abs(weighted), axis=0)
-    vdv = (np.sum(weighted**4, axis=0) / fs) ** 0.25
-    out: dict[str, float] = {}
-    for i, axis in enumerate("xyz"):
-        out[f"a_w{axis}"] = float(rms[i])
-    out["a_v"] = float(math.sqrt(sum((k[i] * rms[i]) ** 2 for i in range(3))))
-    for i, axis in enumerate("xyz"):
-        out[f"crest_{axis}"] = float(peak[i] / rms[i]) if rms[i] > 0.0 else math.nan
-    for i, axis in enumerate("xyz"):
-        out[f"vdv_{axis}"] = float(vdv[i])
-    out["duration"] = array.shape[0] / fs
-    return out
+    evaluation = SeatComfort(fs, k)
+    evaluation.add(acc)
+    return evaluation.values()
+
+
+class SeatComfort:
+    """The ISO 2631-1 seat evaluation of :func:`seat_comfort`, fed block by block (a run that streams its samples).
+
+    The filters carry their state from block to block (``scipy.signal.sosfilt`` with ``zi``, starting from rest),
+    and the sums of a_w^2 and a_w^4 and the peak |a_w| accumulate, so any split of the record into blocks gives the
+    values of the whole record (up to the rounding of the sums' order).
+
+    Args:
+        fs: Sample rate [Hz].
+        k: Multiplying factors of the vector sum (see :func:`seat_comfort`).
+    """
+
+    def __init__(self, fs: float, k: tuple[float, float, float] = (1.4, 1.4, 1.0)) -> None:
+        _check_rate(fs)
+        self.fs = float(fs)
+        self.k = k
+        self._sos = [weighting_sos(self.fs, w) for w in AXIS_WEIGHTINGS]
+        self._state = [np.zeros((sos.shape[0], 2)) for sos in self._sos]
+        self._square = np.zeros(3)
+        self._fourth = np.zeros(3)
+        self._peak = np.zeros(3)
+        self.count = 0
+
+    def add(self, acc: np.ndarray) -> None:
+        """Take the next samples.
+
+        Args:
+            acc: Seat acceleration [m/s^2] in the seat's x, y, z axes, shape ``(m, 3)``, finite.
+        """
+        array = _check_signal(acc, "acc")
+        if array.ndim != 2 or array.shape[1] != 3:
+            raise ValueError(f"acc shape={array.shape}: must be (n, 3) [m/s^2]")
+        for i in range(3):
+            weighted, self._state[i] = signal.sosfilt(self._sos[i], array[:, i], zi=self._state[i])
+            self._square[i] += float(np.dot(weighted, weighted))
+            self._fourth[i] += float(np.sum(weighted**4))
+            self._peak[i] = max(self._peak[i], float(np.max(np.abs(weighted))))
+        self.count += array.shape[0]
+
+    def values(self) -> dict[str, float]:
+        """The evaluation of every sample so far (the dict of :func:`seat_comfort`).
+
+        Raises:
+            ValueError: No samples were added.
+        """
+        if self.count == 0:
+            raise ValueError("acc: the acceleration must be a non-empty array of finite values [m/s^2]")
+        rms = np.sqrt(self._square / self.count)
+        vdv = (self._fourth / self.fs) ** 0.25
+        out: dict[str, float] = {}
+        for i, axis in enumerate("xyz"):
+            out[f"a_w{axis}"] = float(rms[i])
+        out["a_v"] = float(math.sqrt(sum((self.k[i] * rms[i]) ** 2 for i in range(3))))
+        for i, axis in enumerate("xyz"):
+            out[f"crest_{axis}"] = float(self._peak[i] / rms[i]) if rms[i] > 0.0 else math.nan
+        for i, axis in enumerate("xyz"):
+            out[f"vdv_{axis}"] = float(vdv[i])
+        out["duration"] = self.count / self.fs
+        return out

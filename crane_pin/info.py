@@ -9,7 +9,7 @@ import numpy as np
 from .model import CraneModel, load_model, shipped_model_path
 from .scenario import Scenario, load_scenario
 
-__all__ = ["describe", "describe_model", "describe_scenario"]
+__all__ = ["describe", "describe_model", "describe_scenario", "load_dofs"]
 
 
 def _vec(values: object) -> str:
@@ -85,6 +85,7 @@ def describe_scenario(scenario: Scenario) -> str:
     if scenario.payload is not None:
         p = scenario.payload
         lines.append(f"  payload on {p.link}: {p.mass:g} kg at {_vec(p.com)} m")
+    lines.extend(_load_lines(scenario, crane))
     lines.append(f"  drives ({len(scenario.drives)}):")
     for name, drive in scenario.drives.items():
         segments = ", ".join(type(s).__name__.lower() + _segment_text(s) for s in drive.segments)
@@ -94,6 +95,47 @@ def describe_scenario(scenario: Scenario) -> str:
     lines.append(f"  solver {s.method}: rtol {s.rtol:g}, atol {s.atol:g}, dt {s.dt:g} s (rk4), "
                  f"friction loop {s.friction_loop}")
     return "\n".join(lines) + "\n" + describe_model(crane)
+
+
+def load_dofs(scenario: Scenario) -> dict[str, int]:
+    """The bodies a scenario's ``[load]`` adds to the model and their degrees of freedom.
+
+    Args:
+        scenario: The scenario.
+
+    Returns:
+        ``{"load": 3}`` for a point mass, ``{"load": 6}`` for a rigid body on one rope, ``{"load": 6, "hook": 3}``
+        for a rigid body on 4 slings from a hook (a point mass); empty without a load.
+    """
+    load = scenario.load
+    if load is None:
+        return {}
+    if load.model == "point":
+        return {"load": 3}
+    return {"load": 6, "hook": 3} if load.slings == 4 else {"load": 6}
+
+
+def _load_lines(scenario: Scenario, crane: CraneModel) -> list[str]:
+    """The ``[load]`` of a scenario: body, rope, hook and slings, and the DOF count of crane plus load."""
+    dofs = load_dofs(scenario)
+    added = sum(dofs.values())
+    lines = [f"  degrees of freedom: nv = {crane.pin_model.nv} (model) + {added} (load) = {crane.pin_model.nv + added}"]
+    load = scenario.load
+    if load is None:
+        return lines + ["  load: none"]
+    shape = f", box {_vec(load.box)} m" if load.box is not None else ""
+    inertia = f", inertia {_vec(load.inertia)} kg m^2" if load.inertia is not None and load.model == "rigid" else ""
+    kind = "point mass (3 DOF)" if load.model == "point" else "rigid body (6 DOF)"
+    lines.append(f"  load: {kind}, {load.mass:g} kg{shape}{inertia}, on rope {load.rope!r}")
+    if "hook" in dofs:
+        lines.append(
+            f"    hook: point mass (3 DOF), {load.hook_mass:g} kg, at the rope's end; 4 slings to the box's top "
+            f"corners, length {load.sling_length:g} m, EA {load.sling_ea:g} N each"
+        )
+    else:
+        lines.append("    slings: none (the rope holds the load " + (
+            "at its centre of mass)" if load.model == "point" or load.box is None else "at the top centre)"))
+    return lines
 
 
 def _segment_text(segment: object) -> str:

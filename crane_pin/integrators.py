@@ -24,7 +24,7 @@ from scipy import integrate as sp_integrate
 
 from .errors import ScenarioError, SolverError
 
-__all__ = ["Stepper", "RK4Stepper", "ScipyStepper", "make_stepper", "METHODS", "phi_functions"]
+__all__ = ["Stepper", "RK4Stepper", "ScipyStepper", "EventStepper", "make_stepper", "METHODS", "phi_functions"]
 
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 LinearPart = Callable[[float, np.ndarray], tuple[slice, np.ndarray]]
@@ -312,6 +312,7 @@ def make_stepper(
     max_step: float | None = None,
     jac: Callable[[float, np.ndarray], np.ndarray] | None = None,
     linear: LinearPart | None = None,
+    events: Callable[[float, np.ndarray], np.ndarray] | None = None,
 ) -> Stepper:
     """Create the stepper of a method by name.
 
@@ -327,12 +328,134 @@ def make_stepper(
         max_step: Largest step of the adaptive methods [s].
         jac: Jacobian for the implicit methods.
         linear: Stiff diagonal part for rk4 (exponential integration of the bristles).
+        events: Switching functions g(t, x) (shape (k,)): every sign change is located and the integration
+            restarts there (:class:`EventStepper`).
 
     Returns:
         The stepper, positioned at (t0, x0).
     """
-    if method == "rk4":
-        return RK4Stepper(fun, t0, x0, t_bound, dt, linear=linear)
-    if method in SCIPY_METHODS:
-        return ScipyStepper(fun, t0, x0, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac)
-    raise ScenarioError(f"[solver] method={method!r}: unknown method (methods: {', '.join(METHODS)})")
+    if method not in METHODS:
+        raise ScenarioError(f"[solver] method={method!r}: unknown method (methods: {', '.join(METHODS)})")
+
+    def start(t: float, x: np.ndarray) -> Stepper:
+        if method == "rk4":
+            return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
+        return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac)
+
+    stepper = start(t0, x0)
+    return stepper if events is None else EventStepper(start, stepper, events)
+
+
+EVENT_TOL = 1e-10  # [s] events are located to this time
+
+
+class EventStepper:
+    """A stepper that locates the sign changes of switching functions and restarts the integration there.
+
+    After every step, g(t, x) is compared with its value at the step's start. Where a component changed sign,
+    the earliest root in the step is found by Brent's method on the step's dense output (to EVENT_TOL), the step is
+    cut there, and a new stepper starts from the event's state on the far side of the switch: no step spans a
+    switch, and an implicit method never differentiates across one. Samples inside the cut step come from its
+    dense output.
+
+    Attributes:
+        events: (t [s], component, direction) of every located event; direction +1: g rose through 0.
+    """
+
+    def __init__(self, start: Callable[[float, np.ndarray], Stepper], stepper: Stepper,
+                 functions: Callable[[float, np.ndarray], np.ndarray]) -> None:
+        self._start, self._stepper, self._functions = start, stepper, functions
+        self._last: Stepper = stepper  # the stepper whose last step interpolate() reads
+        self._g = np.asarray(functions(stepper.t, stepper.x), dtype=float)
+        self._t, self._x = stepper.t, np.array(stepper.x)
+        self._done: list[dict[str, Any]] = []
+        self.events: list[tuple[float, int, int]] = []
+
+    @property
+    def steps(self) -> int:  # type: ignore[override]
+        """Steps of all the stepper's restarts."""
+        return sum(int(s["steps"]) for s in self._done) + self._stepper.steps
+
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self._t
+
+    @property
+    def x(self) -> np.ndarray:
+        """Current state."""
+        return self._x
+
+    def step(self) -> None:
+        """Advance one step, cut at the first switch inside it."""
+        stepper = self._stepper
+        t_old = stepper.t
+        stepper.step()
+        self._last = stepper
+        g = np.asarray(self._functions(stepper.t, stepper.x), dtype=float)
+        changed = np.flatnonzero(np.sign(g) != np.sign(self._g))
+        if not len(changed):
+            self._t, self._x, self._g = stepper.t, np.array(stepper.x), g
+            return
+        t_event, right = stepper.t, g
+        for k in changed:
+            def component(t: float, k: int = int(k)) -> float:
+                return float(self._functions(t, stepper.interpolate(np.array([t]))[0])[k])
+
+            t_k = _first_root(component, t_old, stepper.t, float(self._g[k]))
+            if t_k < t_event:
+                t_event = t_k
+        x_event = stepper.interpolate(np.array([t_event]))[0]
+        right = np.asarray(self._functions(t_event, x_event), dtype=float)
+        for k in np.flatnonzero(np.sign(right) != np.sign(self._g)):
+            self.events.append((t_event, int(k), 1 if right[k] > self._g[k] else -1))
+        self._t, self._x, self._g = t_event, np.array(x_event), right
+        self._done.append(stepper.stats())
+        self._stepper = self._start(t_event, x_event)
+
+    def interpolate(self, t: np.ndarray) -> np.ndarray:
+        """The states at times inside the last (possibly cut) step."""
+        return self._last.interpolate(t)
+
+    def reset(self, x: np.ndarray) -> None:
+        """Replace the current state."""
+        self._stepper.reset(x)
+        self._x = np.array(x)
+
+    def stats(self) -> dict[str, Any]:
+        """Counters summed over the restarts, and the number of events."""
+        stats = dict(self._stepper.stats())
+        for done in self._done:
+            for key, value in done.items():
+                if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and key in stats:
+                    stats[key] = stats[key] + value
+        stats["events"] = len(self.events)
+        stats["restarts"] = len(self._done)
+        return stats
+
+
+def _first_root(function: Callable[[float], float], a: float, b: float, g_a: float) -> float:
+    """The right end of a bracket [t0, t1] of width EVENT_TOL around the first root of function in [a, b].
+
+    The function changes sign between a (value g_a) and b; bisection-safe Brent (scipy) refines the root, and the
+    right end puts the restart on the far side of the switch.
+    """
+    from scipy.optimize import brentq
+
+    if function(b) * g_a > 0.0:  # an even number of crossings inside: scan for the first
+        grid = np.linspace(a, b, 9)
+        values = [function(float(t)) for t in grid]
+        for t0, t1, v1 in zip(grid[:-1], grid[1:], values[1:], strict=True):
+            if v1 * g_a <= 0.0:
+                a, b = float(t0), float(t1)
+                break
+        else:
+            return b
+    if g_a == 0.0:
+        return a
+    root = float(brentq(function, a, b, xtol=EVENT_TOL, rtol=4 * np.finfo(float).eps))
+    for nudge in (EVENT_TOL, 4 * EVENT_TOL, 16 * EVENT_TOL):  # onto the far side of the switch
+        t = min(b, root + nudge)
+        if function(t) * g_a <= 0.0:
+            return t
+    return b

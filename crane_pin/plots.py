@@ -39,6 +39,7 @@ from matplotlib.figure import Figure
 from crane_pin.comfort import seat_comfort
 from crane_pin.errors import ResultsError
 from crane_pin.results import Results, atomic_output
+from crane_pin.scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY
 
 __all__ = [
     "plot",
@@ -64,8 +65,20 @@ SEAT_LOCAL = "points/seat/acceleration_local"  # in the seat's own axes (the col
 
 
 def _seat(results: Results) -> str:
-    """The seat acceleration dataset: in the seat's own axes if the run wrote them, else in world axes."""
-    return SEAT_LOCAL if SEAT_LOCAL in results else SEAT
+    """The comfort point's acceleration dataset: in the point's own axes if the run wrote them, else in world axes.
+
+    The point is the attribute ``comfort_point`` (the scenario's ``[outputs] comfort_point``), default ``seat``.
+    """
+    point = str(results.attrs.get("comfort_point", DEFAULT_COMFORT_POINT))
+    local = f"points/{point}/acceleration_local"
+    return local if local in results else f"points/{point}/acceleration"
+
+
+def _payload_body(results: Results) -> str:
+    """The payload figure's body (attribute ``payload_body``: ``[outputs] payload_body``, default ``trunk``)."""
+    return str(results.attrs.get("payload_body", DEFAULT_PAYLOAD_BODY))
+
+
 TRUNK = "bodies/trunk"
 SEAT_COMFORT_ATTR = "seat_comfort"
 _LINESTYLES = ("-", "--", ":", "-.")
@@ -265,7 +278,9 @@ def _seat_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure
 
 def _trunk_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
     main = runs[0].results
-    position, velocity, acceleration = (f"{TRUNK}/com_{kind}" for kind in ("position", "velocity", "acceleration"))
+    body = _payload_body(main)
+    position, velocity, acceleration = (f"bodies/{body}/com_{kind}" for kind in ("position", "velocity",
+                                                                                  "acceleration"))
     if position not in main or velocity not in main:
         return None
     fig = Figure(figsize=figure_size(2), dpi=DPI, layout="constrained")
@@ -297,7 +312,8 @@ def _trunk_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figur
         ax_a.set_ylabel("$\\ddot z_{c7}$ [m/s$^2$]")
         ax_a.set_xlabel("t [s]")
         axes.append(ax_a)
-    return _finish(fig, axes, "Trunk (c7) centre of gravity, vertical")
+    title = "Trunk (c7)" if body == DEFAULT_PAYLOAD_BODY else f"Payload body {body!r}"
+    return _finish(fig, axes, f"{title} centre of gravity, vertical")
 
 
 def _drive_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:

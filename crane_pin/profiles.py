@@ -471,7 +471,7 @@ def parse_segments(
         if not isinstance(item, Mapping):
             raise ScenarioError(f'{here}={item!r}: must be a table such as {{ type = "hold" }}')
         kind = item.get("type")
-        if kind not in _SEGMENT_KEYS:
+        if not isinstance(kind, str) or kind not in _SEGMENT_KEYS:  # (a list or table is unhashable)
             if "type" not in item:
                 raise ScenarioError(f"{here}: missing key 'type' (one of {', '.join(SEGMENT_TYPES)})")
             raise ScenarioError(f"{here}.type={kind!r}: must be one of {', '.join(SEGMENT_TYPES)}")
@@ -494,10 +494,17 @@ def _build_segment(kind: str, item: Mapping[str, Any], here: str, base_dir: Path
     def number(key: str, minimum: float | None = None) -> float:
         return checked_float(item[key], f"{here}.{key}={item[key]!r}", minimum=minimum, exclusive=True)
 
-    if kind == "cycloidal":
-        return Cycloidal(t0=number("t0"), T=number("T", 0.0), delta=number("delta"))
-    if kind == "poly345":
-        return Poly345(t0=number("t0"), T=number("T", 0.0), delta=number("delta"))
+    if kind in ("cycloidal", "poly345"):
+        ramp = Cycloidal if kind == "cycloidal" else Poly345
+        t0, duration, delta = number("t0"), number("T", 0.0), number("delta")
+        try:  # delta / T^2 overflows (or T^2 underflows to 0) for a T of 1e-200 s
+            segment = ramp(t0=t0, T=duration, delta=delta)
+            finite = math.isfinite(segment._acc_scale)
+        except ArithmeticError:
+            finite = False
+        if not finite:
+            raise ScenarioError(f"{here}.T={item['T']!r}: too short: the acceleration delta/T^2 is not a finite number")
+        return segment
     if kind == "linear":
         return Linear(t0=number("t0"), rate=number("rate"))
     if kind == "step":

@@ -30,7 +30,11 @@ import json
 import math
 import os
 import re
+import signal
+import stat
+import sys
 import tempfile
+import threading
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
@@ -41,7 +45,7 @@ import numpy as np
 
 from crane_pin.errors import ResultsError, where
 
-__all__ = ["Results", "atomic_output"]
+__all__ = ["Results", "ResultsWriter", "atomic_output", "check_output", "deferred_signals", "partial_path"]
 
 FORMAT_KEY = "crane_pin_format"
 FORMAT_VERSION_KEY = "crane_pin_format_version"
@@ -51,17 +55,143 @@ JSON_SUFFIX = ".json"
 _RESERVED_KEYS = (FORMAT_KEY, FORMAT_VERSION_KEY)
 _SCALAR_TYPES = (str, int, float, bool)
 _NAME_PART = re.compile(r"[^/\s]+")
+_DEFERRED = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+
+@contextlib.contextmanager
+def deferred_signals(signums: Sequence[int] = _DEFERRED) -> Iterator[None]:
+    """Hold Ctrl-C, SIGTERM and SIGHUP until the block is done, then deliver the first one that came.
+
+    The last steps of a write (closing the file, the rename) must not be cut in half: a signal arriving there would
+    leave neither the new file nor the old one. Outside the main thread (where handlers cannot be set) the block
+    runs unprotected.
+
+    Args:
+        signums: The signals to hold.
+
+    Yields:
+        Nothing; the signals are held while the block runs.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+
+    def hold(signum: int, frame: object) -> None:
+        pending.append(signum)
+
+    previous = {signum: signal.signal(signum, hold) for signum in signums}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        if pending:
+            signal.raise_signal(pending[0])
+
+
+def check_output(path: str | Path, *, stdout: bool = False) -> Path | None:
+    """Check an output path before anything is computed, and find the file to write.
+
+    * ``-`` means standard output, where the writer supports it (``stdout=True``, CSV): returns None.
+    * A symbolic link is followed: the file written is its target (the link stays a link).
+    * An existing path that is not a regular file (a directory, a FIFO, a device) is refused: replacing it would
+      destroy it, and writing into it is not what an output file means.
+    * The directory must exist and take a new file (checked by creating and removing an empty temporary file, which
+      also covers read-only file systems and the permissions of root).
+
+    Args:
+        path: The output path the user gave.
+        stdout: Whether ``-`` (standard output) is allowed.
+
+    Returns:
+        The resolved file to write, or None for standard output.
+
+    Raises:
+        ResultsError: One line naming the path and the problem.
+    """
+    if str(path) == "-":
+        if stdout:
+            return None
+        raise ResultsError("-: cannot write: standard output is only for CSV (export --csv -)")
+    given = Path(path)
+    target = Path(os.path.realpath(given))
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as exc:
+        raise ResultsError(f"{given}: cannot write: {exc.strerror or exc}") from None
+    if mode is not None and not stat.S_ISREG(mode):
+        raise ResultsError(f"{given}: cannot write: exists and is {_file_kind(mode)}, not a regular file")
+    if not target.parent.is_dir():
+        raise ResultsError(f"{given}: cannot write: No such file or directory")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=target.parent)
+    except OSError as exc:
+        raise ResultsError(f"{given}: cannot write: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
+    return target
+
+
+def _file_kind(mode: int) -> str:
+    """What a file that is not a regular file is, for messages."""
+    kinds = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"),
+             (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+    return next((text for test, text in kinds if test(mode)), "a special file")
+
+
+def partial_path(target: Path) -> Path:
+    """Where the samples of a run that did not complete go: ``out.h5`` -> ``out.partial.h5``, beside the target."""
+    return target.with_name(f"{target.stem}.partial{target.suffix or '.h5'}")
+
+
+def _new_file_mode(target: Path) -> int:
+    """The permissions of the file that replaces ``target``: the existing file's, else ``0o666 & ~umask``."""
+    try:
+        return stat.S_IMODE(os.stat(target).st_mode)
+    except OSError:
+        return 0o666 & ~_umask()
+
+
+def _temporary_beside(target: Path, given: Path) -> Path:
+    """An empty temporary file in the target's directory (same file system: the final rename is atomic)."""
+    try:
+        fd, name = tempfile.mkstemp(prefix=f"{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise ResultsError(f"{given}: cannot write: {exc.strerror or exc}") from None
+    os.close(fd)
+    return Path(name)
+
+
+def _commit(tmp: Path, destination: Path) -> None:
+    """Fsync the written temporary file, give it the destination's permissions, rename it into place atomically.
+
+    Signals are held during the rename (see :func:`deferred_signals`): the destination is the old file or the new
+    one, never neither.
+    """
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    with deferred_signals():
+        os.chmod(tmp, _new_file_mode(destination))
+        os.replace(tmp, destination)
+    _fsync_directory(destination.parent)
 
 
 @contextlib.contextmanager
 def atomic_output(path: str | Path) -> Iterator[Path]:
-    """Write a file atomically: yield a temporary path next to ``path``, then move it onto ``path``.
+    """Write a file atomically: yield a temporary path next to the target, then move it onto the target.
 
-    The temporary file is created in the target's directory (``tempfile.mkstemp`` with the target's name as prefix),
-    so that ``os.replace`` is an atomic rename on the same file system. After the body of the ``with`` block has
-    written it, the file is fsynced, given the permissions a new file would get (``0o666 & ~umask``) and renamed
-    onto the target; the directory is fsynced too. If the body raises, the temporary file is removed and an existing
-    target stays untouched.
+    The target is checked first (:func:`check_output`: symbolic links are followed, a directory, FIFO or device is
+    refused, the directory must be writable). The temporary file is created in the target's directory, so that
+    ``os.replace`` is an atomic rename on the same file system. After the body of the ``with`` block has written it,
+    the file is fsynced, given the permissions of the file it replaces (or ``0o666 & ~umask`` for a new file) and
+    renamed onto the target; the directory is fsynced too. If the body raises, the temporary file is removed and an
+    existing target stays untouched.
 
     Args:
         path: The file to write.
@@ -70,30 +200,155 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
         The temporary path to write to.
 
     Raises:
-        ResultsError: The directory does not exist or is not writable (one line naming the file).
+        ResultsError: The path cannot be written (one line naming the file).
     """
-    target = Path(path)
-    try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f"{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise ResultsError(f"{target}: cannot write: {exc.strerror or exc}") from exc
-    os.close(fd)
-    tmp = Path(tmp_name)
+    given = Path(path)
+    target = check_output(given)
+    assert target is not None  # "-" is refused without stdout=True
+    tmp = _temporary_beside(target, given)
     try:
         yield tmp
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, target)
+        _commit(tmp, target)
     except BaseException as exc:
         tmp.unlink(missing_ok=True)
         if isinstance(exc, OSError):
-            raise ResultsError(f"{target}: cannot write: {exc.strerror or exc}") from exc
+            raise ResultsError(f"{given}: cannot write: {exc.strerror or exc}") from exc
         raise
-    _fsync_directory(target.parent)
+
+
+class ResultsWriter:
+    """Append samples to an HDF5 results file while a run goes; rename it into place when the run is complete.
+
+    The samples go into resizable, chunked float64 datasets (``CHUNK_ROWS`` samples per chunk) of a temporary file
+    beside the target, so memory does not grow with the run's length. :meth:`finish` writes the attributes and
+    renames the file onto the target (atomically, signals held); :meth:`abandon` writes what was appended, with the
+    attribute ``complete = False``, to ``out.partial.h5`` (:func:`partial_path`) and leaves an existing ``out.h5``
+    alone; :meth:`discard` removes the temporary file. The file format is that of :meth:`Results.write`.
+
+    Args:
+        path: The target file (checked by :func:`check_output` at once, before any sample exists).
+
+    Raises:
+        ResultsError: The path cannot be written.
+    """
+
+    CHUNK_ROWS = 1024
+    """Samples per HDF5 chunk (and per block when a Results is copied)."""
+    CHUNK_BYTES = 1 << 16
+    """Largest chunk [bytes]: a dataset of wide rows gets fewer rows per chunk."""
+    CACHE_BYTES = 1 << 17
+    """HDF5 chunk cache per dataset [bytes]: two chunks. h5py's default (1 MB per dataset) would hold about 100 MB
+    of dirty chunks for a run's hundred datasets: memory that grows with the run until the cache is full."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.given = Path(path)
+        target = check_output(self.given)
+        assert target is not None  # "-" is refused without stdout=True
+        self.target = target
+        self.rows = 0
+        self._tmp = _temporary_beside(self.target, self.given)
+        try:
+            self._h5: h5py.File | None = h5py.File(self._tmp, "w", rdcc_nbytes=self.CACHE_BYTES)
+        except OSError as exc:
+            self._tmp.unlink(missing_ok=True)
+            raise ResultsError(f"{self.given}: cannot write: {exc}") from None
+        self._h5.attrs[FORMAT_KEY] = FORMAT_VALUE
+        self._h5.attrs[FORMAT_VERSION_KEY] = FORMAT_VERSION
+        self._h5.attrs["complete"] = False  # until finish(): a file left by a killed process says what it is
+        self._datasets: dict[str, h5py.Dataset] = {}
+
+    @property
+    def partial(self) -> Path:
+        """Where :meth:`abandon` puts the samples (``out.partial.h5``)."""
+        return partial_path(self.target)
+
+    def append(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Append the next samples: one array per dataset, first axis the samples (the same names every time).
+
+        Args:
+            arrays: Samples by dataset path, ``time`` included; each of shape ``(k, ...)`` with one k.
+
+        Raises:
+            ResultsError: The names or the trailing shapes differ from the first call's.
+        """
+        assert self._h5 is not None, "append after finish/abandon/discard"
+        if not self._datasets:
+            for name, values in arrays.items():
+                shape = np.shape(values)[1:]
+                row_bytes = 8 * int(np.prod(shape, dtype=np.int64))
+                chunk = max(1, min(self.CHUNK_ROWS, self.CHUNK_BYTES // max(row_bytes, 1)))
+                self._datasets[name] = self._h5.create_dataset(
+                    name, shape=(0, *shape), maxshape=(None, *shape), chunks=(chunk, *shape), dtype=np.float64
+                )
+        if set(arrays) != set(self._datasets):
+            raise ResultsError(f"{self.given}: the samples appended name other datasets than the first ones")
+        count = len(arrays["time"])
+        stop = self.rows + count
+        for name, dataset in self._datasets.items():
+            dataset.resize(stop, axis=0)
+            dataset[self.rows : stop] = arrays[name]
+        self.rows = stop  # only now: an append cut short by a signal is trimmed away by finish/abandon
+
+    def finish(
+        self, attrs: Mapping[str, Any], dataset_attrs: Mapping[str, Mapping[str, Any]] | None = None
+    ) -> Path:
+        """Write the attributes and move the file onto the target (signals held until it is there).
+
+        Args:
+            attrs: Attributes of the run (see :class:`Results`).
+            dataset_attrs: Attributes per dataset path.
+
+        Returns:
+            The file written (symbolic links resolved).
+        """
+        with deferred_signals():
+            return self._close_into(self.target, attrs, dataset_attrs)
+
+    def abandon(
+        self, attrs: Mapping[str, Any], dataset_attrs: Mapping[str, Mapping[str, Any]] | None = None
+    ) -> Path:
+        """Keep the samples of a run that did not complete in ``out.partial.h5`` (attribute ``complete = False``).
+
+        Args:
+            attrs: Attributes of the run; ``complete`` is set to False.
+            dataset_attrs: Attributes per dataset path.
+
+        Returns:
+            The partial file written.
+        """
+        with deferred_signals():
+            return self._close_into(self.partial, {**attrs, "complete": False}, dataset_attrs)
+
+    def discard(self) -> None:
+        """Close and remove the temporary file (nothing is written)."""
+        if self._h5 is not None:
+            with contextlib.suppress(Exception):
+                self._h5.close()
+            self._h5 = None
+        self._tmp.unlink(missing_ok=True)
+
+    def _close_into(
+        self, destination: Path, attrs: Mapping[str, Any], dataset_attrs: Mapping[str, Mapping[str, Any]] | None
+    ) -> Path:
+        h5 = self._h5
+        assert h5 is not None, "the writer is closed"
+        try:
+            for dataset in self._datasets.values():
+                dataset.resize(self.rows, axis=0)
+            del h5.attrs["complete"]  # the placeholder; the run's own attributes say what it is
+            _write_attrs(h5.attrs, _normalize_attrs(attrs, str(self.given)))
+            for name, mapping in (dataset_attrs or {}).items():
+                if name in self._datasets:
+                    _write_attrs(self._datasets[name].attrs, _normalize_attrs(mapping, f"{self.given}: {name!r}"))
+            h5.close()
+            self._h5 = None
+            _commit(self._tmp, destination)
+        except BaseException as exc:
+            self.discard()
+            if isinstance(exc, OSError):
+                raise ResultsError(f"{destination}: cannot write: {exc.strerror or exc}") from exc
+            raise
+        return destination
 
 
 def _umask() -> int:
@@ -222,6 +477,10 @@ class Results:
     Every array has the sample as its first axis, with ``n = len(time)`` samples; ``time`` [s] has shape ``(n,)`` and
     increases strictly. Arrays are float64 copies, stored read-only, so a Results never changes after construction.
 
+    A Results is either in memory (built from arrays, or :meth:`read`) or backed by its file (:meth:`open`): then
+    only the shapes and attributes are in memory, and each ``results[name]`` reads that dataset from the file.
+    :meth:`write` and :meth:`to_csv` copy block by block in both cases, so their memory does not grow with the run.
+
     Args:
         arrays: Time series by dataset path; must contain ``time``. Anything ``numpy.asarray`` turns into a real array.
         attrs: Attributes of the run: str, int, float, bool, lists and (nested) dicts of those.
@@ -243,8 +502,7 @@ class Results:
         source: str | Path | None = None,
     ) -> None:
         self._source = str(source) if source is not None else "<results>"
-        if "time" not in arrays:
-            raise ResultsError(f"{self._source}: dataset 'time': missing (every Results needs a time axis)")
+        self._file: Path | None = None
         data: dict[str, np.ndarray] = {}
         for name, values in arrays.items():
             self._check_name(name)
@@ -252,31 +510,43 @@ class Results:
                 array = np.array(values, dtype=np.float64)
             except (TypeError, ValueError) as exc:
                 raise ResultsError(f"{where(self._source, f'dataset {name!r}')}: not a real array ({exc})") from exc
-            if array.ndim == 0:
-                raise ResultsError(f"{where(self._source, f'dataset {name!r}')}: a time series needs a sample axis")
             array.setflags(write=False)
             data[name] = array
-        time = data["time"]
-        if time.ndim != 1:
-            raise ResultsError(f"{where(self._source, 'dataset time', 'shape', time.shape)}: must be (n,)")
-        if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0.0):
-            raise ResultsError(f"{self._source}: dataset 'time': must be finite and strictly increasing")
-        n = time.shape[0]
-        for name, array in data.items():
-            if array.shape[0] != n:
+        if "time" in data:
+            _check_time(data["time"], self._source)
+        self._arrays: Mapping[str, np.ndarray] = MappingProxyType(data)
+        self._setup({name: array.shape for name, array in data.items()}, attrs, dataset_attrs)
+
+    def _setup(
+        self,
+        shapes: Mapping[str, tuple[int, ...]],
+        attrs: Mapping[str, Any] | None,
+        dataset_attrs: Mapping[str, Mapping[str, Any]] | None,
+    ) -> None:
+        """Check the shapes, names and attributes common to both kinds of Results and store them."""
+        if "time" not in shapes:
+            raise ResultsError(f"{self._source}: dataset 'time': missing (every Results needs a time axis)")
+        for name, shape in shapes.items():
+            if not shape:
+                raise ResultsError(f"{where(self._source, f'dataset {name!r}')}: a time series needs a sample axis")
+        if len(shapes["time"]) != 1:
+            raise ResultsError(f"{where(self._source, 'dataset time', 'shape', shapes['time'])}: must be (n,)")
+        n = shapes["time"][0]
+        for name, shape in shapes.items():
+            if shape[0] != n:
                 raise ResultsError(
-                    f"{where(self._source, f'dataset {name!r}', 'shape', array.shape)}: first axis must be the "
+                    f"{where(self._source, f'dataset {name!r}', 'shape', shape)}: first axis must be the "
                     f"{n} samples of time"
                 )
-        groups = {name[:i] for name in data for i, char in enumerate(name) if char == "/"}
-        conflicts = sorted(groups.intersection(data))
+        groups = {name[:i] for name in shapes for i, char in enumerate(name) if char == "/"}
+        conflicts = sorted(groups.intersection(shapes))
         if conflicts:
             raise ResultsError(f"{self._source}: dataset {conflicts[0]!r}: is also a group of other datasets")
-        self._arrays: Mapping[str, np.ndarray] = MappingProxyType(data)
+        self._shapes: Mapping[str, tuple[int, ...]] = MappingProxyType(dict(shapes))
         self._attrs: Mapping[str, Any] = MappingProxyType(_normalize_attrs(attrs, self._source))
         per_dataset: dict[str, Mapping[str, Any]] = {}
         for name, mapping in (dataset_attrs or {}).items():
-            if name not in data:
+            if name not in shapes:
                 raise ResultsError(f"{where(self._source, f'dataset {name!r}')}: has attributes but no data")
             per_dataset[name] = MappingProxyType(_normalize_attrs(mapping, f"{self._source}: dataset {name!r}"))
         self._dataset_attrs: Mapping[str, Mapping[str, Any]] = MappingProxyType(per_dataset)
@@ -292,28 +562,51 @@ class Results:
         hint = f"; close names: {', '.join(close)}" if close else ""
         return ResultsError(f"{where(self._source, f'dataset {name!r}')}: not in the results{hint}")
 
+    def _rows(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Samples start..stop of a dataset (from memory, or read from the file)."""
+        if self._file is None:
+            return self._arrays[name][start:stop]
+        with h5py.File(self._file, "r") as h5:
+            array = np.asarray(h5[name][start:stop], dtype=np.float64)
+        array.setflags(write=False)
+        return array
+
     def __getitem__(self, name: str) -> np.ndarray:
         """The time series ``name``, shape ``(n, ...)`` (read-only)."""
-        try:
-            return self._arrays[name]
-        except KeyError:
-            raise self._missing(name) from None
+        if name not in self._shapes:
+            raise self._missing(name)
+        return self._rows(name, 0, self._shapes[name][0])
 
     def __contains__(self, name: object) -> bool:
         """Whether a dataset of that name exists."""
-        return name in self._arrays
+        return name in self._shapes
 
     def __repr__(self) -> str:
-        return f"Results({self._source!r}, {len(self.time)} samples, {len(self._arrays)} datasets)"
+        return f"Results({self._source!r}, {len(self)} samples, {len(self._shapes)} datasets)"
+
+    def __len__(self) -> int:
+        """The number of samples n."""
+        return self._shapes["time"][0]
 
     @property
     def source(self) -> str:
         """The file the results were read from, or ``<results>``."""
         return self._source
 
+    @property
+    def backed_by_file(self) -> bool:
+        """Whether the arrays are read from the file on each access (:meth:`open`) instead of held in memory."""
+        return self._file is not None
+
     def names(self) -> list[str]:
         """All dataset paths, sorted."""
-        return sorted(self._arrays)
+        return sorted(self._shapes)
+
+    def shape(self, name: str) -> tuple[int, ...]:
+        """The shape ``(n, ...)`` of a dataset, without reading it."""
+        if name not in self._shapes:
+            raise self._missing(name)
+        return self._shapes[name]
 
     def group(self, prefix: str) -> list[str]:
         """The immediate children of a group, in natural order (``j2`` before ``j10``).
@@ -326,13 +619,13 @@ class Results:
             ``["j1", "j2", ...]``; empty if there is no such group.
         """
         start = prefix.strip("/") + "/" if prefix.strip("/") else ""
-        children = {name[len(start) :].split("/", 1)[0] for name in self._arrays if name.startswith(start)}
+        children = {name[len(start) :].split("/", 1)[0] for name in self._shapes if name.startswith(start)}
         return sorted(children, key=_natural_key)
 
     @property
     def time(self) -> np.ndarray:
         """Sample times [s], shape ``(n,)``."""
-        return self._arrays["time"]
+        return self["time"]
 
     @property
     def attrs(self) -> Mapping[str, Any]:
@@ -345,30 +638,53 @@ class Results:
         Raises:
             ResultsError: There is no dataset ``name``.
         """
-        if name not in self._arrays:
+        if name not in self._shapes:
             raise self._missing(name)
         return self._dataset_attrs.get(name, MappingProxyType({}))
 
     def truncated(self, n: int) -> Results:
-        """The first ``n`` samples of every time series (for interrupted runs), with the same attributes.
+        """The first ``n`` samples of every time series (for interrupted runs), with the same attributes, in memory.
 
         Raises:
             ResultsError: ``n`` is not in ``0 .. len(time)``.
         """
-        if not 0 <= n <= len(self.time):
-            raise ResultsError(f"{where(self._source, 'truncated', 'n', n)}: must be in 0..{len(self.time)}")
+        if not 0 <= n <= len(self):
+            raise ResultsError(f"{where(self._source, 'truncated', 'n', n)}: must be in 0..{len(self)}")
         return Results(
-            {name: array[:n] for name, array in self._arrays.items()},
+            {name: self._rows(name, 0, n) for name in self._shapes},
             self._attrs,
             self._dataset_attrs,
             source=self._source,
         )
 
-    def write(self, path: str | Path) -> Path:
-        """Write the results to an HDF5 file, atomically (see :func:`atomic_output` and the module docstring).
+    def blocks(self, names: Sequence[str] | None = None, rows: int = ResultsWriter.CHUNK_ROWS) -> Iterator[
+        dict[str, np.ndarray]
+    ]:
+        """The samples in consecutive blocks of ``rows`` (at least one block, empty if there are no samples).
 
         Args:
-            path: The target file; its directory must exist.
+            names: Datasets to include (default: all).
+            rows: Samples per block.
+
+        Yields:
+            Dicts of dataset path -> array of shape ``(k, ...)``, k <= rows.
+        """
+        chosen = self.names() if names is None else list(names)
+        n = len(self)
+        if self._file is None:
+            for start in range(0, max(n, 1), rows):
+                yield {name: self._arrays[name][start : start + rows] for name in chosen}
+            return
+        with h5py.File(self._file, "r") as h5:
+            for start in range(0, max(n, 1), rows):
+                yield {name: np.asarray(h5[name][start : start + rows], dtype=np.float64) for name in chosen}
+
+    def write(self, path: str | Path) -> Path:
+        """Write the results to an HDF5 file, atomically (see :class:`ResultsWriter` and the module docstring).
+
+        Args:
+            path: The target file; its directory must exist. A symbolic link is followed; an existing file keeps
+                its permissions; a directory, FIFO or device is refused.
 
         Returns:
             The path written.
@@ -376,19 +692,19 @@ class Results:
         Raises:
             ResultsError: The file cannot be written.
         """
-        target = Path(path)
-        with atomic_output(target) as tmp, h5py.File(tmp, "w") as h5:
-            h5.attrs[FORMAT_KEY] = FORMAT_VALUE
-            h5.attrs[FORMAT_VERSION_KEY] = FORMAT_VERSION
-            _write_attrs(h5.attrs, self._attrs)
-            for name in self.names():
-                dataset = h5.create_dataset(name, data=self._arrays[name], dtype=np.float64)
-                _write_attrs(dataset.attrs, self._dataset_attrs.get(name, {}))
-        return target
+        writer = ResultsWriter(path)
+        try:
+            for block in self.blocks():
+                writer.append(block)
+        except BaseException:
+            writer.discard()
+            raise
+        writer.finish(self._attrs, self._dataset_attrs)
+        return Path(path)
 
     @classmethod
     def read(cls, path: str | Path) -> Results:
-        """Read a results file written by :meth:`write`.
+        """Read a results file written by :meth:`write` into memory.
 
         Args:
             path: The HDF5 file.
@@ -400,86 +716,167 @@ class Results:
             ResultsError: The file is missing, unreadable, not HDF5, not a crane-pin results file, or inconsistent.
         """
         file = Path(path)
-        if not file.is_file():
-            raise ResultsError(f"{file}: cannot read: no such file")
-        if not h5py.is_hdf5(file):
-            raise ResultsError(f"{file}: not a crane-pin results file: not an HDF5 file")
         arrays: dict[str, np.ndarray] = {}
-        dataset_attrs: dict[str, dict[str, Any]] = {}
-        try:
-            with h5py.File(file, "r") as h5:
-                if _read_value(h5.attrs.get(FORMAT_KEY)) != FORMAT_VALUE:
-                    raise ResultsError(f"{file}: not a crane-pin results file: no attribute {FORMAT_KEY}='results'")
-                version = _read_value(h5.attrs.get(FORMAT_VERSION_KEY))
-                if version != FORMAT_VERSION:
-                    raise ResultsError(f"{where(file, 'root', FORMAT_VERSION_KEY, version)}: this reader knows 1")
-                attrs = _read_attrs(h5.attrs, skip=_RESERVED_KEYS)
 
-                def visit(name: str, item: object) -> None:
-                    if isinstance(item, h5py.Dataset):
-                        if item.dtype.kind not in "fiub":
-                            location = where(file, f"dataset {name!r}", "dtype", str(item.dtype))
-                            raise ResultsError(f"{location}: not a real array")
-                        arrays[name] = np.asarray(item[()], dtype=np.float64)
-                        if item.attrs:
-                            dataset_attrs[name] = _read_attrs(item.attrs)
+        def load(h5: h5py.File, name: str) -> None:
+            arrays[name] = np.asarray(h5[name][()], dtype=np.float64)
 
-                h5.visititems(visit)
-        except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise ResultsError(f"{file}: not a crane-pin results file: {message}") from exc
+        attrs, dataset_attrs, _ = _scan(file, load)
         return cls(arrays, attrs, dataset_attrs, source=file)
+
+    @classmethod
+    def open(cls, path: str | Path) -> Results:
+        """Open a results file without loading its arrays: each ``results[name]`` reads that dataset from the file.
+
+        For runs too long for memory (see ``simulate(..., output=...)``). ``time`` is checked block by block.
+
+        Args:
+            path: The HDF5 file.
+
+        Returns:
+            The file-backed results (:attr:`backed_by_file`), with ``source`` set to ``path``.
+
+        Raises:
+            ResultsError: As for :meth:`read`.
+        """
+        file = Path(path)
+        attrs, dataset_attrs, shapes = _scan(file, None)
+        results = cls.__new__(cls)
+        results._source = str(file)
+        results._file = Path(os.path.realpath(file))
+        results._arrays = MappingProxyType({})
+        results._setup(shapes, attrs, dataset_attrs)
+        last = -math.inf
+        for block in results.blocks(["time"], rows=1 << 16):
+            time = block["time"]
+            _check_time(np.concatenate(([last], time)) if math.isfinite(last) else time, results._source)
+            last = float(time[-1]) if len(time) else last
+        return results
 
     def csv_columns(self, names: Sequence[str] | None = None) -> tuple[list[str], list[str]]:
         """The datasets and the column names :meth:`to_csv` writes.
+
+        A column is named by its dataset and, for arrays, by the component: the dataset attribute ``columns`` (one
+        label per component, e.g. the joint names of ``q``) gives ``q/j2``; without it the index, ``q[0]`` or
+        ``name[i,j]``. The dataset attribute ``units`` (one string, or one per component) is appended in brackets:
+        ``q/j2 [rad]``, ``time [s]``.
 
         Args:
             names: Datasets to export; ``None`` for every time series. ``time`` always comes first, once.
 
         Returns:
-            ``(datasets, columns)``: the dataset paths in column order, and one column name per scalar component:
-            ``time``, ``q[0]``, ``joints/j4/reaction[2]``; arrays of more axes get ``name[i,j]``.
+            ``(datasets, columns)``: the dataset paths in column order, and one column name per scalar component.
 
         Raises:
             ResultsError: A name is not in the results.
         """
         chosen = self.names() if names is None else list(names)
         for name in chosen:
-            if name not in self._arrays:
+            if name not in self._shapes:
                 raise self._missing(name)
         datasets = ["time"] + [name for name in dict.fromkeys(chosen) if name != "time"]
         columns: list[str] = []
         for name in datasets:
-            shape = self._arrays[name].shape[1:]
+            shape = self._shapes[name][1:]
+            count = int(np.prod(shape, dtype=np.int64))
+            meta = self._dataset_attrs.get(name, {})
+            labels = meta.get("columns")
             if not shape:
-                columns.append(name)
+                parts = [name]
+            elif isinstance(labels, list) and len(labels) == count:
+                parts = [f"{name}/{label}" for label in labels]
             else:
-                columns.extend(f"{name}[{','.join(map(str, index))}]" for index in np.ndindex(*shape))
+                parts = [f"{name}[{','.join(map(str, index))}]" for index in np.ndindex(*shape)]
+            units = meta.get("units")
+            if isinstance(units, str) and units:
+                parts = [f"{part} [{units}]" for part in parts]
+            elif isinstance(units, list) and len(units) == len(parts):
+                parts = [f"{part} [{unit}]" if unit else part for part, unit in zip(parts, units, strict=True)]
+            columns.extend(parts)
         return datasets, columns
 
-    def to_csv(self, path: str | Path, names: Sequence[str] | None = None) -> Path:
-        """Export time series to CSV, atomically: one header row, one row per sample, lossless (``%.17g``).
+    def to_csv(self, path: str | Path, names: Sequence[str] | None = None) -> Path | None:
+        """Export time series to CSV: one header row, one row per sample, lossless (``%.17g``), block by block.
 
         Args:
-            path: The CSV file to write.
+            path: The CSV file to write, atomically (:func:`atomic_output`); ``-`` for standard output.
             names: Datasets to export (see :meth:`csv_columns`); ``None`` for every time series.
 
         Returns:
-            The path written.
+            The path written, or None for standard output.
 
         Raises:
             ResultsError: A name is not in the results, or the file cannot be written.
         """
         datasets, columns = self.csv_columns(names)
-        n = len(self.time)
-        table = np.column_stack([self._arrays[name].reshape(n, -1) for name in datasets])
-        target = Path(path)
-        with atomic_output(target) as tmp, open(tmp, "w", newline="", encoding="utf-8") as stream:
-            csv.writer(stream, lineterminator="\n").writerow(columns)
-            np.savetxt(stream, table, fmt="%.17g", delimiter=",")
-        return target
+        if check_output(path, stdout=True) is None:
+            try:
+                self._write_csv(sys.stdout, datasets, columns)
+                sys.stdout.flush()
+            except BrokenPipeError:  # the reader stopped early (| head): not an error; silence the final flush
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return None
+        with atomic_output(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as stream:
+            self._write_csv(stream, datasets, columns)
+        return Path(path)
+
+    def _write_csv(self, stream: Any, datasets: list[str], columns: list[str]) -> None:
+        csv.writer(stream, lineterminator="\n").writerow(columns)
+        for block in self.blocks(datasets):
+            k = len(block["time"])
+            if k:
+                np.savetxt(stream, np.column_stack([block[name].reshape(k, -1) for name in datasets]),
+                           fmt="%.17g", delimiter=",")
 
     def sample_rate(self) -> float:
         """The mean sample rate ``(n - 1) / (t[-1] - t[0])`` [Hz]; NaN with fewer than two samples."""
-        time = self.time
-        return (len(time) - 1) / float(time[-1] - time[0]) if len(time) > 1 else math.nan
+        n = len(self)
+        if n < 2:
+            return math.nan
+        first, last = self._rows("time", 0, 1)[0], self._rows("time", n - 1, n)[0]
+        return (n - 1) / float(last - first)
+
+
+def _check_time(time: np.ndarray, source: str) -> None:
+    """``time`` is 1-D, finite and strictly increasing."""
+    if time.ndim != 1:
+        raise ResultsError(f"{where(source, 'dataset time', 'shape', time.shape)}: must be (n,)")
+    if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0.0):
+        raise ResultsError(f"{source}: dataset 'time': must be finite and strictly increasing")
+
+
+def _scan(
+    file: Path, load: Any
+) -> tuple[dict[str, Any], dict[str, dict[str, Any]], dict[str, tuple[int, ...]]]:
+    """Check a results file and collect its attributes and dataset shapes; ``load(h5, name)`` per dataset if given."""
+    if not file.is_file():
+        raise ResultsError(f"{file}: cannot read: no such file")
+    if not h5py.is_hdf5(file):
+        raise ResultsError(f"{file}: not a crane-pin results file: not an HDF5 file")
+    dataset_attrs: dict[str, dict[str, Any]] = {}
+    shapes: dict[str, tuple[int, ...]] = {}
+    try:
+        with h5py.File(file, "r") as h5:
+            if _read_value(h5.attrs.get(FORMAT_KEY)) != FORMAT_VALUE:
+                raise ResultsError(f"{file}: not a crane-pin results file: no attribute {FORMAT_KEY}='results'")
+            version = _read_value(h5.attrs.get(FORMAT_VERSION_KEY))
+            if version != FORMAT_VERSION:
+                raise ResultsError(f"{where(file, 'root', FORMAT_VERSION_KEY, version)}: this reader knows 1")
+            attrs = _read_attrs(h5.attrs, skip=_RESERVED_KEYS)
+
+            def visit(name: str, item: object) -> None:
+                if isinstance(item, h5py.Dataset):
+                    if item.dtype.kind not in "fiub":
+                        location = where(file, f"dataset {name!r}", "dtype", str(item.dtype))
+                        raise ResultsError(f"{location}: not a real array")
+                    shapes[name] = tuple(item.shape)
+                    if load is not None:
+                        load(h5, name)
+                    if item.attrs:
+                        dataset_attrs[name] = _read_attrs(item.attrs)
+
+            h5.visititems(visit)
+    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ResultsError(f"{file}: not a crane-pin results file: {message}") from exc
+    return attrs, dataset_attrs, shapes

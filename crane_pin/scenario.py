@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +53,7 @@ from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
 from crane_pin.resources import models_dir
+from crane_pin.validation import inertia_problem
 
 __all__ = [
     "Scenario",
@@ -68,12 +70,18 @@ __all__ = [
     "box_inertia",
     "sphere_inertia",
     "DRIVE_KINDS",
+    "DEFAULT_COMFORT_POINT",
+    "DEFAULT_PAYLOAD_BODY",
     "INITIAL_MODES",
     "LOAD_MODELS",
     "SOLVER_METHODS",
     "FRICTION_LOOPS",
 ]
 
+DEFAULT_COMFORT_POINT = "seat"
+"""The <crane:point> evaluated after ISO 2631-1 unless ``[outputs] comfort_point`` names another."""
+DEFAULT_PAYLOAD_BODY = "trunk"
+"""The link of the payload figure (seed 001's trunk c7) unless ``[outputs] payload_body`` names another."""
 DRIVE_KINDS = ("prescribed", "flexible", "force")
 INITIAL_MODES = ("equilibrium", "explicit")
 LOAD_MODELS = ("point", "rigid", "none")
@@ -237,6 +245,10 @@ class Scenario:
         payload: The payload, or None.
         load: The rope load, or None.
         outputs_points: Names of the <crane:point>s to write, or None for all points of the model.
+        comfort_point: ``[outputs] comfort_point``: the <crane:point> whose acceleration is evaluated after ISO
+            2631-1 (the operator's seat), or None for the default ``"seat"`` (used if the model has it).
+        payload_body: ``[outputs] payload_body``: the link whose centre of mass the payload figure plots, or None for
+            the default ``"trunk"`` (used if the model has it).
         solver: Solver settings.
         text: The effective scenario as TOML (see the module docstring).
         overrides: The ``key=value`` overrides applied, in order.
@@ -255,6 +267,8 @@ class Scenario:
     payload: PayloadSpec | None = None
     load: LoadSpec | None = None
     outputs_points: tuple[str, ...] | None = None
+    comfort_point: str | None = None
+    payload_body: str | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
@@ -327,19 +341,6 @@ def _inertia_matrix(inertia: Sequence[float]) -> np.ndarray:
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
-def _inertia_problem(inertia: Sequence[float]) -> str | None:
-    """Why an inertia is not that of a body (None if it is): principal moments > 0 and I_a <= I_b + I_c."""
-    moments = np.linalg.eigvalsh(_inertia_matrix(inertia))  # ascending
-    if not moments[0] > 0.0:
-        return f"not positive definite (principal moments {', '.join(f'{m:.6g}' for m in moments)})"
-    if moments[2] > (moments[0] + moments[1]) * (1.0 + 1e-12):
-        return (
-            f"violates the triangle inequality I3 <= I1 + I2 of the principal moments "
-            f"({', '.join(f'{m:.6g}' for m in moments)})"
-        )
-    return None
-
-
 # ---------------------------------------------------------------------------------------------------------- schema
 class _Names:
     """Schema of a table whose keys are model names (joints): every value follows ``child`` (None = a value)."""
@@ -376,7 +377,7 @@ _SCHEMA: dict[str, Any] = {
         "sling_ea": None,
         "hook_mass": None,
     },
-    "outputs": {"points": None},
+    "outputs": {"points": None, "comfort_point": None, "payload_body": None},
     "solver": {
         "method": None,
         "rtol": None,
@@ -428,14 +429,28 @@ _REQUIRED: Any = object()
 class _Section:
     """A table of the scenario being validated, with typed getters whose errors name file, section and key."""
 
-    def __init__(self, data: Mapping[str, Any], label: str, path: tuple[str, ...]) -> None:
+    def __init__(
+        self, data: Mapping[str, Any], label: str, path: tuple[str, ...],
+        overridden: Mapping[tuple[str, ...], str] | None = None,
+    ) -> None:
+        self.overridden = overridden or {}
+        self.file = label
         self.data = data
-        self.label = label
         self.path = path
+        self.label = self.label_of(())
+
+    def label_of(self, key: tuple[str, ...] | str) -> str:
+        """Who wrote a key of this table: ``--set a.b=v (scenario file)`` if an override did, else the file."""
+        full = (*self.path, *((key,) if isinstance(key, str) else key))
+        for depth in range(len(full), 0, -1):
+            override = self.overridden.get(full[:depth])
+            if override is not None:
+                return f"--set {override} (scenario {self.file})"
+        return self.file
 
     def where(self, key: str) -> str:
-        """``file: [section] key=value`` for the key's present value."""
-        return f"{_head(self.label, self.path)}{key}={_show(self.data[key])}"
+        """``file: [section] key=value`` for the key's present value (``--set ...`` if an override gave it)."""
+        return f"{_head(self.label_of(key), self.path)}{key}={_show(self.data[key])}"
 
     def fail(self, key: str, problem: str) -> NoReturn:
         """Raise the one-line error for a present key."""
@@ -504,7 +519,7 @@ class _Section:
         value = self.data[key]
         if not isinstance(value, Mapping):
             self.fail(key, "must be a table")
-        return _Section(value, self.label, (*self.path, key))
+        return _Section(value, self.file, (*self.path, key), self.overridden)
 
     def names(self, key: str) -> Mapping[str, float]:
         """A table {joint name: finite float} (empty if absent), read-only."""
@@ -530,7 +545,8 @@ def _drive(joint: str, section: _Section, base_dir: Path) -> DriveSpec:
     kind = section.string("kind", choices=DRIVE_KINDS)
     raw_profile = section.data.get("profile", [{"type": "hold"}])
     segments = parse_segments(
-        raw_profile, source=section.label, element=f"[{'.'.join(section.path)}] profile", base_dir=base_dir
+        raw_profile, source=section.label_of("profile"), element=f"[{'.'.join(section.path)}] profile",
+        base_dir=base_dir,
     )
     if kind == "flexible":
         stiffness = section.number("stiffness", minimum=0.0, exclusive=True)
@@ -560,7 +576,9 @@ def _ropes(top: _Section, base_dir: Path) -> Mapping[str, tuple[Segment, ...]]:
 
     def profile(name: str, table: _Section) -> tuple[Segment, ...]:
         raw = table.data.get("profile", [{"type": "hold"}])
-        return parse_segments(raw, source=table.label, element=f"[ropes.{name}] profile", base_dir=base_dir)
+        return parse_segments(
+            raw, source=table.label_of("profile"), element=f"[ropes.{name}] profile", base_dir=base_dir
+        )
 
     return _named_tables(top, "ropes", profile)
 
@@ -580,15 +598,26 @@ def _shape_inertia(section: _Section, mass: float, shapes: Sequence[str]) -> tup
     kind = present[0]
     if kind == "box":
         size = section.vector("box", 3, minimum=0.0)
-        return box_inertia(mass, size), size
+        return _finite_inertia(section, "box", lambda: box_inertia(mass, size)), size
     solid = section.table(kind)
     assert solid is not None  # the key is present
     radius = solid.number("radius", minimum=0.0)
     if kind == "sphere":
-        return sphere_inertia(mass, radius), None
+        return _finite_inertia(section, kind, lambda: sphere_inertia(mass, radius)), None
     length = solid.number("length", minimum=0.0)
     axis = solid.string("axis", choices=_AXES)
-    return cylinder_inertia(mass, radius, length, axis), None
+    return _finite_inertia(section, kind, lambda: cylinder_inertia(mass, radius, length, axis)), None
+
+
+def _finite_inertia(section: _Section, key: str, inertia: Callable[[], Inertia]) -> Inertia:
+    """A solid's inertia, refused when the size makes it overflow (m L^2 beyond the largest float)."""
+    try:
+        values = inertia()
+    except OverflowError:
+        values = (math.inf,) * 6
+    if not all(math.isfinite(v) for v in values):
+        section.fail(key, "too large: the inertia of this solid is not a finite number [kg m^2]")
+    return values
 
 
 def _payload(top: _Section) -> PayloadSpec | None:
@@ -605,7 +634,7 @@ def _payload(top: _Section) -> PayloadSpec | None:
         inertia, _ = _shape_inertia(shape, mass, ("cylinder", "box", "sphere"))
     elif "inertia" in section.data:
         inertia = section.vector("inertia", 6)
-        problem = _inertia_problem(inertia)
+        problem = inertia_problem(inertia)
         if problem is not None:
             section.fail("inertia", problem)
     else:
@@ -645,10 +674,18 @@ def _load(top: _Section) -> LoadSpec | None:
 def _given_inertia(section: _Section) -> Inertia:
     """The section's ``inertia = [ixx, iyy, izz, ixy, ixz, iyz]`` [kg m^2], checked to be that of a body."""
     inertia: Inertia = section.vector("inertia", 6)
-    problem = _inertia_problem(inertia)
+    problem = inertia_problem(inertia)
     if problem is not None:
         section.fail("inertia", problem)
     return inertia
+
+
+def _output_names(top: _Section) -> tuple[str | None, str | None]:
+    """[outputs] comfort_point and payload_body (None where not given: the defaults, if the model has them)."""
+    section = top.table("outputs")
+    if section is None:
+        return None, None
+    return section.string("comfort_point", None), section.string("payload_body", None)
 
 
 def _outputs(top: _Section) -> tuple[str, ...] | None:
@@ -681,8 +718,9 @@ def _solver(top: _Section) -> SolverSpec:
 def _build(
     data: dict[str, Any], *, label: str, base_dir: Path, name: str, path: Path | None, overrides: tuple[str, ...]
 ) -> Scenario:
-    """Validate the effective scenario table and build the Scenario."""
-    top = _Section(data, label, ())
+    """Validate the effective scenario table and build the Scenario (errors in overridden keys name the --set)."""
+    overridden = {tuple(o.partition("=")[0].strip().split(".")): o for o in overrides}
+    top = _Section(data, label, (), overridden)
     model = Path(top.string("model"))
     if not model.is_file():
         top.fail("model", f"model file not found: {model}")
@@ -701,6 +739,8 @@ def _build(
         payload=_payload(top),
         load=_load(top),
         outputs_points=_outputs(top),
+        comfort_point=_output_names(top)[0],
+        payload_body=_output_names(top)[1],
         solver=_solver(top),
         text=tomli_w.dumps(data),
         overrides=overrides,
@@ -790,7 +830,7 @@ def _apply_override(data: dict[str, Any], override: str, label: str) -> None:
     """Apply one ``a.b.c=value`` override to the effective table, in place (the key path is checked first)."""
     key, sep, raw_value = override.partition("=")
     key = key.strip()
-    here = f"{label}: --set {override}"
+    here = f"--set {override} (scenario {label})"
     parts = key.split(".")
     if not sep or not all(parts):
         raise ScenarioError(f"{here}: expected key=value with a dotted key such as solver.method=rk4")

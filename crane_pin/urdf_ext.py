@@ -25,6 +25,7 @@ from types import MappingProxyType
 from typing import Any
 
 from crane_pin.errors import ModelError, where
+from crane_pin.validation import inertia_problem
 
 __all__ = [
     "CRANE_NS",
@@ -40,6 +41,7 @@ __all__ = [
     "PointSpec",
     "RopeSpec",
     "LoopSpec",
+    "DriveLimitSpec",
     "JournalSpec",
     "GuideSpec",
     "NormalSpec",
@@ -138,6 +140,9 @@ class BaseSpec:
     floating: bool
 
 
+SUPPORT_MU = 0.6  # [-] pad or tire on the ground (steel pad on timber mats and rubber on asphalt: 0.5-0.8)
+
+
 @dataclass(frozen=True)
 class SupportSpec:
     """``<crane:support>``: a 3D linear spring-damper along the world axes (PHYSICS.md section 2).
@@ -151,6 +156,8 @@ class SupportSpec:
         stiffness: ``(kx, ky, kz)`` [N/m], each >= 0.
         damping: ``(cx, cy, cz)`` [N s/m], each >= 0.
         unilateral: True for a tire or pad that transmits no tension (lift-off).
+        mu: Friction coefficient of a unilateral pad or tire on the ground [-] >= 0 (the tangential force is
+            bounded by mu f_n); default SUPPORT_MU.
     """
 
     name: str
@@ -159,6 +166,7 @@ class SupportSpec:
     stiffness: Vec3
     damping: Vec3
     unilateral: bool
+    mu: float = 0.6
 
 
 @dataclass(frozen=True)
@@ -248,6 +256,25 @@ class LoopSpec:
     link_b: str
     xyz_b: Vec3
     axis: Vec3 | None
+
+
+@dataclass(frozen=True)
+class DriveLimitSpec:
+    """``<crane:drive joint="j2" max_load="2.2e5" min_load="-1.5e5"/>``: the capacity of the drive of one joint.
+
+    What the actuator can deliver (a cylinder's push at full pressure on the piston, its pull on the annulus; a
+    slewing gear's torque): the load charts (:mod:`crane_pin.charts`) rate the payload so that every drive load stays
+    in ``[min_load, max_load]``.
+
+    Attributes:
+        joint: The revolute or prismatic joint the drive moves.
+        max_load: The largest load the drive delivers [N or N m], > 0.
+        min_load: The most negative load [N or N m], < max_load; default ``-max_load``.
+    """
+
+    joint: str
+    max_load: float
+    min_load: float
 
 
 @dataclass(frozen=True)
@@ -366,6 +393,7 @@ class CraneTags:
     ropes: tuple[RopeSpec, ...]
     loops: tuple[LoopSpec, ...]
     frictions: tuple[FrictionSpec, ...]
+    drives: tuple[DriveLimitSpec, ...] = ()
 
     @property
     def friction_sets(self) -> tuple[str, ...]:
@@ -565,6 +593,10 @@ def _parse_link(source: str, element: ET.Element) -> LinkInfo:
         tag = _Tag(source, inertia_el, label + "<inertia>", required=keys, optional=None)
         ixx, iyy, izz, ixy, ixz, iyz = (tag.number(k) for k in keys)
         inertia = (ixx, iyy, izz, ixy, ixz, iyz)
+        problem = None if not any(inertia) else inertia_problem(inertia)  # all zero: a point mass (or massless)
+        if problem is not None:
+            shown = " ".join(f"{k}={v:g}" for k, v in zip(keys, inertia, strict=True))
+            raise ModelError(f"{where(source, label + '<inertia>')} {shown}: {problem}")
     return LinkInfo(name, mass, com, com_rpy, inertia)
 
 
@@ -675,7 +707,7 @@ def _parse_base(ctx: _Context, el: ET.Element) -> BaseSpec:
 
 def _parse_support(ctx: _Context, el: ET.Element) -> SupportSpec:
     tag = _Tag(ctx.source, el, _label("crane:support", el, "name"), ("name", "link", "xyz", "stiffness"),
-               ("damping", "unilateral"))
+               ("damping", "unilateral", "mu"))
     return SupportSpec(
         name=tag.text("name"),
         link=ctx.link(tag, "link"),
@@ -683,6 +715,7 @@ def _parse_support(ctx: _Context, el: ET.Element) -> SupportSpec:
         stiffness=tag.vec3("stiffness", minimum=0.0),
         damping=tag.vec3("damping", _ZERO3, minimum=0.0),
         unilateral=tag.flag("unilateral", False),
+        mu=tag.number("mu", SUPPORT_MU, minimum=0.0),
     )
 
 
@@ -733,6 +766,20 @@ def _parse_loop(ctx: _Context, el: ET.Element) -> LoopSpec:
         raise ModelError(f"{where(ctx.source, tag.label)}: missing required attribute 'axis' (type {kind})")
     axis = tag.unit_vec3("axis") if tag.has("axis") else None
     return LoopSpec(tag.text("name"), kind, link_a, tag.vec3("xyz_a"), link_b, tag.vec3("xyz_b"), axis)
+
+
+def _parse_drive(ctx: _Context, el: ET.Element) -> DriveLimitSpec:
+    tag = _Tag(ctx.source, el, _label("crane:drive", el, "joint"), ("joint", "max_load"), ("min_load",))
+    joint = ctx.joints.get(tag.text("joint"))
+    if joint is None:
+        raise tag.error("joint", tag.text("joint"), "no such joint in the URDF")
+    if joint.type not in ("revolute", "continuous", "prismatic"):
+        raise tag.error("joint", joint.name, f"is a {joint.type} joint: a drive needs a revolute or prismatic joint")
+    max_load = tag.number("max_load", minimum=0.0, strict=True)
+    min_load = tag.number("min_load", -max_load)
+    if not min_load < max_load:
+        raise tag.error("min_load", tag.text("min_load"), f"must be < max_load={max_load:g}")
+    return DriveLimitSpec(joint.name, max_load, min_load)
 
 
 _JOURNAL_KEYS = ("a", "a_A", "a_B", "d_A", "d_B", "d_C")
@@ -857,6 +904,7 @@ _READERS: dict[str, Callable[[_Context, ET.Element], Any]] = {
     "rope": _parse_rope,
     "loop": _parse_loop,
     "friction": _parse_friction,
+    "drive": _parse_drive,
 }
 
 
@@ -883,7 +931,7 @@ def _parse_tags(ctx: _Context, robot: ET.Element) -> CraneTags:
         if reader is None:
             raise ModelError(f"{where(ctx.source, '<crane:' + kind + '>')}: unknown crane tag (known: {known})")
         spec = reader(ctx, el)
-        key = "joint" if kind == "friction" else "name"
+        key = "joint" if kind in ("friction", "drive") else "name"
         name = el.attrib[key]
         if name in names[kind]:
             raise ModelError(f"{where(ctx.source, _label('crane:' + kind, el, key))}: duplicate {kind} {key}")
@@ -906,6 +954,7 @@ def _parse_tags(ctx: _Context, robot: ET.Element) -> CraneTags:
         ropes=tuple(found["rope"]),
         loops=tuple(found["loop"]),
         frictions=tuple(frictions),
+        drives=tuple(found["drive"]),
     )
 
 

@@ -242,10 +242,16 @@ def test_ctrl_c_keeps_what_was_computed(pendulum_scenario: Scenario) -> None:
         np.testing.assert_array_equal(partial[name], full[name][:n], err_msg=name)
 
 
-def test_ctrl_c_on_the_command_line_writes_the_partial_file(
+def test_ctrl_c_on_the_command_line_keeps_the_good_file_and_writes_the_partial_one(
     pendulum_scenario: Scenario, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Through ``crane-pin simulate``: exit code 130, one line on stderr, the samples so far in the file."""
+    """Through ``crane-pin simulate``: exit code 130, one line on stderr naming ``out.partial.h5``, the samples so far
+    in that file (complete = False), and the complete ``out.h5`` of an earlier run untouched, byte for byte."""
+    out = tmp_path / "out.h5"
+    assert pendulum_scenario.path is not None
+    code, _, _ = _run(["simulate", str(pendulum_scenario.path), "--no-progress", "-o", str(out)], capsys)
+    assert code == 0
+    good = out.read_bytes()
     real = simulate_module.simulate
     ctrl_c = _CtrlC()
 
@@ -254,13 +260,118 @@ def test_ctrl_c_on_the_command_line_writes_the_partial_file(
         return real(scenario, **options)
 
     monkeypatch.setattr(simulate_module, "simulate", interrupted)
-    out = tmp_path / "partial.h5"
-    assert pendulum_scenario.path is not None
     code, _, err = _run(["simulate", str(pendulum_scenario.path), "--no-progress", "-o", str(out)], capsys)
     assert code == 130
-    assert len(err.splitlines()) == 1 and "interrupted" in err and str(out) in err
+    partial_file = tmp_path / "out.partial.h5"
+    assert len(err.splitlines()) == 1 and "interrupted" in err and str(partial_file) in err
+    assert out.read_bytes() == good
     assert ctrl_c.at is not None
-    partial = Results.read(out)
+    partial = Results.read(partial_file)
+    assert partial.attrs["complete"] is False
     np.testing.assert_array_equal(partial.time, _expected_samples(ctrl_c.at))
     assert partial["q"].shape == (len(partial.time), 1)
     assert partial["q"][0, 0] == math.pi / 2
+    full = Results.read(out)
+    assert full.attrs["complete"] is True and len(full.time) == 51
+    np.testing.assert_array_equal(partial["q"], full["q"][: len(partial.time)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.h5", "out.partial.h5"]  # no temporary file left
+
+
+# --------------------------------------------------------------------------------------------------- issue 9 gaps
+def test_csv_columns_are_named_by_joint_with_units(forest_file: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """The CSV header names q by joint (``q/j2 [rad]``, not ``q[8]``) and carries every unit; the file's datasets
+    carry them as the attribute ``units``."""
+    out = tmp_path / "named.csv"
+    code, _, _ = _run(["export", str(forest_file), "--csv", str(out)], capsys)
+    assert code == 0
+    with open(out, newline="", encoding="utf-8") as stream:
+        header = next(csv.reader(stream))
+    for column in ("time [s]", "q/root_joint/x [m]", "q/root_joint/qw [-]", "q/j2 [rad]", "q/j4 [m]",
+                   "v/root_joint/rz [rad/s]", "v/j4 [m/s]", "a/j2 [rad/s^2]", "joints/j2/reaction/fx [N]",
+                   "joints/j2/reaction/mz [N m]", "drives/j4/load [N]", "drives/j2/load [N m]",
+                   "points/seat/acceleration/x [m/s^2]", "supports/s1/force/z [N]", "energy/kinetic [J]"):
+        assert column in header, column
+    assert not any("q[" in column for column in header)
+    assert all(column.endswith("]") for column in header)  # every column has its unit
+    with h5py.File(forest_file, "r") as h5:
+        assert h5["energy/kinetic"].attrs["units"] == "J"
+        assert list(h5["q"].attrs["units"])[:8] == ["m", "m", "m", "-", "-", "-", "-", "rad"]
+        assert list(h5["q"].attrs["columns"])[7:9] == ["j1", "j2"]
+        names: list[str] = []
+        h5.visititems(lambda name, item: names.append(name) if isinstance(item, h5py.Dataset) else None)
+        assert all("units" in h5[name].attrs for name in names)
+    from crane_pin.simulate import simulate as run
+
+    slings = run("mobile-crane-slings", overrides=["duration=0.002"])  # loops, ropes, loads, tires, stability
+    assert [name for name in slings.names() if "units" not in slings.dataset_attrs(name)] == []
+    assert slings.dataset_attrs("ropes/hoist/tension")["units"] == "N"
+    assert slings.dataset_attrs("loops/lift_cylinder/force")["units"] == ["N", "N", "N", "N m", "N m", "N m"]
+
+
+def test_info_counts_the_load_hook_and_slings(capsys: pytest.CaptureFixture[str]) -> None:
+    """``info`` on a scenario names its load, hook and slings; its DOF count is that of the built System."""
+    from crane_pin.scenario import load_scenario
+    from crane_pin.simulate import build_system
+
+    for name, added in (("mobile-crane", 3), ("mobile-crane-rigid", 6), ("mobile-crane-slings", 9)):
+        code, out, _ = _run(["info", name], capsys)
+        assert code == 0
+        nv = build_system(load_scenario(name)).model.nv
+        assert f"nv = {nv - added} (model) + {added} (load) = {nv}" in out, out
+    assert "hook: point mass (3 DOF), 20 kg" in out and "4 slings" in out and "length 1.8 m, EA 5e+06 N" in out
+
+
+@pytest.fixture(scope="module")
+def driven_pendulum(write_case: CaseWriter) -> Scenario:
+    """A pendulum swung by a prescribed drive: 90 degrees over 0.2..0.6 s, 1 s at 200 Hz."""
+    return write_case(pendulum_urdf(mass=2.0, com=1.0, inertia=0.01), """
+model = "model.urdf"
+duration = 1.0
+output_rate = 200.0
+[initial]
+mode = "explicit"
+[drives.swing]
+kind = "prescribed"
+profile = [{ type = "cycloidal", t0 = 0.2, T = 0.4, delta = 1.5707963267948966 }]
+[solver]
+method = "radau"
+rtol = 1e-9
+atol = 1e-11
+""", name="driven")
+
+
+def test_loads_prints_its_cross_check(driven_pendulum: Scenario, tmp_path: Path,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """``loads`` prints max |forward - inverse| (the attribute max_load_difference), far below the load itself."""
+    out = tmp_path / "loads.h5"
+    assert driven_pendulum.path is not None
+    code, text, _ = _run(["loads", str(driven_pendulum.path), "-o", str(out)], capsys)
+    assert code == 0
+    results = Results.read(out)
+    difference = results.attrs["max_load_difference"]
+    largest = float(np.max(np.abs(results["drives/swing/load"])))
+    assert f"max |forward - inverse| drive load difference {difference:.6g}" in text
+    assert largest > 2.0 * STANDARD_GRAVITY * 1.0 * 0.5  # the swing lifts the 2 kg bob on its 1 m arm
+    assert difference < 1e-6 * largest
+
+
+def test_a_bad_set_value_is_blamed_on_the_option(driven_pendulum: Scenario, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    assert driven_pendulum.path is not None
+    code, _, err = _run(["simulate", str(driven_pendulum.path), "--set", "output_rate=-5", "-o",
+                         str(tmp_path / "x.h5")], capsys)
+    _assert_one_line_error(code, err, "--set output_rate=-5 (scenario ", "output_rate=-5: must be > 0")
+    assert not err.startswith(f"crane-pin: error: {driven_pendulum.path}")
+
+
+def test_no_carriage_returns_in_a_log(pendulum_scenario: Scenario, monkeypatch: pytest.MonkeyPatch,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """stderr is not a terminal: no tqdm bar and no ``\\r``; a plain line every EVERY seconds of wall time (0 here:
+    one per step, so there are exactly as many lines as steps)."""
+    monkeypatch.setattr(simulate_module._Progress, "EVERY", 0.0)
+    results = simulate(pendulum_scenario, progress=True)
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    assert len(err.splitlines()) == results.attrs["solver_stats"]["steps"] == 500
+    assert err.splitlines()[-1] == "interrupt [rk4]: 0.500/0.500 s simulated, 500 steps"

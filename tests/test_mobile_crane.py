@@ -38,8 +38,9 @@ def test_supports_carry_the_total_weight(crane_at_rest: tuple[str, System, np.nd
     name, system, _, sample = crane_at_rest
     total = CRANE_MASS + LOAD_MASS + (HOOK_MASS if name.endswith("slings") else 0.0)
     assert sum(i.mass for i in system.model.inertias) == pytest.approx(total, rel=1e-12)
-    supports = [key for key in sample if key.startswith("supports/")]
+    supports = [key for key in sample if key.startswith("supports/") and key.endswith("/force")]
     assert len(supports) == 10  # 6 tires, 4 outriggers
+    assert all(sample[key.replace("/force", "/contact")] for key in supports)  # all carry load at rest
     force = np.sum([sample[key] for key in supports], axis=0)
     weight = total * STANDARD_GRAVITY
     assert force[2] == pytest.approx(weight, rel=1e-9)

@@ -251,13 +251,13 @@ def test_overrides_number_list_string_and_table(workdir: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("solver.metod=rk4", "--set solver.metod=rk4: 'metod' in [solver]: unknown key; did you mean 'method'?"),
-        ("frictionset=set2", "--set frictionset=set2: 'frictionset' in the top level: unknown key; did you mean"),
+        ("solver.metod=rk4", "'metod' in [solver]: unknown key; did you mean 'method'?"),
+        ("frictionset=set2", "'frictionset' in the top level: unknown key; did you mean"),
         ("payload.mas=900", "'mas' in [payload]: unknown key; did you mean 'mass'?"),
         ("drives.j2.stifness=1", "'stifness' in [drives.j2]: unknown key; did you mean 'stiffness'?"),
-        ("duration.x=1", "--set duration.x=1: duration is a value, not a table"),
-        ("duration", "--set duration: expected key=value"),
-        ("solver..dt=1", "--set solver..dt=1: expected key=value"),
+        ("duration.x=1", "duration is a value, not a table"),
+        ("duration", "expected key=value"),
+        ("solver..dt=1", "expected key=value"),
         ("duration=-1", "duration=-1: must be > 0"),
         (
             "solver.method=euler",
@@ -266,9 +266,10 @@ def test_overrides_number_list_string_and_table(workdir: Path) -> None:
     ],
 )
 def test_override_errors(workdir: Path, override: str, message: str) -> None:
+    """A bad --set is blamed on the --set option (with the scenario it applies to), not on the scenario file."""
     path = write(workdir, FULL)
     text = error(path, (override,))
-    assert text.startswith(f"{path}: ")
+    assert text.startswith(f"--set {override} (scenario {path}): ")
     assert message in text
 
 
@@ -504,3 +505,20 @@ def test_shipped_scenario_by_name() -> None:
     scenario = load_scenario("forest-crane", ["friction_set=set2", "duration=2"])
     assert (scenario.name, scenario.friction_set, scenario.duration) == ("forest-crane", "set2", 2.0)
     assert scenario.path == scenario_path("forest-crane")
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        # found by tests/test_fuzz.py: each used to escape as ZeroDivisionError, OverflowError or pinocchio's
+        # RuntimeError "The 3d inertia should be symmetric"
+        ('drives.j2.profile=[{type="cycloidal", t0=1.0, T=9.68e-282, delta=0.25}]',
+         "profile[0].T=9.68e-282: too short: the acceleration delta/T^2 is not a finite number"),
+        ('drives.j2.profile=[{type=[], t0=1.0}]', "profile[0].type=[]: must be one of hold, cycloidal"),
+        ("payload.shape={box=[1.34e154, 1, 1]}", "box=[1.34e+154, 1, 1]: too large: the inertia of this solid is not "
+                                                 "a finite number"),
+    ],
+)
+def test_values_that_overflow_are_one_line(workdir: Path, override: str, message: str) -> None:
+    text = error(write(workdir, FULL), (override,))
+    assert message in text and "\n" not in text

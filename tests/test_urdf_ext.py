@@ -281,7 +281,7 @@ def test_friction_on_fixed_joint() -> None:
 def test_unknown_crane_tag() -> None:
     assert _error('<crane:damper name="d1"/>') == (
         "mini.urdf: <crane:damper>: unknown crane tag (known: crane:base, crane:support, crane:spring, crane:point, "
-        "crane:rope, crane:loop, crane:friction)")
+        "crane:rope, crane:loop, crane:friction, crane:drive)")
 
 
 def test_unknown_attribute() -> None:

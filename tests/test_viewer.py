@@ -13,6 +13,7 @@ which the animation must hold to 1e-12 at every frame that falls on a sample.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import shutil
@@ -371,6 +372,7 @@ def test_replay_page_in_headless_chromium(tmp_path: Path) -> None:
 
         # the page's animation at clip time 1.2 s (t = 1.7 s) puts link 2's box where the normal mode's kinematics does
         wait.until(lambda d: d.execute_script("return viewer.animator.actions.length") == visual_model.ngeoms)
+        wait.until(lambda d: d.execute_script("return window.cranePinReplay.ready"))
         shown = np.array(driver.execute_script(SEEK_JS, viewer.MODEL_NODE, 1.2, "link2_0"))
         q1, q2 = normal_mode(np.array([1.7]))[0]
         expected = np.array([0.0, 0.0, PIVOT_Z]) + rot_y(q1) @ [0.0, 0.0, -L] + rot_y(q1 + q2) @ [0.0, 0.0, -C2]
@@ -386,3 +388,304 @@ def test_replay_page_in_headless_chromium(tmp_path: Path) -> None:
     assert pixels.shape[0] > 100 and pixels.shape[1] > 100
     assert pixels.std(axis=(0, 1)).max() > 10.0  # not one colour: sky, ground, pendulum
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 100
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Ropes, supports and force arrows follow the motion
+
+
+def segment_pose(tracks: dict[str, Any], frame: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Start, direction (the node's x axis) and length (x scale) of a segment node at a frame."""
+    position, rotation = track_pose(tracks, frame)
+    (scale,) = [k["value"] for k in tracks[".scale"] if k["time"] == frame]
+    return position, rotation[:, 0], scale[0]
+
+
+def test_a_rope_is_a_segment_between_its_end_points_in_every_frame() -> None:
+    """A rope from the pivot to the tip of link 2 of the swinging pendulum: start, direction, length analytic."""
+    model, visual_model = pendulum()
+    tip = 0.7  # [m] below joint j2 on link 2
+    extras = viewer.SceneExtras(
+        segments=(("tether", "rope", viewer.PointRef(0, np.array([0.0, 0.0, PIVOT_Z])),
+                   viewer.PointRef(2, np.array([0.0, 0.0, -tip]))),),
+    )
+    time = np.linspace(0.0, 2.0, 401)
+    recorder = Recorder()
+    viewer.replay(model, visual_model, time, normal_mode(time), window=recorder, fps=25.0, extras=extras)
+    tracks = recorder.animation()[f"/meshcat/{viewer.EXTRAS_NODE}/ropes/tether"]
+    for frame in (0, 13, 50):
+        q1, q2 = normal_mode(np.array([frame / 25.0]))[0]
+        end = np.array([0.0, 0.0, PIVOT_Z]) + rot_y(q1) @ [0.0, 0.0, -L] + rot_y(q1 + q2) @ [0.0, 0.0, -tip]
+        start, direction, length = segment_pose(tracks, frame)
+        np.testing.assert_allclose(start, [0.0, 0.0, PIVOT_Z], rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(length, np.linalg.norm(end - start), rtol=1e-12)
+        np.testing.assert_allclose(direction, (end - start) / length, rtol=0.0, atol=1e-12)
+
+
+def test_force_arrows_are_scaled_to_the_weight_share_and_interpolated_in_time() -> None:
+    model, visual_model = pendulum()
+    time = np.array([0.0, 1.0, 2.0])
+    force = np.array([[0.0, 0.0, 100.0], [0.0, 50.0, 300.0], [0.0, 0.0, 200.0]])  # [N]
+    share = 200.0  # [N]
+    extras = viewer.SceneExtras(
+        markers=(("pad", viewer.PointRef(0, np.array([1.0, 0.0, 0.0]))),),
+        forces=(("pad", viewer.PointRef(0, np.array([1.0, 0.0, 0.0])), force),),
+        weight=share,
+    )
+    recorder = Recorder()
+    viewer.replay(model, visual_model, time, np.zeros((3, 2)), window=recorder, fps=4.0, extras=extras)
+    animation = recorder.animation()
+    shaft = animation[f"/meshcat/{viewer.EXTRAS_NODE}/forces/pad/shaft"]
+    head = animation[f"/meshcat/{viewer.EXTRAS_NODE}/forces/pad/head"]
+    for frame, t in ((0, 0.0), (2, 0.5), (4, 1.0)):
+        f = np.array([np.interp(t, time, force[:, k]) for k in range(3)])
+        arrow = np.linalg.norm(f) / share * viewer.FORCE_ARROW_PER_SHARE  # [m] shaft + head
+        start, direction, length = segment_pose(shaft, frame)
+        np.testing.assert_allclose(start, [1.0, 0.0, 0.0], rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(direction, f / np.linalg.norm(f), rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(length, arrow - viewer.FORCE_HEAD, rtol=1e-12)
+        position, rotation = track_pose(head, frame)  # the cone runs along its y axis, centred
+        np.testing.assert_allclose(position + rotation[:, 1] * viewer.FORCE_HEAD / 2, [1.0, 0.0, 0.0] + arrow * f /
+                                   np.linalg.norm(f), rtol=0.0, atol=1e-12)
+    marker = animation[f"/meshcat/{viewer.EXTRAS_NODE}/supports/pad"]
+    np.testing.assert_allclose(track_pose(marker, 3)[0], [1.0, 0.0, 0.0], rtol=0.0, atol=1e-15)
+
+
+def test_rope_and_slings_drawn_have_the_simulated_lengths() -> None:
+    """mobile-crane-slings at its start state: each drawn line is as long as the simulator's rope length."""
+    from crane_pin.rigging import attach_load
+    from crane_pin.scenario import load_scenario
+    from crane_pin.simulate import build_system
+
+    system = build_system(load_scenario("mobile-crane-slings"))
+    x0 = system.initial_state()
+    samples = system.sample_batch(np.array([0.0, 0.5]), np.stack([x0, x0]))
+    results = Results({"time": [0.0, 0.5], **samples},
+                      {"model": system.crane.urdf_text, "scenario": system.scenario.text}, source="run.h5")
+    crane, load = attach_load(viewer.load_model_text(system.crane.urdf_text), system.scenario)
+    extras = viewer.scene_extras(crane, load, results)
+    assert [(name, kind) for name, kind, _, _ in extras.segments] == [
+        ("hoist", "rope"), *((f"hoist_sling{k}", "sling") for k in range(1, 5))
+    ]
+    assert len(extras.markers) == len(extras.forces) == 10  # 6 tires, 4 outriggers
+    recorder = Recorder()
+    viewer.replay(crane.pin_model, crane.visual_model, results["time"], results["q"], window=recorder, fps=2.0,
+                  extras=extras)
+    animation = recorder.animation()
+    for name, kind, _, _ in extras.segments:
+        _, _, length = segment_pose(animation[f"/meshcat/{viewer.EXTRAS_NODE}/{kind}s/{name}"], 1)
+        np.testing.assert_allclose(length, results[f"ropes/{name}/length"][1], rtol=1e-12)
+
+
+def test_plot_series_defaults_and_columns() -> None:
+    time = np.linspace(0.0, 1.0, 11)
+    results = Results(
+        {"time": time, "q": np.zeros((11, 2)), "points/seat/acceleration": np.column_stack([time, 2 * time, 3 * time]),
+         "drives/j1/load": np.sin(time), "drives/j2/load": -5.0 * np.cos(time)},
+        {"model": PENDULUM_URDF},
+        {"points/seat/acceleration": {"units": ["m/s^2"] * 3}, "drives/j2/load": {"units": "N m"}},
+        source="run.h5",
+    )
+    chosen = viewer.plot_series(results)
+    assert [(s.label, s.columns, s.unit) for s in chosen] == [
+        ("points/seat/acceleration", ("x", "y", "z"), "m/s^2"), ("drives/j2/load", ("",), "N m")
+    ]  # |-5 cos| peaks at 5 > sin
+    (z,) = viewer.plot_series(results, ["points/seat/acceleration:z"])
+    np.testing.assert_array_equal(z.values[:, 0], 3 * time)
+    with pytest.raises(CranePinError) as column:
+        viewer.plot_series(results, ["points/seat/acceleration:5"])
+    assert str(column.value) == (
+        "run.h5: view --plot 'points/seat/acceleration:5' column='5': must be 0..2 or x, y, z"
+    )
+    with pytest.raises(ResultsError, match="dataset 'drives/j3/load': not in the results"):
+        viewer.plot_series(results, ["drives/j3/load"])
+
+
+def test_long_series_keep_their_peaks() -> None:
+    """The embedded envelope keeps every bucket's min and max: a 1 kHz vibration's amplitude survives."""
+    time = np.linspace(0.0, 20.0, 20_001)
+    signal = 0.3 * np.sin(2 * np.pi * 37.0 * time) * (time > 10.0)
+    reduced_time, reduced = viewer._envelope(time, signal[:, None], viewer.MAX_PLOT_BUCKETS)
+    assert len(reduced_time) == 2 * viewer.MAX_PLOT_BUCKETS
+    assert reduced.max() == signal.max() and reduced.min() == signal.min()
+    assert np.all(np.abs(reduced[reduced_time < 10.0]) == 0.0)
+
+
+def test_live_page_carries_the_panel() -> None:
+    time = np.linspace(0.0, 1.0, 11)
+    results = Results({"time": time, "q": normal_mode(time), "drives/j1/load": np.cos(time)},
+                      {"model": PENDULUM_URDF}, source="run.h5")
+    url = viewer.view(results, fps=20.0)
+    try:
+        with urllib.request.urlopen(url, timeout=10) as page:
+            text = page.read().decode("utf-8")
+    finally:
+        (live,) = viewer._live.values()
+        live.window.server_proc.terminate()
+        viewer.serve_forever()
+    assert "<title>crane-pin replay: double_pendulum</title>" in text
+    start = text.index('<script id="crane-pin-replay" type="application/json">') + len(
+        '<script id="crane-pin-replay" type="application/json">')
+    data = json.loads(text[start : text.index("</script>", start)])
+    assert data["n_frames"] == 21 and data["fps"] == 20.0 and data["series"][0]["label"] == "drives/j1/load"
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Browser: the forest crane's replay page (plays on open, #t=...&paused, plot cursor, seeking)
+
+REPLAY_FPS = 30.0
+REPLAY_DURATION = 10.0  # [s] simulated: the lift (1..4 s) and most of the slew (4..10 s)
+
+
+def needs_chromium(test: Any) -> Any:
+    """The ``browser`` marker, and a skip without Debian's chromium and chromium-driver."""
+    skip = pytest.mark.skipif(
+        not (CHROMIUM.exists() and CHROMEDRIVER.exists()),
+        reason="needs Debian's chromium and chromium-driver: apt-get install -y chromium chromium-driver",
+    )
+    return pytest.mark.browser(skip(test))
+
+
+@pytest.fixture(scope="module")
+def forest_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """forest-crane-nofriction, 0..10 s at 50 Hz output, simulated once, as a replay page."""
+    from crane_pin.scenario import load_scenario
+    from crane_pin.simulate import simulate
+
+    scenario = load_scenario("forest-crane-nofriction", [f"duration={REPLAY_DURATION}", "output_rate=50"])
+    results = simulate(scenario, progress=False)
+    path = tmp_path_factory.mktemp("forest") / "replay.html"
+    viewer.view(results, html=path, fps=REPLAY_FPS)
+    return path
+
+
+@pytest.fixture(scope="module")
+def browser() -> Any:
+    pytest.importorskip("selenium")
+    if not (CHROMIUM.exists() and CHROMEDRIVER.exists()):
+        pytest.skip("needs /usr/bin/chromium and /usr/bin/chromedriver")
+    profile = Path(tempfile.mkdtemp(prefix="chromium-"))
+    driver = chromium_driver(profile)
+    yield driver
+    driver.quit()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+def open_replay(driver: Any, page: Path, fragment: str = "") -> None:
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver.get("about:blank")  # a new fragment alone would not reload the page
+    driver.get(page.resolve().as_uri() + fragment)
+    WebDriverWait(driver, 30.0).until(lambda d: d.execute_script("return !!(window.cranePinReplay || {}).ready"))
+
+
+def shown_time(driver: Any) -> float:
+    return float(driver.find_element("id", "crane-pin-time").text)
+
+
+CURSOR_JS = """
+const cursor = document.getElementById("crane-pin-cursor").getBoundingClientRect();
+const canvas = document.getElementById("crane-pin-canvas").getBoundingClientRect();
+const box = cranePinReplay.plotBox();
+return [cursor.left + cursor.width / 2, canvas.left + box.left, canvas.left + box.right, canvas.top, canvas.height];
+"""
+
+
+@needs_chromium
+def test_page_opens_paused_at_the_url_time_with_the_cursor_there(
+    forest_page: Path, browser: Any, tmp_path: Path
+) -> None:
+    from PIL import Image
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    shots = {}
+    for t in (1.5, 9.0):
+        open_replay(browser, forest_page, f"#t={t:g}&paused")
+        WebDriverWait(browser, 10.0).until(lambda d, t=t: d.find_element("id", "crane-pin-time").text == f"{t:.2f}")
+        assert browser.execute_script("return viewer.animator.playing") is False
+        assert browser.execute_script("return cranePinReplay.simTime()") == pytest.approx(t, abs=1e-9)
+        # the cursor sits where the time axis puts the shown time: t_start + (x - left) / (right - left) duration
+        x, left, right, _, _ = browser.execute_script(CURSOR_JS)
+        at = 0.0 + (x - left) / (right - left) * REPLAY_DURATION
+        assert at == pytest.approx(shown_time(browser), abs=REPLAY_DURATION / (right - left))  # one pixel
+        WebDriverWait(browser, 10.0).until(lambda d: d.execute_script("return viewer.needs_render === false"))
+        browser.execute_script("return new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)))")
+        shot = tmp_path / f"t{t:g}.png"
+        assert browser.save_screenshot(str(shot))
+        shots[t] = np.asarray(Image.open(shot).convert("RGB"), dtype=np.float64)
+    scene = slice(int(0.45 * shots[1.5].shape[1]), None)  # the 3-D scene (right of the panel)
+    for pixels in shots.values():
+        assert pixels.std(axis=(0, 1)).max() > 10.0  # not blank: panel, plots, sky, ground, crane
+        assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 100
+        assert pixels[:, scene].std(axis=(0, 1)).max() > 10.0  # the scene itself is drawn
+    changed = np.abs(shots[1.5][:, scene] - shots[9.0][:, scene]).max(axis=2) > 30.0
+    assert changed.mean() > 0.005  # the crane has slewed about 70 degrees between 1.5 s and 9 s
+
+
+@needs_chromium
+def test_frames_match_duration_times_fps(forest_page: Path, browser: Any) -> None:
+    open_replay(browser, forest_page, "#t=0&paused")
+    counts, durations = browser.execute_script(
+        "const a = viewer.animator.actions;"
+        "return [a.map(x => x._clip.tracks[0].times.length), a.map(x => x._clip.duration)];"
+    )
+    expected = math.floor(REPLAY_DURATION * REPLAY_FPS) + 1
+    assert expected == 301 and set(counts) == {expected}
+    assert len(counts) == browser.execute_script("return JSON.parse("
+                                                 "document.getElementById('crane-pin-replay').textContent).n_tracks")
+    np.testing.assert_allclose(durations, REPLAY_DURATION, rtol=0.0, atol=1e-6)  # (301 - 1) / 30 fps
+
+
+@needs_chromium
+def test_page_plays_on_open_and_the_plot_seeks(forest_page: Path, browser: Any) -> None:
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    open_replay(browser, forest_page)
+    WebDriverWait(browser, 10.0).until(lambda d: d.execute_script("return cranePinReplay.simTime()") > 0.3)
+    assert browser.execute_script("return viewer.animator.playing") is True
+    browser.find_element("tag name", "body").send_keys(" ")  # pause
+    WebDriverWait(browser, 5.0).until(lambda d: d.execute_script("return viewer.animator.playing") is False)
+
+    canvas = browser.find_element("id", "crane-pin-canvas")
+    _, left, right, top, height = browser.execute_script(CURSOR_JS)
+    pixel = REPLAY_DURATION / (right - left)
+
+    def offset(t: float) -> tuple[int, int]:  # selenium offsets are from the element's centre
+        rect = canvas.rect
+        return round(left + t / REPLAY_DURATION * (right - left) - rect["x"] - rect["width"] / 2), 0
+
+    ActionChains(browser).move_to_element_with_offset(canvas, *offset(5.0)).click().perform()
+    assert browser.execute_script("return cranePinReplay.simTime()") == pytest.approx(5.0, abs=pixel)
+    assert browser.execute_script("return viewer.animator.playing") is False  # a click on a paused replay seeks
+    (dx, _), (dx7, _) = offset(5.0), offset(7.0)
+    ActionChains(browser).move_to_element_with_offset(canvas, dx, 0).click_and_hold().move_by_offset(
+        dx7 - dx, 0
+    ).release().perform()
+    assert browser.execute_script("return cranePinReplay.simTime()") == pytest.approx(7.0, abs=pixel)
+    WebDriverWait(browser, 5.0).until(lambda d: abs(shown_time(d) - 7.0) <= pixel + 0.005)
+
+
+@needs_chromium
+def test_live_viewer_page_plays_and_opens_at_the_url_time(browser: Any) -> None:
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    time = np.linspace(0.0, 2.0, 41)
+    results = Results({"time": time, "q": normal_mode(time), "drives/j1/load": np.cos(time)},
+                      {"model": PENDULUM_URDF}, source="run.h5")
+    url = viewer.view(results, fps=25.0)
+    try:
+        browser.get("about:blank")
+        browser.get(url + "#t=1.2&paused")
+        WebDriverWait(browser, 30.0).until(lambda d: d.execute_script("return !!(window.cranePinReplay || {}).ready"))
+        WebDriverWait(browser, 10.0).until(lambda d: d.find_element("id", "crane-pin-time").text == "1.20")
+        assert browser.execute_script("return viewer.animator.playing") is False
+        assert browser.title == "crane-pin replay: double_pendulum"
+        browser.get("about:blank")
+        browser.get(url)  # no fragment: it plays
+        WebDriverWait(browser, 30.0).until(lambda d: d.execute_script("return !!(window.cranePinReplay || {}).ready"))
+        WebDriverWait(browser, 10.0).until(lambda d: d.execute_script("return cranePinReplay.simTime()") > 0.2)
+    finally:
+        (live,) = viewer._live.values()
+        live.window.server_proc.terminate()
+        viewer.serve_forever()

@@ -133,14 +133,15 @@ class Assembly:
         self.lagged = scenario.solver.friction_loop == "lagged"
         self.friction_tol = float(scenario.solver.friction_tol)
         self.friction_max_iter = int(scenario.solver.friction_max_iter)
-        self.layout = StateLayout(
-            self.n_free, self.friction.n, self.lagged and self.friction.n > 0, len(self.dependent)
-        )
         self.load_joint_names = [] if self.load is None else [
             name for name in (self.load.load_joint, self.load.hook_joint) if name is not None
         ]
         self._build_point_elements(data)
         self._build_outputs()
+        self.layout = StateLayout(
+            self.n_free, self.friction.n, self.lagged and self.friction.n > 0, len(self.dependent),
+            2 * self.supports.n_pads,
+        )
 
         # Joints that take element or loop wrenches (fext is set for these only).
         loop_joints = {j for cut in self.loops.loops for j in (cut.joint_a, cut.joint_b)}
@@ -152,6 +153,7 @@ class Assembly:
         self.fd_scale = np.ones(self.layout.size)  # typical state magnitudes, for finite-difference steps
         if self.friction.n:
             self.fd_scale[self.layout.z] = self.friction.mu_k.clip(min=1e-3) / self.friction.sigma0
+        self.fd_scale[self.layout.slip] = 1e-4  # [m]
         self.weight = float(sum(i.mass for i in model.inertias) * np.linalg.norm(model.gravity.linear))
 
     # ------------------------------------------------------------------------------------------------ names
@@ -418,6 +420,7 @@ class Assembly:
             np.array([s.stiffness for s in tags.supports]).reshape(-1, 3),
             np.array([s.damping for s in tags.supports]).reshape(-1, 3),
             np.array([s.unilateral for s in tags.supports], dtype=bool),
+            np.array([s.mu for s in tags.supports], dtype=float),
         )
         line_ref = reference[self.line_rows.rows]
         ref_length = np.linalg.norm(line_ref[1::2] - line_ref[0::2], axis=1) if len(names) else np.zeros(0)

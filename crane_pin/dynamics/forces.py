@@ -33,6 +33,7 @@ class ElementForces:
         self.supports, self.lines, self.drives = assembly.supports, assembly.lines, assembly.drives
         self.support_rows, self.line_rows = assembly.support_rows.rows, assembly.line_rows.rows
         self.n_wrench = len(assembly.wrench_joints)
+        self.slip = assembly.layout.slip
         self.nv = assembly.model.nv
 
     def apply(self, record: Evaluation) -> None:
@@ -46,7 +47,8 @@ class ElementForces:
             force = np.empty((b, points.n, 3))
             if len(self.supports):
                 rows = self.support_rows
-                record.supports = self.supports.forces(position[:, rows], velocity[:, rows])
+                slip = record.states[:, self.slip].reshape(b, -1, 2) if self.supports.n_pads else None
+                record.supports = self.supports.forces(position[:, rows], velocity[:, rows], slip)
                 force[:, rows] = record.supports.force
             if len(self.lines):
                 rows = self.line_rows

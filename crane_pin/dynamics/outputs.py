@@ -13,6 +13,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from ..stability import SupportPolygon
+from .points import PointSet
+
 if TYPE_CHECKING:
     from .assembly import Assembly
     from .forces import ElementForces
@@ -37,8 +40,16 @@ class Outputs:
         crane = assembly.crane
         self.joints = list(crane.joints.values())
         self.joint_index = np.array([ref.index for ref in self.joints], dtype=int)
-        self.output_joints = assembly.output_set.unique
+        model = assembly.model
+        self.all_joints = np.arange(model.njoints)
         self.load_joints = [crane.joints[name].index for name in assembly.load_joint_names]
+        # The bodies' centres of mass (one per pinocchio joint with mass, load bodies included): the stability
+        supports = assembly.supports
+        heavy = [j for j in range(1, model.njoints) if model.inertias[j].mass > 0.0]
+        self.body_mass = np.array([model.inertias[j].mass for j in heavy])
+        self.body_points = PointSet(heavy, np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3))
+        self.polygon = SupportPolygon(supports.anchors[supports.pads], model.gravity.linear)
+        self.pad_names = [supports.names[k] for k in supports.pads]
 
     def sample(self, record: Evaluation) -> dict[str, np.ndarray]:
         """Every output quantity of the record's states, by results dataset name.
@@ -59,10 +70,12 @@ class Outputs:
         out.update(self.friction_outputs(record))
         out.update(self.drive_outputs(record))
         out.update(self.element_outputs(record))
-        passes = rigid.output_pass(record, self.output_joints, self.load_joints)
+        passes = rigid.output_pass(record, self.all_joints, self.load_joints)
         if asm.load is not None:
             out["energy/load_kinetic"] = passes["load_kinetic"]
         out.update(self._point_outputs(passes))
+        if self.polygon.valid:
+            out.update(self._stability(record, passes))
         out.update(self._energies(record, passes["kinetic"], passes["potential"]))
         if len(asm.loops):
             out.update(self._loop_outputs(record))
@@ -99,6 +112,7 @@ class Outputs:
         if record.supports is not None:
             for k, name in enumerate(asm.supports.names):
                 out[f"supports/{name}/force"] = record.supports.force[:, k].copy()
+                out[f"supports/{name}/contact"] = record.supports.contact[:, k].copy()
         lines = record.lines
         if lines is not None:
             for k, name in enumerate(asm.lines.names):
@@ -111,13 +125,30 @@ class Outputs:
                                                          1)
         return out
 
+    @staticmethod
+    def _kinematics(points: PointSet, passes: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World positions, velocities and accelerations of a point set from the output pass's joint arrays."""
+        joints = points.unique
+        rotation, velocity = passes["rotation"][:, joints], passes["velocity"][:, joints]
+        return (points.positions(rotation, passes["translation"][:, joints]), points.velocities(rotation, velocity),
+                points.accelerations(rotation, velocity, passes["acceleration"][:, joints]))
+
+    def _stability(self, record: Evaluation, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """stability/margin (restoring over overturning moment about the critical tipping line),
+        stability/tipping_line (its index in the dataset attribute ``tipping_lines``) and
+        stability/min_support_force (the smallest normal force of the unilateral supports [N])."""
+        position, _, acceleration = self._kinematics(self.body_points, passes)
+        margin, edge = self.polygon.margin(self.body_mass, position, acceleration)
+        assert record.supports is not None
+        normal = record.supports.force[:, self.assembly.supports.pads, 2]
+        return {"stability/margin": margin, "stability/tipping_line": edge,
+                "stability/min_support_force": normal.min(axis=1)}
+
     def _point_outputs(self, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         asm = self.assembly
         points = asm.output_set
-        rotation = passes["rotation"]
-        position = points.positions(rotation, passes["translation"])
-        velocity = points.velocities(rotation, passes["velocity"])
-        acceleration = points.accelerations(rotation, passes["velocity"], passes["acceleration"])
+        rotation = passes["rotation"][:, points.unique]
+        position, velocity, acceleration = self._kinematics(points, passes)
         n_points = len(asm.output_points)
         out: dict[str, np.ndarray] = {}
         link_rotation = rotation[:, points.slot[:n_points]] @ asm.point_axes
@@ -180,4 +211,10 @@ class Outputs:
                                             "a": {"joint_names": names}}
         if asm.friction.n:
             attrs["lugre/z"] = {"joint_names": list(asm.friction.names)}
+        if self.polygon.valid:
+            names = asm.supports.names
+            attrs["stability/tipping_line"] = {
+                "tipping_lines": [f"{names[asm.supports.pads[a]]}-{names[asm.supports.pads[b]]}"
+                                  for a, b in self.polygon.edges]
+            }
         return attrs

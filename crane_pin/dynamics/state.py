@@ -10,19 +10,21 @@ __all__ = ["StateLayout", "EvaluationStats"]
 
 @dataclass(frozen=True)
 class StateLayout:
-    """Slices of the state vector x = [dq_F, v_F, z, (N_lag), E_dissipated, W_drives, dq_D].
+    """Slices of the state vector x = [dq_F, v_F, z, s, (N_lag), E_dissipated, W_drives, dq_D].
 
     Attributes:
         n_free: Number of free coordinates nF.
         n_friction: Number of friction joints nf.
         lagged: Whether the lagged normal forces are states.
         n_dependent: Number of the loops' dependent coordinates nD.
+        n_slip: Number of pad slip states (2 per unilateral support: world x, y).
     """
 
     n_free: int
     n_friction: int
     lagged: bool
     n_dependent: int = 0
+    n_slip: int = 0
 
     @property
     def dq(self) -> slice:
@@ -40,9 +42,19 @@ class StateLayout:
         return slice(2 * self.n_free, 2 * self.n_free + self.n_friction)
 
     @property
+    def slip(self) -> slice:
+        """How far the contact patches of the unilateral supports have slid, (x, y) per support [m]."""
+        return slice(self.z.stop, self.z.stop + self.n_slip)
+
+    @property
+    def differentiated(self) -> int:
+        """Number of leading states that the derivative depends on (the Jacobian's columns)."""
+        return self.slip.stop
+
+    @property
     def normal(self) -> slice:
         """Lagged normal forces [N] (empty unless lagged)."""
-        start = self.z.stop
+        start = self.slip.stop
         return slice(start, start + (self.n_friction if self.lagged else 0))
 
     @property

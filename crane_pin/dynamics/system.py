@@ -254,6 +254,9 @@ class System:
             assert record.bristles is not None
             xdot[:, layout.z] = record.bristles.rate
             xdot[:, layout.normal] = 0.0
+        if layout.n_slip:
+            assert record.supports is not None
+            xdot[:, layout.slip] = record.supports.slip_rate.reshape(b, -1)
         xdot[:, layout.dissipated] = self.forces.dissipation(record)
         if asm.friction.n:
             assert record.bristles is not None
@@ -295,7 +298,7 @@ class System:
             The Jacobian, shape (n, n).
         """
         n = x.size
-        columns = self.layout.z.stop
+        columns = self.layout.differentiated
         steps = 1e-7 * np.maximum(np.abs(x[:columns]), self.assembly.fd_scale[:columns])
         states = np.repeat(x[None, :], columns + 1, axis=0)
         states[np.arange(1, columns + 1), np.arange(columns)] += steps
@@ -337,6 +340,36 @@ class System:
         states = np.zeros((len(dq_free), self.layout.size))
         states[:, self.layout.dq] = dq_free
         return self.forward(np.zeros(len(dq_free)), states).rhs_free.copy()
+
+    def contact_function(self, t: float, x: np.ndarray) -> np.ndarray:
+        """phi of every unilateral support at (t, x): > 0 in contact, its zeros are lift-offs and touch-downs [N].
+
+        Needs the kinematics and the element forces only (no dynamics); the integrators locate its sign changes.
+
+        Returns:
+            phi, shape (number of unilateral supports,), in the order of :attr:`pad_names`.
+        """
+        record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
+        self.rigid.kinematics(record, with_mass=False)
+        self.forces.apply(record)
+        assert record.supports is not None
+        return record.supports.contact_function[0].copy()
+
+    @property
+    def pad_names(self) -> tuple[str, ...]:
+        """Names of the unilateral supports (tires, pads), the components of :meth:`contact_function`."""
+        supports = self.assembly.supports
+        return tuple(supports.names[k] for k in supports.pads)
+
+    def describe_events(self, events: list[tuple[float, int, int]]) -> list[dict[str, Any]]:
+        """The contact events of a run as a table: time [s], support, "lift-off" or "touch-down".
+
+        Args:
+            events: (t, component of :meth:`contact_function`, direction) as the integrators located them.
+        """
+        names = self.pad_names
+        return [{"time": float(t), "support": names[k], "event": "touch-down" if direction > 0 else "lift-off"}
+                for t, k, direction in events]
 
     def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
         """x with the loops' dependent coordinates replaced by their closed values at (t, x)."""

@@ -201,6 +201,14 @@
   <crane:support name="s7" link="platform" xyz="2.2 -1.1 -0.4" stiffness="2e5 2e5 1.5e6" damping="2e3 2e3 1.5e4"/>
   <crane:support name="s8" link="platform" xyz="2.2 1.1 -0.4" stiffness="2e5 2e5 1.5e6" damping="2e3 2e3 1.5e4"/>
 
+  <!-- drive capacities for the load charts (crane-pin chart): max_load / min_load [N m] or [N] (telescope);
+       j2 about 10 t m of net lifting moment above the booms' own weight -->
+  <crane:drive joint="j1" max_load="2.5e4"/>
+  <crane:drive joint="j2" max_load="1.7e5"/>
+  <crane:drive joint="j3" max_load="9.0e4"/>
+  <crane:drive joint="j4" max_load="2.5e4"/>
+  <crane:drive joint="j7" max_load="5.0e3"/>
+
   <!-- operator seat r_O [m] in the column frame (seed 001 eq. 2.5) -->
   <crane:point name="seat" link="column" xyz="-0.5 -0.5 1.5"/>
 

@@ -230,6 +230,13 @@
   <!-- ===================================== crane-pin extension ===================================== -->
   <crane:base link="chassis" type="floating"/>
 
+  <!-- drive capacities for the load charts (crane-pin chart): cylinders push max_load and pull -min_load [N]
+       (piston and annulus side), slewing [N m], telescope [N] -->
+  <crane:drive joint="lift_stroke" max_load="2.6e5" min_load="-1.5e5"/>
+  <crane:drive joint="fold_stroke" max_load="2.5e5" min_load="-2.2e5"/>
+  <crane:drive joint="psi1" max_load="3.0e4"/>
+  <crane:drive joint="z4" max_load="4.0e4"/>
+
   <!-- rod eyes: planar cut joints about -y (axis in the rod frame); xyz [m] -->
   <crane:loop name="lift_cylinder" type="planar" link_a="lift_rod" xyz_a="1.5 0 0"
               link_b="inner_boom" xyz_b="1.3 0 -0.3" axis="0 -1 0"/>

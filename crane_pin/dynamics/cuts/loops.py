@@ -232,7 +232,8 @@ def solve_closure(
         tol: Residual tolerance [m] or [rad].
 
     Returns:
-        (q, max |Phi| of the rows, iterations).
+        (q, max |Phi| of the rows, iterations); a residual above tol means it did not close (the iteration limit,
+        or a singular closure Jacobian).
     """
     rows = loops.kept if rows is None else rows
     residual, previous = np.inf, np.inf
@@ -249,7 +250,10 @@ def solve_closure(
         if step_matrix is None or residual > 0.25 * previous:  # (re)compute the Jacobian where it stopped paying
             jac = loops.jacobians(data, geometries)[0][np.ix_(rows, columns)]
             square = jac.shape[0] == jac.shape[1]  # coordinate partitioning: as many unknowns as independent rows
-            step_matrix = np.linalg.inv(jac) if square else np.linalg.pinv(jac)
+            try:
+                step_matrix = np.linalg.inv(jac) if square else np.linalg.pinv(jac)
+            except np.linalg.LinAlgError:  # a singular closure: not solved; the caller names the loop
+                return q, residual, iteration
         previous = residual
         dq[columns] -= step_matrix @ phi
     return q, residual, max_iter

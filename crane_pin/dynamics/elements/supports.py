@@ -1,4 +1,28 @@
-"""Flexible supports and tires: 3D linear spring-dampers along the global axes (seed 001; PHYSICS.md section 2)."""
+"""Flexible supports, tires and outrigger pads (seed 001 and seed 000; PHYSICS.md section 2, docs/contact.md).
+
+A support is a point p on a body with a ground anchor g (its position at the reference configuration), in world
+axes. A bilateral support (seed 001's legs) is a linear spring-damper,
+
+    f = -K (r_p - g) - D dr_p/dt,   K = diag(kx, ky, kz) [N/m],  D = diag(cx, cy, cz) [N s/m].
+
+A unilateral support (a tire or a pad) is a contact that never pulls and whose horizontal force is bounded by
+friction, continuous in the state:
+
+    normal:      delta = g_z - r_z (compression) [m],  f_n = max(0, kz delta + cz d(delta)/dt) if delta > 0, else 0
+    tangential:  e = (r_xy - g_xy) - s  (s: how far the contact patch has slid, a state) [m]
+                 f_t = -sat(k_xy e + c_xy v_xy, mu f_n),  sat(F, L) = F min(1, L / |F|)
+                 ds/dt = |v_xy| (e / e_max) |e / e_max|^4   in contact, e_max = mu f_n / k_xy  (LuGre-type drift: the
+                         patch sticks below the friction limit and slides when it is reached)
+                 ds/dt = e / tau_release                     lifted (the tire or pad springs back, tau = 10 ms)
+
+The damping stops pushing when the total would pull, so f_n goes continuously to zero as the pad leaves (it jumps
+by cz d(delta)/dt only at a touch-down with speed, which the integrators locate as an event); the tangential force
+goes to zero with f_n. The contact function phi = min(kz delta, kz delta + cz d(delta)/dt) is > 0 exactly in contact:
+its zeros are the lift-off and touch-down events.
+
+Energy: the pad stores kz delta^2 / 2 (delta > 0) and k_xy e^2 / 2; it dissipates (f_n - kz delta) d(delta)/dt
+(the damper, and the spring energy lost while the total is clipped) and -f_t . v - k e . de/dt (the sliding).
+"""
 
 from __future__ import annotations
 
@@ -7,34 +31,39 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Supports", "SupportForces"]
+__all__ = ["Supports", "SupportForces", "TAU_RELEASE", "SLIP_SHARPNESS"]
+
+TAU_RELEASE = 0.01  # [s] a lifted tire or pad springs back to no horizontal deflection
+SLIP_SHARPNESS = 4.0  # [-] exponent of the pre-sliding drift |e / e_max|^n: sticks firmly below the limit
+E_MAX_FLOOR = 1e-9  # [m] the smallest friction-limit deflection, for the drift rate as f_n goes to zero
 
 
 class SupportForces(NamedTuple):
-    """The support forces of one evaluation.
+    """The support forces of one evaluation (n supports; nu of them unilateral).
 
     Attributes:
         force: World forces on the bodies [N], shape (b, n, 3).
         deflection: r_p - g [m], shape (b, n, 3).
         velocity: dr_p/dt [m/s], shape (b, n, 3).
         contact: Whether each support carries load, shape (b, n).
+        contact_function: phi of each unilateral support (> 0 in contact) [N], shape (b, nu).
+        slip_rate: ds/dt of the unilateral supports' contact patches [m/s], shape (b, nu, 2).
+        stored: Energy in the springs [J], shape (b,).
+        dissipation: Power the supports dissipate [W], shape (b,).
     """
 
     force: np.ndarray
     deflection: np.ndarray
     velocity: np.ndarray
     contact: np.ndarray
+    contact_function: np.ndarray
+    slip_rate: np.ndarray
+    stored: np.ndarray
+    dissipation: np.ndarray
 
 
 class Supports:
-    """All supports of a model, evaluated together; parameters only.
-
-    Each support is a point p on a body with a ground anchor g. Force on the body at p, in world axes:
-
-        f = -K (r_p - g) - D dr_p/dt,   K = diag(kx, ky, kz) [N/m],  D = diag(cx, cy, cz) [N s/m]
-
-    A unilateral support (tire, outrigger pad) that would pull (f_z < 0) transmits nothing, horizontally included.
-    """
+    """All supports of a model, evaluated together; parameters only (the slip of the pads is a state)."""
 
     def __init__(
         self,
@@ -43,6 +72,7 @@ class Supports:
         stiffness: np.ndarray,
         damping: np.ndarray,
         unilateral: np.ndarray,
+        mu: np.ndarray | None = None,
     ) -> None:
         """Create the supports.
 
@@ -52,42 +82,92 @@ class Supports:
             stiffness: (kx, ky, kz) per support [N/m], shape (n, 3).
             damping: (cx, cy, cz) per support [N s/m], shape (n, 3).
             unilateral: Whether each support can lift off, shape (n,).
+            mu: Friction coefficient of each support [-] (used by unilateral ones), shape (n,); default 0.6.
         """
         self.names = tuple(names)
+        n = len(self.names)
         self.anchors = np.array(anchors, dtype=float).reshape(-1, 3)
         self.stiffness = np.array(stiffness, dtype=float).reshape(-1, 3)
         self.damping = np.array(damping, dtype=float).reshape(-1, 3)
         self.unilateral = np.array(unilateral, dtype=bool).reshape(-1)
+        self.mu = np.full(n, 0.6) if mu is None else np.array(mu, dtype=float).reshape(-1)
         self.any_unilateral = bool(self.unilateral.any())
+        self.pads = np.flatnonzero(self.unilateral)  # indices of the unilateral supports
+        self.legs = np.flatnonzero(~self.unilateral)
+        self.n_pads = len(self.pads)
+        pads = self.pads
+        self._k_t, self._c_t = self.stiffness[pads, :2], self.damping[pads, :2]
+        self._k_n, self._c_n = self.stiffness[pads, 2], self.damping[pads, 2]
+        self._mu = self.mu[pads]
+        self._inv_k_t = np.where(self._k_t > 0.0, 1.0 / np.where(self._k_t > 0.0, self._k_t, 1.0), 0.0)
 
     def __len__(self) -> int:
         return len(self.names)
 
-    def forces(self, position: np.ndarray, velocity: np.ndarray) -> SupportForces:
+    def forces(self, position: np.ndarray, velocity: np.ndarray, slip: np.ndarray | None = None) -> SupportForces:
         """Support forces on the bodies for the given point kinematics.
 
         Args:
             position: World positions of the support points [m], shape (b, n, 3) for a batch of b states.
             velocity: World velocities of the support points [m/s], shape (b, n, 3).
+            slip: How far the pads' contact patches have slid, s [m], shape (b, nu, 2) (default 0).
 
         Returns:
             The forces and what they were computed from.
         """
         deflection = position - self.anchors
-        force = -(self.stiffness * deflection + self.damping * velocity)
-        if self.any_unilateral:
-            lifted = self.unilateral & (force[..., 2] < 0.0)
-            force[lifted] = 0.0
-            return SupportForces(force, deflection, velocity, ~lifted)
-        return SupportForces(force, deflection, velocity, np.ones(force.shape[:-1], dtype=bool))
+        b = len(position)
+        if not self.any_unilateral:
+            force = -(self.stiffness * deflection + self.damping * velocity)
+            stored = 0.5 * np.einsum("bnk,bnk,nk->b", deflection, deflection, self.stiffness)
+            dissipation = np.einsum("bnk,bnk,nk->b", velocity, velocity, self.damping)
+            return SupportForces(force, deflection, velocity, np.ones((b, len(self)), dtype=bool), np.zeros((b, 0)),
+                                 np.zeros((b, 0, 2)), stored, dissipation)
+        force = np.empty_like(deflection)
+        stored = np.zeros(b)
+        dissipation = np.zeros(b)
+        legs, pads = self.legs, self.pads
+        if len(legs):
+            d, v = deflection[:, legs], velocity[:, legs]
+            force[:, legs] = -(self.stiffness[legs] * d + self.damping[legs] * v)
+            stored += 0.5 * np.einsum("bnk,bnk,nk->b", d, d, self.stiffness[legs])
+            dissipation += np.einsum("bnk,bnk,nk->b", v, v, self.damping[legs])
+        contact = np.ones((b, len(self)), dtype=bool)
+        d, v = deflection[:, pads], velocity[:, pads]
+        # normal: compression delta and its rate
+        delta, delta_rate = -d[..., 2], -v[..., 2]
+        spring = self._k_n * delta
+        total = spring + self._c_n * delta_rate
+        phi = np.minimum(spring, total)
+        touching = phi > 0.0
+        normal = np.where(touching, total, 0.0)
+        compressed = delta > 0.0
+        stored += 0.5 * np.einsum("bn,bn,n->b", delta * compressed, delta, self._k_n)
+        dissipation += ((normal - spring) * delta_rate * compressed).sum(axis=-1)
+        # tangential: the spring to the slid anchor and the damper, saturated at mu f_n
+        e = d[..., :2] - (0.0 if slip is None else slip)
+        v_t = v[..., :2]
+        raw = self._k_t * e + self._c_t * v_t
+        size = np.sqrt((raw * raw).sum(axis=-1) + 1e-300)
+        limit = self._mu * normal
+        scale = np.minimum(1.0, limit / size)
+        tangential = -raw * scale[..., None]
+        e_max = np.maximum(limit[..., None] * self._inv_k_t, E_MAX_FLOOR)
+        ratio = e / e_max
+        speed = np.sqrt((v_t * v_t).sum(axis=-1))
+        drift = speed[..., None] * ratio * np.abs(ratio) ** SLIP_SHARPNESS
+        slip_rate = np.where(touching[..., None], drift, e / TAU_RELEASE)
+        stored += 0.5 * np.einsum("bnk,bnk,nk->b", e, e, self._k_t)
+        dissipation += -(tangential * v_t).sum(axis=(-2, -1)) - (self._k_t * e * (v_t - slip_rate)).sum(axis=(-2, -1))
+        force[:, pads, :2] = tangential
+        force[:, pads, 2] = normal
+        contact[:, pads] = touching
+        return SupportForces(force, deflection, velocity, contact, phi, slip_rate, stored, dissipation)
 
     def elastic_energy(self, state: SupportForces) -> np.ndarray:
-        """Spring energy of the supports in contact [J], shape (b,)."""
-        return 0.5 * np.einsum("bnk,bnk,nk,bn->b", state.deflection, state.deflection, self.stiffness,
-                               state.contact)
+        """Energy in the supports' springs [J], shape (b,)."""
+        return state.stored
 
     def dissipation(self, state: SupportForces) -> np.ndarray:
-        """Power dissipated by the dampers of the supports in contact [W], shape (b,)."""
-        if not self.any_unilateral:
-            return np.einsum("bnk,bnk,nk->b", state.velocity, state.velocity, self.damping)
-        return np.einsum("bnk,bnk,nk,bn->b", state.velocity, state.velocity, self.damping, state.contact)
+        """Power the supports dissipate [W], shape (b,)."""
+        return state.dissipation

@@ -1,0 +1,153 @@
+"""Physical checks of a model and a scenario, made before a run starts (issue 9).
+
+- :func:`inertia_problem`: an inertia tensor is that of a body (positive definite, principal moments satisfying the
+  triangle inequality I_3 <= I_1 + I_2). Used for URDF ``<inertial>`` and the scenario's ``[payload]``/``[load]``.
+- :func:`check_initial_limits`: ``[initial] q`` (and ``guess``) values lie within the joints' ``<limit>``.
+- :func:`check_drive_limits`: the reference q_dr(t) of every prescribed and flexible drive stays within its joint's
+  limits over the whole run, evaluated on a dense grid plus the segments' end points.
+
+Each raises a one-line :class:`~crane_pin.errors.ScenarioError` naming the file, the element and the value.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from crane_pin.errors import ScenarioError
+from crane_pin.profiles import Segment, Table
+
+if TYPE_CHECKING:  # the model and the scenario use inertia_problem: no import cycle at run time
+    from crane_pin.model import CraneModel
+    from crane_pin.scenario import Scenario
+
+__all__ = [
+    "inertia_problem",
+    "check_initial_limits",
+    "check_drive_limits",
+    "LIMIT_TOLERANCE",
+    "TRIANGLE_TOLERANCE",
+    "PROFILE_SAMPLES",
+]
+
+TRIANGLE_TOLERANCE = 1e-9
+"""Relative slack of the triangle inequality I_3 <= (I_1 + I_2) (1 + tol): decimal rounding of a thin rod's moments."""
+
+LIMIT_TOLERANCE = 1e-9
+"""Slack of the joint-limit checks [rad] or [m]: a value that starts exactly at its limit is within it."""
+
+PROFILE_SAMPLES = 10_001
+"""Points of the dense grid over [t_start, duration] on which drive references are checked (plus end points)."""
+
+
+def inertia_problem(inertia: Sequence[float]) -> str | None:
+    """Why an inertia is not that of a body, or None if it is.
+
+    A body's inertia about its centre of mass is positive definite, and its principal moments satisfy the triangle
+    inequalities I_a <= I_b + I_c (each moment is an integral of r^2 - r_a^2, r_a^2 <= r_b^2 + r_c^2 ...).
+
+    Args:
+        inertia: (ixx, iyy, izz, ixy, ixz, iyz) [kg m^2].
+
+    Returns:
+        A short problem text naming the principal moments, or None.
+    """
+    ixx, iyy, izz, ixy, ixz, iyz = (float(value) for value in inertia)
+    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    if not np.all(np.isfinite(matrix)):
+        return "must be finite"
+    moments = np.linalg.eigvalsh(matrix)  # ascending
+    shown = ", ".join(f"{m:.6g}" for m in moments)
+    if not moments[0] > 0.0:
+        return f"not positive definite (principal moments {shown})"
+    if moments[2] > (moments[0] + moments[1]) * (1.0 + TRIANGLE_TOLERANCE):
+        return f"violates the triangle inequality I3 <= I1 + I2 of the principal moments ({shown})"
+    return None
+
+
+def _source(scenario: Scenario) -> str:
+    return str(scenario.path or scenario.name)
+
+
+def _limits(crane: CraneModel, joint: str) -> tuple[float, float] | None:
+    """The (lower, upper) position limits of a URDF joint, or None (no <limit>, continuous, or not a URDF joint).
+
+    ``lower == upper`` (URDF's defaults 0, 0 when ``<limit>`` gives only effort and velocity, as many published
+    models do, e.g. example-robot-data's double pendulum) would lock the joint; it is read as "no position limits".
+    """
+    info = crane.description.joints.get(joint)
+    if info is None or info.lower is None or info.upper is None or info.lower == info.upper:
+        return None
+    return info.lower, info.upper
+
+
+def check_initial_limits(scenario: Scenario, crane: CraneModel) -> None:
+    """``[initial] q`` and ``[initial] guess`` values lie within their joints' limits.
+
+    Unknown joint names are left to the System, which names them.
+
+    Args:
+        scenario: The scenario.
+        crane: Its model.
+
+    Raises:
+        ScenarioError: ``file: [initial] q.j2=5.0: outside the limits [-1, 1.5] of joint 'j2'``.
+    """
+    for key, values in (("q", scenario.initial.q), ("guess", scenario.initial.guess)):
+        for joint, value in values.items():
+            limits = _limits(crane, joint)
+            if limits is not None and not limits[0] - LIMIT_TOLERANCE <= value <= limits[1] + LIMIT_TOLERANCE:
+                raise ScenarioError(
+                    f"{_source(scenario)}: [initial] {key}.{joint}={value!r}: outside the limits "
+                    f"[{limits[0]:g}, {limits[1]:g}] of joint {joint!r} ({crane.source})"
+                )
+
+
+def _segment_times(segment: Segment) -> list[float]:
+    """Where a segment's shape changes: ramp and step start/end times, table knots."""
+    if isinstance(segment, Table):
+        return list(segment.times)
+    times = [float(getattr(segment, "t0", np.nan))]
+    if hasattr(segment, "T"):
+        times.append(float(segment.t0 + segment.T))  # type: ignore[attr-defined]
+    return times
+
+
+def check_drive_limits(
+    scenario: Scenario, crane: CraneModel, starts: Mapping[str, float], t_start: float = 0.0
+) -> None:
+    """The reference of every prescribed and flexible drive stays within its joint's limits over the run.
+
+    q_dr(t) = start + sum of the segments is evaluated on ``PROFILE_SAMPLES`` points over [t_start, duration] and at
+    every segment end point inside that range (where a ramp turns or a step jumps), so a limit crossed between two
+    grid points of a short ramp is still found.
+
+    Args:
+        scenario: The scenario.
+        crane: Its model.
+        starts: The drive's start value per joint (the joint's initial value) [rad] or [m].
+        t_start: The run's start time [s].
+
+    Raises:
+        ScenarioError: ``file: [drives.j4] profile: reaches q=-0.5 at t=12 s, outside the limits [0, 2] of joint
+            'j4'``.
+    """
+    end = float(scenario.duration)
+    for joint, spec in scenario.drives.items():
+        limits = _limits(crane, joint)
+        if spec.kind == "force" or limits is None or joint not in starts:
+            continue
+        extra = [t for segment in spec.segments for t in _segment_times(segment) if t_start <= t <= end]
+        times = np.unique(np.concatenate((np.linspace(t_start, end, PROFILE_SAMPLES), extra)))
+        value, _, _ = spec.profile(starts[joint]).evaluate(times)
+        low, high = limits
+        bad = np.flatnonzero(~((value >= low - LIMIT_TOLERANCE) & (value <= high + LIMIT_TOLERANCE)))
+        if bad.size:
+            i = int(bad[0])
+            raise ScenarioError(
+                f"{_source(scenario)}: [drives.{joint}] profile: reaches q={value[i]:.6g} at t={times[i]:.6g} s, "
+                f"outside the limits [{low:g}, {high:g}] of joint {joint!r} (start value {starts[joint]:.6g}; "
+                f"{crane.source})"
+            )
