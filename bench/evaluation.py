@@ -220,7 +220,8 @@ def main() -> None:
                         print(f"    {key.removeprefix('part: '):60s} {value:8.1f}")
             if not args.no_cycles:
                 print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up)\n")
-                print("| scenario | before wall [s] | before RTF | after wall [s] | after RTF | speed-up | before | after |")
+                print("| scenario | before wall [s] | before RTF | after wall [s] | after RTF | speed-up | before | "
+                      "after |")
                 print("|---|---|---|---|---|---|---|---|")
                 for name in CYCLES:
                     wb, mb = _cycle(name, tree, where / f"{name}-before.h5")

@@ -10,7 +10,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from .errors import CranePinError
 
@@ -138,7 +138,32 @@ def _simulate(args: argparse.Namespace) -> int:
         f"(real-time factor {stats['real_time_factor']:.2f}, {stats['steps']} steps, "
         f"{stats['evaluations']} evaluations, method {results.attrs['method']}) -> {path}"
     )
+    for line in contact_summary(results.attrs.get("support_events", [])):
+        print(line)
+    if "stability/margin" in results:
+        margin = results["stability/margin"]
+        worst = int(margin.argmin())
+        print(f"stability: smallest margin {float(margin[worst]):.3g} at t = {float(results.time[worst]):.3f} s "
+              f"(restoring / overturning moment about the critical tipping line; < 1 tips)")
     return 0
+
+
+def contact_summary(events: list[dict[str, Any]]) -> list[str]:
+    """One line per support that lifted off, the run's first lift-off flagged as a warning.
+
+    For example "o3 lifted off at t = 7.628 s, landed at t = 8.932 s".
+    """
+    by_support: dict[str, list[str]] = {}
+    for event in events:
+        words = "lifted off" if event["event"] == "lift-off" else "landed"
+        by_support.setdefault(str(event["support"]), []).append(f"{words} at t = {float(event['time']):.3f} s")
+    lines = [f"{name} {', '.join(parts)}" for name, parts in by_support.items()]
+    lift = [e for e in events if e["event"] == "lift-off"]
+    if lift:
+        first = min(lift, key=lambda e: float(e["time"]))
+        lines.insert(0, f"warning: support {first['support']} lifted off first at t = {float(first['time']):.3f} s "
+                        f"({len(lift)} lift-offs in all)")
+    return lines
 
 
 def _loads(args: argparse.Namespace) -> int:

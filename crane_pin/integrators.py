@@ -207,6 +207,7 @@ class ScipyStepper:
         max_step: float | None = None,
         jac: Callable[[float, np.ndarray], np.ndarray] | None = None,
         first_step: float | None = None,
+        names: list[str] | None = None,
     ) -> None:
         """Start the integration.
 
@@ -221,8 +222,11 @@ class ScipyStepper:
             max_step: Largest step [s], or None.
             jac: Jacobian df/dx (implicit methods), or None for scipy's finite differences.
             first_step: First step [s], or None for scipy's choice.
+            names: Names of the state components (the failure message names the fastest one).
         """
         self.method = method
+        self.names = names
+        self._rtol, self._atol = rtol, atol
         self.evaluations = 0
         self.jacobians = 0
         self.steps = 0
@@ -276,9 +280,23 @@ class ScipyStepper:
         """Advance one adaptive step."""
         message = self.solver.step()
         if self.solver.status == "failed":
-            raise SolverError(f"{self.method}: step failed at t={self.solver.t:.6g} s: {message}")
+            raise SolverError(f"{self.method}: step failed at t={self.solver.t:.6g} s: {message}{self._offender()}")
         self.steps += 1
         self._dense = None
+
+    def _offender(self) -> str:
+        """"; fastest: <name> ..." for the state component whose rate is largest in units of its tolerance."""
+        if self.names is None:
+            return ""
+        try:
+            y = np.asarray(self.solver.y)
+            rate = np.abs(np.asarray(self.solver.fun(self.solver.t, y)))
+        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError, SolverError):
+            return ""
+        scale = np.asarray(self._atol) + self._rtol * np.abs(y)
+        worst = int(np.argmax(rate / scale))
+        return (f"; fastest state: {self.names[worst]} = {y[worst]:.6g} changing at {rate[worst]:.3g}/s "
+                "(the element or joint that drove the step size down)")
 
     def interpolate(self, t: np.ndarray) -> np.ndarray:
         """The solver's dense output inside the last step, shape (len(t), n)."""
@@ -313,6 +331,8 @@ def make_stepper(
     jac: Callable[[float, np.ndarray], np.ndarray] | None = None,
     linear: LinearPart | None = None,
     events: Callable[[float, np.ndarray], np.ndarray] | None = None,
+    on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
+    names: list[str] | None = None,
 ) -> Stepper:
     """Create the stepper of a method by name.
 
@@ -330,6 +350,9 @@ def make_stepper(
         linear: Stiff diagonal part for rk4 (exponential integration of the bristles).
         events: Switching functions g(t, x) (shape (k,)): every sign change is located and the integration
             restarts there (:class:`EventStepper`).
+        on_event: Called at each event with (t, x, indices of the switched functions); returns the state to
+            restart from (a jump, e.g. a new chart), or raises to stop the run.
+        names: Names of the state components, for the message of a failed step (the fastest component).
 
     Returns:
         The stepper, positioned at (t0, x0).
@@ -340,10 +363,13 @@ def make_stepper(
     def start(t: float, x: np.ndarray) -> Stepper:
         if method == "rk4":
             return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
-        return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac)
+        return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
+                            names=names)
 
     stepper = start(t0, x0)
-    return stepper if events is None else EventStepper(start, stepper, events)
+    if events is None:
+        return stepper
+    return EventStepper(start, stepper, events, on_event)  # type: ignore[return-value]
 
 
 EVENT_TOL = 1e-10  # [s] events are located to this time
@@ -363,8 +389,10 @@ class EventStepper:
     """
 
     def __init__(self, start: Callable[[float, np.ndarray], Stepper], stepper: Stepper,
-                 functions: Callable[[float, np.ndarray], np.ndarray]) -> None:
+                 functions: Callable[[float, np.ndarray], np.ndarray],
+                 on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
         self._start, self._stepper, self._functions = start, stepper, functions
+        self._on_event = on_event
         self._last: Stepper = stepper  # the stepper whose last step interpolate() reads
         self._g = np.asarray(functions(stepper.t, stepper.x), dtype=float)
         self._t, self._x = stepper.t, np.array(stepper.x)
@@ -372,7 +400,7 @@ class EventStepper:
         self.events: list[tuple[float, int, int]] = []
 
     @property
-    def steps(self) -> int:  # type: ignore[override]
+    def steps(self) -> int:
         """Steps of all the stepper's restarts."""
         return sum(int(s["steps"]) for s in self._done) + self._stepper.steps
 
@@ -393,7 +421,8 @@ class EventStepper:
         stepper.step()
         self._last = stepper
         g = np.asarray(self._functions(stepper.t, stepper.x), dtype=float)
-        changed = np.flatnonzero(np.sign(g) != np.sign(self._g))
+        # a function that was exactly 0 at the step's start (a pad just touching at t0) has not crossed
+        changed = np.flatnonzero((np.sign(g) != np.sign(self._g)) & (self._g != 0.0))
         if not len(changed):
             self._t, self._x, self._g = stepper.t, np.array(stepper.x), g
             return
@@ -407,8 +436,13 @@ class EventStepper:
                 t_event = t_k
         x_event = stepper.interpolate(np.array([t_event]))[0]
         right = np.asarray(self._functions(t_event, x_event), dtype=float)
-        for k in np.flatnonzero(np.sign(right) != np.sign(self._g)):
+        switched = np.flatnonzero(np.sign(right) != np.sign(self._g))
+        for k in switched:
             self.events.append((t_event, int(k), 1 if right[k] > self._g[k] else -1))
+        self._t, self._x = t_event, np.array(x_event)  # the state at the event stays the last one if on_event raises
+        if self._on_event is not None:
+            x_event = np.asarray(self._on_event(t_event, x_event, switched), dtype=float)
+            right = np.asarray(self._functions(t_event, x_event), dtype=float)
         self._t, self._x, self._g = t_event, np.array(x_event), right
         self._done.append(stepper.stats())
         self._stepper = self._start(t_event, x_event)

@@ -513,7 +513,8 @@ def simulate(
     stepper = make_stepper(
         chosen, system.evaluate, float(t_start), x0, float(scenario.duration), dt=solver.dt, rtol=solver.rtol,
         atol=tolerances(system, solver.atol), max_step=solver.max_step, jac=jac, linear=linear,
-        events=system.contact_function if system.pad_names else None,  # lift-offs and touch-downs
+        events=system.switching_functions if system.has_events else None,  # contacts, limits, charts
+        on_event=system.on_event, names=system.state_names(),
     )
     point = comfort_point(scenario, system.crane)
     writer = ResultsWriter(output) if output is not None else None

@@ -1,4 +1,4 @@
-"""Tipping stability: the moments of the crane's weight and inertia about the tipping lines (PHYSICS.md section 2).
+"""Tipping stability: the moments of the crane's weight about the tipping lines (PHYSICS.md section 2).
 
 The tipping lines are the edges of the support polygon, the convex hull of the unilateral supports' ground anchors
 seen from above. About an edge through s with unit direction u (counter-clockwise, so that the inside is on the
@@ -9,8 +9,12 @@ left), a body of mass m at c with acceleration a contributes
 and the stability margin of the edge is the ratio of the restoring to the overturning moments, sum of M > 0 over
 sum of -M for M < 0 (infinite without overturning moments). The crane is stable while the smallest margin over the
 edges, the critical tipping line, stays above 1: at 1 the supports off that edge carry nothing (all support moments
-about the edge vanish), so it lifts off there. The rated-load convention of EN 12999 / ISO 4305 asks for a margin of
-at least 1 / 0.75 under the rated load.
+about the edge vanish), so it lifts off there. The rated-load convention of EN 12999 / ISO 4305 asks for a margin
+of at least 1 / 0.75 under the rated load.
+
+The results' stability/margin is the static one (a = 0: the weights in the current configuration), the classic
+stability check; with the accelerations, the margin of a crane that has begun to tip stays at 1 (the d'Alembert
+forces balance about the edge), which says nothing more.
 """
 
 from __future__ import annotations

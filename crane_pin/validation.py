@@ -71,7 +71,7 @@ def _source(scenario: Scenario) -> str:
     return str(scenario.path or scenario.name)
 
 
-def _limits(crane: CraneModel, joint: str) -> tuple[float, float] | None:
+def joint_limits(crane: CraneModel, joint: str) -> tuple[float, float] | None:
     """The (lower, upper) position limits of a URDF joint, or None (no <limit>, continuous, or not a URDF joint).
 
     ``lower == upper`` (URDF's defaults 0, 0 when ``<limit>`` gives only effort and velocity, as many published
@@ -97,7 +97,7 @@ def check_initial_limits(scenario: Scenario, crane: CraneModel) -> None:
     """
     for key, values in (("q", scenario.initial.q), ("guess", scenario.initial.guess)):
         for joint, value in values.items():
-            limits = _limits(crane, joint)
+            limits = joint_limits(crane, joint)
             if limits is not None and not limits[0] - LIMIT_TOLERANCE <= value <= limits[1] + LIMIT_TOLERANCE:
                 raise ScenarioError(
                     f"{_source(scenario)}: [initial] {key}.{joint}={value!r}: outside the limits "
@@ -136,7 +136,7 @@ def check_drive_limits(
     """
     end = float(scenario.duration)
     for joint, spec in scenario.drives.items():
-        limits = _limits(crane, joint)
+        limits = joint_limits(crane, joint)
         if spec.kind == "force" or limits is None or joint not in starts:
             continue
         extra = [t for segment in spec.segments for t in _segment_times(segment) if t_start <= t <= end]

@@ -137,11 +137,11 @@ PLATFORM = """<robot name="platform" xmlns:crane="https://crane-pin.org/urdf">
   <link name="slider"><inertial><origin xyz="0 0 0"/><mass value="600"/>
     <inertia ixx="5" iyy="5" izz="5" ixy="0" ixz="0" iyz="0"/></inertial></link>
   <joint name="shift" type="prismatic"><parent link="platform"/><child link="slider"/>
-    <origin xyz="0 0 0.5"/><axis xyz="1 0 0"/><limit lower="-1" upper="5" effort="1e6" velocity="10"/></joint>
+    <origin xyz="0 0 0.2"/><axis xyz="1 0 0"/><limit lower="-1" upper="5" effort="1e6" velocity="10"/></joint>
   <crane:base link="platform" type="floating"/>
 """ + "\n".join(
-    f'  <crane:support name="{name}" link="platform" xyz="{x} {y} 0" stiffness="1e8 1e8 1e9" '
-    f'damping="1e5 1e5 1e6" unilateral="true"/>'
+    f'  <crane:support name="{name}" link="platform" xyz="{x} {y} 0" stiffness="1e6 1e6 1e7" '
+    f'damping="1e4 1e4 1e5" unilateral="true"/>'
     for name, x, y in (("rear_left", -1.0, 0.8), ("rear_right", -1.0, -0.8), ("front_left", 1.0, 0.8),
                        ("front_right", 1.0, -0.8))
 ) + "\n</robot>"
@@ -168,6 +168,6 @@ def test_platform_lifts_off_where_the_hand_statics_say(write_case: CaseWriter) -
     k = crossing[0]
     t_cross = t[k] + (1.0 - margin[k]) / (margin[k + 1] - margin[k]) * (t[k + 1] - t[k])
     assert t_cross == pytest.approx(expected, rel=1e-4)
-    lines = results.dataset_attrs["stability/tipping_line"]["tipping_lines"]
+    lines = results.dataset_attrs("stability/tipping_line")["tipping_lines"]
     assert set(lines[int(results["stability/tipping_line"][k])].split("-")) == {"front_left", "front_right"}
     assert results["stability/min_support_force"][k + 1] == pytest.approx(0.0, abs=1e-6 * 1600 * STANDARD_GRAVITY)

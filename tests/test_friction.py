@@ -15,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CaseWriter
 from scipy.integrate import solve_ivp
 
 from crane_pin.cli import main
 from crane_pin.dynamics.elements.friction import JointFriction
-from crane_pin.errors import ModelError
+from crane_pin.errors import ModelError, ScenarioError
 from crane_pin.model import load_model, load_model_text
 from crane_pin.results import Results
 from crane_pin.scenario import Scenario, load_scenario
@@ -552,3 +553,18 @@ def test_friction_set_none_switches_friction_off(tmp_path: Path) -> None:
     assert "lugre/z" not in results
     np.testing.assert_allclose(results["joints/s/acceleration"], GRAVITY * math.sin(THETA), rtol=1e-12)
 
+
+def test_lagged_friction_loop_refuses_bdf(write_case: CaseWriter) -> None:
+    """BDF predicts from its history and would ignore the once-per-step normal-force updates: a clear error."""
+    from conftest import pendulum_urdf
+
+    urdf = pendulum_urdf(mass=1.0, com=0.5, inertia=0.01).replace(
+        "</robot>",
+        '<crane:friction joint="swing" model="lugre" sigma0="1e5" sigma1="5" sigma2="0" alpha="2" v_s="0.005">'
+        '<crane:coefficients set="s" mu_k="0.1" mu_s="0.15"/>'
+        '<crane:journal a="0.1" a_A="0.02" a_B="0.02" d_A="0.04" d_B="0.04" d_C="0.05"/></crane:friction></robot>',
+    )
+    text = 'model = "model.urdf"\nduration = 0.1\nfriction_set = "s"\n[initial]\nmode = "explicit"\n'
+    scenario = write_case(urdf, text + '[solver]\nmethod = "bdf"\nfriction_loop = "lagged"\n')
+    with pytest.raises(ScenarioError, match="friction_loop='lagged' with method='bdf'"):
+        simulate(scenario)

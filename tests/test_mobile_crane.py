@@ -9,6 +9,7 @@ from conftest import STANDARD_GRAVITY
 
 from crane_pin.dynamics.cuts import solve_closure
 from crane_pin.dynamics.data_views import DataViews
+from crane_pin.results import Results
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import build_system, initial_state, simulate
 from crane_pin.system import System
@@ -62,7 +63,8 @@ def _potential_energy(system: System, q0: np.ndarray, stroke: float) -> float:
     model, data = system.model, system.model.createData()
     dq = np.zeros(model.nv)
     dq[system.crane.joints["lift_stroke"].idx_v] = stroke
-    q, residual, _ = solve_closure(model, data, DataViews(model, data), system.loops, q0, dq, system.dependent, tol=1e-14, max_iter=50)
+    views = DataViews(model, data)
+    q, residual, _ = solve_closure(model, data, views, system.loops, q0, dq, system.dependent, tol=1e-14, max_iter=50)
     assert residual < 1e-13
     pin.forwardKinematics(model, data, q)
     load = system.load
@@ -102,3 +104,34 @@ def test_short_lift_keeps_the_loops_closed() -> None:
     assert results["joints/psi2/position"][-1] - results["joints/psi2/position"][0] > 0.01  # the boom rose
     for loop in ("lift_cylinder", "fold_cylinder"):
         assert np.max(results[f"loops/{loop}/residual"]) < 1e-10
+
+
+def _cycle_checks(r: Results) -> None:
+    """A loader-crane cycle run through: the energy balance closes, the loops stay closed, the outrigger o3 lifts
+    off as the slew unloads it (and the contact series says so), and the truck does not tip."""
+    assert r.attrs["complete"]
+    balance = (r["energy/kinetic"] + r["energy/potential"] + r["energy/elastic"]
+               + r["energy/dissipated"] - r["energy/drive_work"])
+    assert np.max(np.abs(balance - balance[0])) < 1e-5 * np.max(np.abs(r["energy/drive_work"]))
+    for loop in ("lift_cylinder", "fold_cylinder"):
+        assert np.max(r[f"loops/{loop}/residual"]) < 1e-9
+    events = r.attrs["support_events"]
+    lift = [e for e in events if e["support"] == "o3" and e["event"] == "lift-off"]
+    assert lift and 7.0 < lift[0]["time"] < 8.5  # the slew takes the load away from o3
+    time, contact = r.time, r["supports/o3/contact"].astype(bool)
+    assert contact[time < lift[0]["time"] - 1e-3].all() and not contact[np.searchsorted(time, lift[0]["time"]) + 1]
+    assert np.all(r["supports/o3/force"][~contact][:, 2] == 0.0)
+    assert np.min(r["stability/margin"]) > 1.2
+
+
+@pytest.mark.parametrize("name", ["mobile-crane", "mobile-crane-rigid", "mobile-crane-slings"])
+def test_loader_cycles_run_through_the_outrigger_lift_off(name: str) -> None:
+    """The shipped cycles through the telescope phase (where they used to stop at 11.9 s and 12.2 s)."""
+    _cycle_checks(simulate(name, overrides=["duration=12.5"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["mobile-crane", "mobile-crane-rigid", "mobile-crane-slings"])
+def test_loader_cycles_complete(name: str) -> None:
+    """The whole 20 s cycles."""
+    _cycle_checks(simulate(name))

@@ -199,3 +199,40 @@ def test_inverse_dynamics_reproduces_forward_drive_loads() -> None:
     assert scale > 1e4
     for joint, load in inverse.items():
         assert np.max(np.abs(load - forward[f"drives/{joint}/load"])) <= 1e-6 * scale, joint
+
+
+FREE_BODY = """<robot name="free_body" xmlns:crane="https://crane-pin.org/urdf">
+  <crane:base link="body" type="floating"/>
+  <link name="body"><inertial><origin xyz="0 0 0"/><mass value="5"/>
+    <inertia ixx="2" iyy="2" izz="2" ixy="0" ixz="0" iyz="0"/></inertial></link>
+</robot>"""
+
+FREE_SCENARIO = """model = "model.urdf"
+duration = 2.5
+output_rate = 100.0
+gravity = [0.0, 0.0, 0.0]
+[initial]
+mode = "explicit"
+[solver]
+method = "dop853"
+rtol = 1e-11
+atol = 1e-13
+"""
+
+
+def test_free_body_spins_past_half_a_turn_exactly(write_case: CaseWriter) -> None:
+    """A torque-free body with an isotropic inertia spins at a constant rate: after 5 rad (more than pi) its
+    orientation is exp(w t) about z and it moves straight on (the base's dq grows past the wrap of log6)."""
+    scenario = write_case(FREE_BODY, FREE_SCENARIO)
+    system = build_system(scenario)
+    x0 = system.initial_state()
+    x0[system.layout.v] = [0.3, 0.0, 0.0, 0.0, 0.0, 2.0]  # body-frame linear and angular velocity
+    results = simulate(scenario, x0=x0)
+    angle = 2.0 * results.time  # [rad]
+    quaternion = results["q"][:, 3:7]  # x, y, z, w; q and -q are the same rotation
+    expected = np.stack([0 * angle, 0 * angle, np.sin(angle / 2), np.cos(angle / 2)], axis=1)
+    assert np.max(np.abs(np.abs(np.einsum("ni,ni->n", quaternion, expected)) - 1.0)) < 1e-10
+    # no force: the centre of mass goes straight on at its initial world velocity (0.3, 0, 0)
+    x, y = results["q"][:, 0], results["q"][:, 1]
+    assert np.max(np.abs(x - 0.3 * results.time)) < 1e-8
+    assert np.max(np.abs(y)) < 1e-8

@@ -1,5 +1,7 @@
-"""Assembly: a crane model and a scenario turned into indexed arrays, once (names -> indices, payload, rigging,
-loop closure at the start, coordinate partitioning, the force elements built from their specs).
+"""Assembly: a crane model and a scenario turned into indexed arrays, once.
+
+Names -> indices, payload, rigging, loop closure at the start, coordinate partitioning, the force elements built
+from their specs.
 
 Everything here is computed when a System is built and never changes afterwards; an evaluation only reads it.
 
@@ -20,8 +22,9 @@ import pinocchio as pin
 from ..errors import NotSupportedError, ScenarioError
 from ..model import CraneModel
 from ..profiles import Profile
-from ..rigging import LoadBodies, attach_load
+from ..rigging import attach_load
 from ..scenario import Scenario
+from ..validation import joint_limits
 from .cuts import Loops, solve_closure
 from .data_views import DataViews
 from .elements import Drive, Drives, FrictionJoint, JointFriction, LineForces, ReeledLength, Supports
@@ -31,6 +34,9 @@ from .state import StateLayout
 __all__ = ["Assembly", "ASSEMBLY_TOL"]
 
 ASSEMBLY_TOL = 1e-9  # [m] or [rad]: every direction a cut joint constrains, after the assembly
+# The bristles of a URDF Coulomb friction (d_A = 2 m, so that r = 1 and v_c = dq/dt): stiff in stick (N sigma0),
+# damped like Canudas de Wit's example (sigma1 = sqrt(sigma0)), the Stribeck velocity small (mu_s = mu_k anyway).
+COULOMB_LUGRE = {"sigma0": 1e4, "sigma1": 100.0, "v_s": 1e-3}
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,7 @@ class Assembly:
         """
         crane, self.load = attach_load(crane, scenario)
         self.crane, self.scenario = crane, scenario
-        self.source = source = str(scenario.path or scenario.name)
+        self.source = str(scenario.path or scenario.name)
         model = pin.Model(crane.pin_model)
         model.gravity = pin.Motion(np.asarray(scenario.gravity, dtype=float), np.zeros(3))
         if scenario.payload is not None:
@@ -155,6 +161,28 @@ class Assembly:
             self.fd_scale[self.layout.z] = self.friction.mu_k.clip(min=1e-3) / self.friction.sigma0
         self.fd_scale[self.layout.slip] = 1e-4  # [m]
         self.weight = float(sum(i.mass for i in model.inertias) * np.linalg.norm(model.gravity.linear))
+        self.joint_damping = np.array(crane.pin_model.damping, dtype=float)  # URDF <dynamics damping> [N (m) s/(rad|m)]
+        self.damped = np.flatnonzero(self.joint_damping > 0.0)
+        self._index_limits()
+
+    def _index_limits(self) -> None:
+        """The position limits of the joints that move by themselves.
+
+        Free and dependent joints; prescribed ones are checked against their profiles before the run.
+        """
+        moving = set(self.free.tolist()) | set(self.dependent.tolist())
+        names, index, lower, upper = [], [], [], []
+        for ref in self.crane.joints.values():
+            limits = joint_limits(self.crane, ref.name) if ref.kind in ("revolute", "prismatic") else None
+            if limits is not None and ref.idx_v in moving:
+                names.append(ref.name)
+                index.append(ref.idx_q)
+                lower.append(limits[0])
+                upper.append(limits[1])
+        self.limited_names = tuple(names)
+        self.limited_q = np.array(index, dtype=int)
+        self.lower = np.array(lower, dtype=float)
+        self.upper = np.array(upper, dtype=float)
 
     # ------------------------------------------------------------------------------------------------ names
     def joint_1dof(self, name: str, element: str) -> Any:
@@ -294,13 +322,19 @@ class Assembly:
         return Drives(drives)
 
     def _build_friction(self) -> JointFriction:
+        """LuGre friction of the <crane:friction> tags of the scenario's set, then the URDF's Coulomb friction.
+
+        A joint's URDF ``<dynamics friction="F_c">`` becomes a LuGre element whose normal force is the constant
+        N = F_c [N m or N] with mu_k = mu_s = 1 (COULOMB_LUGRE's bristles), unless a <crane:friction> tag gives
+        that joint its load-dependent friction, which takes precedence. friction_set = "none" switches both off.
+        """
         name = self.scenario.friction_set
         tags = self.crane.tags.frictions
-        if name == "none" or not tags:
-            if name != "none":
-                raise ScenarioError(f"{self.source}: friction_set={name!r}: the model has no <crane:friction> tags")
+        if name == "none":
             return JointFriction(())
-        joints = []
+        if not tags and not np.any(self.crane.pin_model.friction > 0.0):
+            raise ScenarioError(f"{self.source}: friction_set={name!r}: the model has no <crane:friction> tags")
+        joints = self._coulomb_friction({spec.joint for spec in tags})
         for spec in tags:
             if name not in spec.coefficients:
                 known = ", ".join(["none", *spec.coefficients])
@@ -329,6 +363,22 @@ class Assembly:
                 )
             )
         return JointFriction(joints)
+
+    def _coulomb_friction(self, tagged: set[str]) -> list[FrictionJoint]:
+        """LuGre elements for the URDF Coulomb friction of the 1-DOF joints without a <crane:friction> tag."""
+        friction = self.crane.pin_model.friction
+        out = []
+        for ref in self.crane.joints.values():
+            if ref.kind not in ("revolute", "prismatic") or ref.name in tagged or not friction[ref.idx_v] > 0.0:
+                continue
+            lugre = COULOMB_LUGRE
+            out.append(FrictionJoint(
+                joint=ref.name, joint_index=ref.index, idx_v=ref.idx_v, revolute=ref.kind == "revolute",
+                axis=ref.axis or (1.0, 0.0, 0.0), sigma0=lugre["sigma0"], sigma1=lugre["sigma1"], sigma2=0.0,
+                alpha=2.0, v_s=lugre["v_s"], v_d=None, mu_k=1.0, mu_s=1.0, a=1.0, d_a=2.0, d_b=2.0, d_c=0.0,
+                radial=False, bending=False, axial=False, torsion=False, preload=float(friction[ref.idx_v]),
+            ))
+        return out
 
     def _index_friction(self, prescribed: set[int]) -> None:
         """Where each friction element acts.

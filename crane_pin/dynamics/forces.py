@@ -1,9 +1,9 @@
-"""The applied forces of an evaluation: the point elements (supports, springs, ropes, slings) as joint wrenches,
-and the flexible and force drives as generalized forces; their energies and powers from the same record.
+"""The applied forces of an evaluation, and their energies and powers from the same record.
 
-Every point element takes the world positions and velocities of its rows of the system's point set and returns its
-world forces at them; the forces of all points become the wrenches on their joints in one expression
-(:meth:`PointSet.wrenches`).
+The point elements (supports, springs, ropes, slings) become joint wrenches; the flexible and force drives and the
+URDF joint damping become generalized forces. Every point element takes the world positions and velocities of its
+rows of the system's point set and returns its world forces at them; the forces of all points become the wrenches on
+their joints in one expression (:meth:`PointSet.wrenches`).
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ class ElementForces:
         self.support_rows, self.line_rows = assembly.support_rows.rows, assembly.line_rows.rows
         self.n_wrench = len(assembly.wrench_joints)
         self.slip = assembly.layout.slip
+        self.damped = assembly.damped
+        self.damping = assembly.joint_damping[assembly.damped]
         self.nv = assembly.model.nv
 
     def apply(self, record: Evaluation) -> None:
@@ -58,6 +60,8 @@ class ElementForces:
         record.wrench = wrench
         record.drive = self.drives.loads(record.times, record.q, record.v)
         record.joint_tau = self.drives.joint_torques(record.drive, self.nv)
+        if len(self.damped):  # URDF <dynamics damping>: tau = -c dq/dt
+            record.joint_tau[:, self.damped] -= self.damping * record.v[:, self.damped]
 
     def elastic_energy(self, record: Evaluation) -> np.ndarray:
         """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,)."""
@@ -73,6 +77,8 @@ class ElementForces:
         """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
         assert record.drive is not None
         power = self.drives.dissipation(record.drive) if self.drives.flexible else np.zeros(record.batch)
+        if len(self.damped):
+            power = power + np.einsum("bk,bk,k->b", record.v[:, self.damped], record.v[:, self.damped], self.damping)
         if record.supports is not None:
             power = power + self.supports.dissipation(record.supports)
         if record.lines is not None:

@@ -97,7 +97,7 @@ class FrictionLoop:
         Returns:
             a_F, shape (b, nF).
         """
-        asm, friction, layout = self.assembly, self.friction, self.assembly.layout
+        friction, layout = self.friction, self.assembly.layout
         z = record.states[:, layout.z]
         rows = record.friction_rows
         bristles = friction.bristle((rows @ record.v[..., None])[..., 0], z)
@@ -150,7 +150,8 @@ class FrictionLoop:
         self._friction(record, z, normal)
 
     # ------------------------------------------------------------------------------------------------ fixed point
-    def _normal_forces(self, record: Evaluation, base: np.ndarray, slopes: np.ndarray, active: np.ndarray) -> np.ndarray:
+    def _normal_forces(self, record: Evaluation, base: np.ndarray, slopes: np.ndarray,
+                       active: np.ndarray) -> np.ndarray:
         """Solve N = Psi(R_0 + B N_active) for the normal forces of all friction elements, shape (b, nf).
 
         Args:

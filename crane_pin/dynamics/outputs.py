@@ -49,7 +49,7 @@ class Outputs:
         self.body_mass = np.array([model.inertias[j].mass for j in heavy])
         self.body_points = PointSet(heavy, np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3))
         self.polygon = SupportPolygon(supports.anchors[supports.pads], model.gravity.linear)
-        self.pad_names = [supports.names[k] for k in supports.pads]
+        self.pad_names = tuple(supports.names[k] for k in supports.pads)
 
     def sample(self, record: Evaluation) -> dict[str, np.ndarray]:
         """Every output quantity of the record's states, by results dataset name.
@@ -134,11 +134,15 @@ class Outputs:
                 points.accelerations(rotation, velocity, passes["acceleration"][:, joints]))
 
     def _stability(self, record: Evaluation, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """stability/margin (restoring over overturning moment about the critical tipping line),
-        stability/tipping_line (its index in the dataset attribute ``tipping_lines``) and
-        stability/min_support_force (the smallest normal force of the unilateral supports [N])."""
-        position, _, acceleration = self._kinematics(self.body_points, passes)
-        margin, edge = self.polygon.margin(self.body_mass, position, acceleration)
+        """The stability datasets.
+
+        stability/margin (restoring over overturning moment about the critical tipping line), stability/tipping_line
+        (its index in the dataset attribute ``tipping_lines``) and stability/min_support_force (the smallest normal
+        force of the unilateral supports [N]).
+        """
+        position = self.body_points.positions(passes["rotation"][:, self.body_points.unique],
+                                              passes["translation"][:, self.body_points.unique])
+        margin, edge = self.polygon.margin(self.body_mass, position, np.zeros_like(position))  # weights only
         assert record.supports is not None
         normal = record.supports.force[:, self.assembly.supports.pads, 2]
         return {"stability/margin": margin, "stability/tipping_line": edge,
@@ -180,8 +184,11 @@ class Outputs:
         }
 
     def _loop_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
-        """loops/<name>/force: the cut joint's wrench [f, m] on link_b in the axes of the cut frame on link_a;
-        loops/<name>/residual: |r_B - r_A| [m]."""
+        """The loop datasets.
+
+        loops/<name>/force: the cut joint's wrench [f, m] on link_b in the axes of the cut frame on link_a;
+        loops/<name>/residual: |r_B - r_A| [m].
+        """
         rigid, loops = self.rigid, self.assembly.loops
         model, data, views = rigid.model, rigid.data, rigid.views
         b = record.batch
@@ -212,9 +219,9 @@ class Outputs:
         if asm.friction.n:
             attrs["lugre/z"] = {"joint_names": list(asm.friction.names)}
         if self.polygon.valid:
-            names = asm.supports.names
+            support_names = asm.supports.names
             attrs["stability/tipping_line"] = {
-                "tipping_lines": [f"{names[asm.supports.pads[a]]}-{names[asm.supports.pads[b]]}"
+                "tipping_lines": [f"{support_names[asm.supports.pads[a]]}-{support_names[asm.supports.pads[b]]}"
                                   for a, b in self.polygon.edges]
             }
         return attrs

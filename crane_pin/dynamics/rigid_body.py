@@ -1,5 +1,7 @@
-"""The pinocchio passes: per state, the configuration (loops closed), the kinematics of the element points, the
-mass matrix (CRBA), rnea with the external wrenches, and the joint reactions from data.f.
+"""The pinocchio passes, per state.
+
+The configuration (loops closed), the kinematics of the element points, the mass matrix (CRBA), rnea with the
+external wrenches, and the joint reactions from data.f.
 
 Pinocchio runs one state at a time; everything else is numpy over the batch. The external wrenches go into one
 pinocchio force vector through a view of its memory, and the joint reactions, placements and velocities are read
@@ -111,7 +113,7 @@ class RigidBody:
 
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
              joints: np.ndarray | None = None) -> np.ndarray:
-        """rnea(q, v, a, fext) for the states in rows; with joints, their reactions data.f instead.
+        """The generalized forces of pinocchio's rnea with fext for the states in rows; with joints, their data.f.
 
         Args:
             record: The evaluation (q, v).
@@ -137,8 +139,9 @@ class RigidBody:
         return out
 
     def output_pass(self, record: Evaluation, joints: np.ndarray, load_joints: list[int]) -> dict[str, np.ndarray]:
-        """Per state: forwardKinematics(q, v, a), the given joints' placements, velocities and accelerations, and
-        the kinetic and potential energy (of the model, and the kinetic energy of the load joints' bodies) [J].
+        """Per state: forwardKinematics(q, v, a), the joints' placements, velocities, accelerations and energies.
+
+        The kinetic and potential energy of the model, and the kinetic energy of the load joints' bodies [J].
 
         Returns:
             rotation (b, m, 3, 3), translation (b, m, 3), velocity and acceleration (b, m, 6) of the joints, and

@@ -31,10 +31,9 @@ computed from a record.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
-
-import math
 
 import numpy as np
 import pinocchio as pin
@@ -195,7 +194,7 @@ class System:
         Returns:
             The evaluation record (valid until the next evaluation of the same batch size).
         """
-        asm, layout, rigid = self.assembly, self.assembly.layout, self.rigid
+        asm, rigid = self.assembly, self.rigid
         self.stats.evaluations += len(times)
         record = self._record(times, states)
         rigid.kinematics(record)
@@ -342,18 +341,89 @@ class System:
         return self.forward(np.zeros(len(dq_free)), states).rhs_free.copy()
 
     def contact_function(self, t: float, x: np.ndarray) -> np.ndarray:
-        """phi of every unilateral support at (t, x): > 0 in contact, its zeros are lift-offs and touch-downs [N].
-
-        Needs the kinematics and the element forces only (no dynamics); the integrators locate its sign changes.
+        """Phi of every unilateral support at (t, x): > 0 in contact, its zeros are lift-offs and touch-downs [N].
 
         Returns:
             phi, shape (number of unilateral supports,), in the order of :attr:`pad_names`.
         """
+        return self.switching_functions(t, x)[: len(self.pad_names)]
+
+    def switching_functions(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The functions whose sign changes the integrators locate (and restart at), shape (k,).
+
+        - phi of each unilateral support (> 0 in contact) [N]: lift-off and touch-down;
+        - min(q - lower, upper - q) of each joint with limits that moves by itself [rad] or [m]: a limit reached;
+        - pi - |theta| of each free-flyer's rotation increment [rad]: the chart of the rotation is renewed at half
+          a turn (:meth:`on_event`), so that a load spins through any number of turns.
+
+        Needs the kinematics and the element forces only (no dynamics).
+        """
+        asm = self.assembly
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
         self.rigid.kinematics(record, with_mass=False)
-        self.forces.apply(record)
-        assert record.supports is not None
-        return record.supports.contact_function[0].copy()
+        parts = []
+        if asm.supports.n_pads:
+            self.forces.apply(record)
+            assert record.supports is not None
+            parts.append(record.supports.contact_function[0])
+        if len(asm.limited_q):
+            q = record.q[0, asm.limited_q]
+            parts.append(np.minimum(q - asm.lower, asm.upper - q))
+        for _, pos in asm.lie_blocks:
+            parts.append(np.array([np.pi - float(np.linalg.norm(x[pos + 3 : pos + 6]))]))
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    @property
+    def has_events(self) -> bool:
+        """Whether the system has switching functions."""
+        asm = self.assembly
+        return bool(asm.supports.n_pads or len(asm.limited_q) or asm.lie_blocks)
+
+    def on_event(self, t: float, x: np.ndarray, switched: np.ndarray) -> np.ndarray:
+        """What an event does: a joint limit reached stops the run; half a turn of a free body renews its chart.
+
+        Args:
+            t: Time of the event [s].
+            x: State at the event.
+            switched: Indices of the switching functions that changed sign.
+
+        Returns:
+            The state to go on from (the same configuration, the free-flyer rotations in their principal chart).
+
+        Raises:
+            SolverError: A joint reached its limit (named, with the time and the value).
+        """
+        asm = self.assembly
+        n_pads, n_limits = asm.supports.n_pads, len(asm.limited_q)
+        for k in switched:
+            if n_pads <= k < n_pads + n_limits:
+                j = int(k) - n_pads
+                q = self.configuration(t, x)[asm.limited_q[j]]
+                side, value = ("lower", asm.lower[j]) if abs(q - asm.lower[j]) < abs(q - asm.upper[j]) else (
+                    "upper", asm.upper[j])
+                raise SolverError(
+                    f"{asm.source}: t={t:.6g} s: joint {asm.limited_names[j]!r} reached its {side} limit "
+                    f"{value:g} (q = {q:.6g}); joints that move by themselves stop the run at their limits"
+                )
+        out = np.array(x, dtype=float)
+        for _, pos in asm.lie_blocks:
+            if np.linalg.norm(out[pos + 3 : pos + 6]) >= np.pi:
+                out[pos : pos + 6] = pin.log6(pin.exp6(out[pos : pos + 6])).vector
+        return out
+
+    def state_names(self) -> list[str]:
+        """A name per state component (solver messages): dq[joint], v[joint], z[joint], slip[support.x], ..."""
+        asm, layout = self.assembly, self.assembly.layout
+        coordinate = {}
+        for ref in asm.crane.joints.values():
+            for k in range(ref.nv):
+                coordinate[ref.idx_v + k] = ref.name if ref.nv == 1 else f"{ref.name}[{k}]"
+        names = [f"dq[{coordinate[int(i)]}]" for i in asm.free] + [f"v[{coordinate[int(i)]}]" for i in asm.free]
+        names += [f"z[{n}]" for n in asm.friction.names]
+        names += [f"slip[{name}.{axis}]" for name in self.pad_names for axis in "xy"]
+        names += [f"N_lagged[{n}]" for n in asm.friction.names][: layout.normal.stop - layout.normal.start]
+        names += ["E_dissipated", "W_drives"] + [f"dq[{coordinate[int(i)]}]" for i in asm.dependent]
+        return names
 
     @property
     def pad_names(self) -> tuple[str, ...]:
@@ -369,10 +439,10 @@ class System:
         """
         names = self.pad_names
         return [{"time": float(t), "support": names[k], "event": "touch-down" if direction > 0 else "lift-off"}
-                for t, k, direction in events]
+                for t, k, direction in events if k < len(names)]
 
     def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
-        """x with the loops' dependent coordinates replaced by their closed values at (t, x)."""
+        """X with the loops' dependent coordinates replaced by their closed values at (t, x)."""
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
         self.rigid.kinematics(record, with_mass=False)
         out = np.array(x, dtype=float)
@@ -429,8 +499,10 @@ class System:
 
     def inverse_outputs(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                         z: np.ndarray) -> dict[str, np.ndarray]:
-        """The load datasets of a known motion: drives/<j>/load, joints/<j>/reaction, normal_force and friction,
-        supports/<s>/force, ropes and springs, loops/<l>/force (shapes as in a results file)."""
+        """The load datasets of a known motion, shapes as in a results file.
+
+        drives/<j>/load, joints/<j>/reaction, normal_force and friction, supports/<s>/force, ropes and springs.
+        """
         record = self.inverse_record(times, q, v, a, z)
         outputs = self.outputs
         out: dict[str, np.ndarray] = {}

@@ -20,7 +20,7 @@ __all__ = ["CutFrames", "CutGeometry", "CutJoint", "cross3"]
 
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors (np.cross costs about 90 us on 3-vectors here)."""
+    """A x b of two 3-vectors (np.cross costs about 90 us on 3-vectors here)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 

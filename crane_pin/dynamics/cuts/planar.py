@@ -33,8 +33,10 @@ class PlanarCut(CutJoint):
         out[1] = g.n2 @ lin + cross3(g.n2, g.d) @ jac_a[3:]
         return out
 
-    def gamma(self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-              acceleration_b: np.ndarray) -> np.ndarray:  # noqa: D102
+    def gamma(  # noqa: D102
+        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
+        acceleration_b: np.ndarray,
+    ) -> np.ndarray:
         w_a = velocity_a[3:]
         d_dot = velocity_b[:3] - velocity_a[:3]
         d_acc = acceleration_b[:3] - acceleration_a[:3]

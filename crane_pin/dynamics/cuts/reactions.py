@@ -120,7 +120,7 @@ class LoopReactions:
         return full[:, self.kept]
 
     def multipliers(self, record: Evaluation, residual: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
-        """lambda = C_D^-T r_D from the residual r = rnea - tau of the states in rows, shape (len(rows), kept)."""
+        """Lambda = C_D^-T r_D from the residual r = rnea - tau of the states in rows, shape (len(rows), kept)."""
         solve = record.loop_solve[rows]
         return (residual[:, None, self.assembly.dependent] @ solve)[:, 0, :]
 

@@ -33,8 +33,10 @@ class RevoluteCut(CutJoint):
         out[4] = cross3(g.e_b, g.n2) @ ang
         return out
 
-    def gamma(self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-              acceleration_b: np.ndarray) -> np.ndarray:  # noqa: D102
+    def gamma(  # noqa: D102
+        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
+        acceleration_b: np.ndarray,
+    ) -> np.ndarray:
         out = np.empty(5)
         out[:3] = acceleration_b[:3] - acceleration_a[:3]
         w_a, w_b = velocity_a[3:], velocity_b[3:]

@@ -21,8 +21,10 @@ class SphericalCut(CutJoint):
     def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:  # noqa: D102
         return jac_b[:3] - jac_a[:3]
 
-    def gamma(self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-              acceleration_b: np.ndarray) -> np.ndarray:  # noqa: D102
+    def gamma(  # noqa: D102
+        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
+        acceleration_b: np.ndarray,
+    ) -> np.ndarray:
         return acceleration_b[:3] - acceleration_a[:3]
 
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: D102

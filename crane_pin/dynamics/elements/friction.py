@@ -177,7 +177,8 @@ class JointFriction:
         carried = flag("radial") | flag("bending")  # bearings switched off entirely add nothing, not even eps
         # |R_A| = 0.5 sqrt(U0^2 + U1^2 + 4 eps^2): the 0.5 goes into the weight
         self.weights = np.stack(
-            [np.where(carried, 0.5 * weight_a, 0.0), np.where(carried, 0.5 * weight_b, 0.0), weight_c, weight_t], axis=-1
+            [np.where(carried, 0.5 * weight_a, 0.0), np.where(carried, 0.5 * weight_b, 0.0), weight_c, weight_t],
+            axis=-1,
         )
         eps2 = SMOOTH_NORM_EPS**2
         self.norm_eps = np.array([4.0 * eps2, 4.0 * eps2, eps2, eps2])
@@ -234,7 +235,8 @@ class JointFriction:
 
     def normal_flat(self, u: np.ndarray) -> np.ndarray:
         """N of one state from its projected reactions flattened to (6 n,) [N], shape (n,)."""
-        return np.sqrt((u * u) @ self.flat_pairs + self.flat_eps) @ self.flat_weights + self.preload
+        norms = np.sqrt((u * u) @ self.flat_pairs + self.flat_eps)
+        return norms @ self.flat_weights + self.preload
 
     def normal_derivative(self, u: np.ndarray) -> np.ndarray:
         """dN/dU, shape (..., n, 6), at the projected reactions U."""
@@ -284,7 +286,7 @@ class JointFriction:
         return Bristles(v_c, rate, damping)
 
     def unit_torque(self, bristles: Bristles, z: np.ndarray) -> np.ndarray:
-        """d tau_f / dN = -r (sigma0 z + sigma1 dz/dt) [m] or [-], shape (b, n)."""
+        """D tau_f / dN = -r (sigma0 z + sigma1 dz/dt) [m] or [-], shape (b, n)."""
         return -self.radius * (self.sigma0 * z + bristles.damping * bristles.rate)
 
     def viscous_torque(self, bristles: Bristles) -> np.ndarray:

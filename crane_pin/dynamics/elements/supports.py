@@ -11,9 +11,13 @@ friction, continuous in the state:
     normal:      delta = g_z - r_z (compression) [m],  f_n = max(0, kz delta + cz d(delta)/dt) if delta > 0, else 0
     tangential:  e = (r_xy - g_xy) - s  (s: how far the contact patch has slid, a state) [m]
                  f_t = -sat(k_xy e + c_xy v_xy, mu f_n),  sat(F, L) = F min(1, L / |F|)
-                 ds/dt = |v_xy| (e / e_max) |e / e_max|^4   in contact, e_max = mu f_n / k_xy  (LuGre-type drift: the
-                         patch sticks below the friction limit and slides when it is reached)
-                 ds/dt = e / tau_release                     lifted (the tire or pad springs back, tau = 10 ms)
+                 ds/dt = e max(0, 1 - mu f_n / |k_xy e|) / tau_slip   (tau_slip = 1 ms)
+
+The contact patch sticks (ds/dt = 0) while the spring force is within the friction limit and takes up the deflection
+beyond it in tau_slip when the limit is reached (an elasto-plastic patch): sliding, the spring holds mu f_n and the
+force is the friction limit; lifted (f_n = 0), the tire or pad springs back to no horizontal deflection; a pad that
+lands again does not snap back to where it was. The rate stays bounded as f_n goes to zero (a LuGre drift
+|v| e / e_max would grow without bound as e_max = mu f_n / k goes to zero).
 
 The damping stops pushing when the total would pull, so f_n goes continuously to zero as the pad leaves (it jumps
 by cz d(delta)/dt only at a touch-down with speed, which the integrators locate as an event); the tangential force
@@ -31,11 +35,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Supports", "SupportForces", "TAU_RELEASE", "SLIP_SHARPNESS"]
+__all__ = ["Supports", "SupportForces", "SLIP_TIME"]
 
-TAU_RELEASE = 0.01  # [s] a lifted tire or pad springs back to no horizontal deflection
-SLIP_SHARPNESS = 4.0  # [-] exponent of the pre-sliding drift |e / e_max|^n: sticks firmly below the limit
-E_MAX_FLOOR = 1e-9  # [m] the smallest friction-limit deflection, for the drift rate as f_n goes to zero
+SLIP_TIME = 1e-3  # [s] the contact patch takes up the deflection beyond the friction limit in this time
 
 
 class SupportForces(NamedTuple):
@@ -152,11 +154,11 @@ class Supports:
         limit = self._mu * normal
         scale = np.minimum(1.0, limit / size)
         tangential = -raw * scale[..., None]
-        e_max = np.maximum(limit[..., None] * self._inv_k_t, E_MAX_FLOOR)
-        ratio = e / e_max
-        speed = np.sqrt((v_t * v_t).sum(axis=-1))
-        drift = speed[..., None] * ratio * np.abs(ratio) ** SLIP_SHARPNESS
-        slip_rate = np.where(touching[..., None], drift, e / TAU_RELEASE)
+        spring_t = self._k_t * e
+        spring_size = np.sqrt((spring_t * spring_t).sum(axis=-1))
+        # the patch slides by the deflection beyond the friction limit, in SLIP_TIME (all of it when lifted)
+        excess = np.maximum(0.0, 1.0 - limit / np.maximum(spring_size, 1e-300))
+        slip_rate = e * (excess / SLIP_TIME)[..., None]
         stored += 0.5 * np.einsum("bnk,bnk,nk->b", e, e, self._k_t)
         dissipation += -(tangential * v_t).sum(axis=(-2, -1)) - (self._k_t * e * (v_t - slip_rate)).sum(axis=(-2, -1))
         force[:, pads, :2] = tangential
