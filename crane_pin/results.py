@@ -234,6 +234,8 @@ class ResultsWriter:
 
     CHUNK_ROWS = 1024
     """Samples per HDF5 chunk (and per block when a Results is copied)."""
+    WRITE_ROWS = 4096
+    """Samples buffered before they are written: few h5py calls per dataset; memory stays bounded (a few MB)."""
     CHUNK_BYTES = 1 << 16
     """Largest chunk [bytes]: a dataset of wide rows gets fewer rows per chunk."""
     CACHE_BYTES = 1 << 17
@@ -256,6 +258,8 @@ class ResultsWriter:
         self._h5.attrs[FORMAT_VERSION_KEY] = FORMAT_VERSION
         self._h5.attrs["complete"] = False  # until finish(): a file left by a killed process says what it is
         self._datasets: dict[str, h5py.Dataset] = {}
+        self._pending: list[dict[str, np.ndarray]] = []
+        self._pending_rows = 0
 
     @property
     def partial(self) -> Path:
@@ -282,11 +286,23 @@ class ResultsWriter:
                 )
         if set(arrays) != set(self._datasets):
             raise ResultsError(f"{self.given}: the samples appended name other datasets than the first ones")
-        count = len(arrays["time"])
+        self._pending.append({name: np.asarray(value) for name, value in arrays.items()})
+        self._pending_rows += len(arrays["time"])
+        if self._pending_rows >= self.WRITE_ROWS:
+            self._write_pending()
+
+    def _write_pending(self) -> None:
+        """Write the buffered samples: one resize and one write per dataset (h5py costs ~0.1 ms a call)."""
+        if not self._pending:
+            return
+        count = self._pending_rows
         stop = self.rows + count
         for name, dataset in self._datasets.items():
+            block = np.concatenate([part[name] for part in self._pending]) if len(self._pending) > 1 else (
+                self._pending[0][name])
             dataset.resize(stop, axis=0)
-            dataset[self.rows : stop] = arrays[name]
+            dataset[self.rows : stop] = block
+        self._pending, self._pending_rows = [], 0
         self.rows = stop  # only now: an append cut short by a signal is trimmed away by finish/abandon
 
     def finish(
@@ -333,6 +349,7 @@ class ResultsWriter:
         h5 = self._h5
         assert h5 is not None, "the writer is closed"
         try:
+            self._write_pending()
             for dataset in self._datasets.values():
                 dataset.resize(self.rows, axis=0)
             del h5.attrs["complete"]  # the placeholder; the run's own attributes say what it is
