@@ -36,7 +36,8 @@ def test_reference_robots_load_like_pinocchio_loads_them(loader: type) -> None:
 
 
 def test_double_pendulum_simulates_with_energy_conserved(tmp_path: Path) -> None:
-    """A plain URDF through the whole pipeline: the double pendulum released at rest conserves its energy."""
+    """A plain URDF through the whole pipeline: the double pendulum released at rest conserves its energy, the part
+    its URDF joint damping dissipates included."""
     from crane_pin.simulate import simulate
 
     scenario = tmp_path / "pendulum.toml"
@@ -48,6 +49,8 @@ def test_double_pendulum_simulates_with_energy_conserved(tmp_path: Path) -> None
         encoding="utf-8",
     )
     results = simulate(scenario)
-    total = results["energy/kinetic"] + results["energy/potential"]
+    # the URDF's <dynamics damping="0.05"> is joint damping: what it takes out is the dissipated energy
+    total = results["energy/kinetic"] + results["energy/potential"] + results["energy/dissipated"]
     assert np.max(results["energy/kinetic"]) > 0.1  # [J]: it swings
+    assert results["energy/dissipated"][-1] > 1e-3 * np.max(results["energy/kinetic"])  # the damping acts
     assert np.max(np.abs(total - total[0])) < 1e-8 * np.max(results["energy/kinetic"])
