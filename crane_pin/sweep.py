@@ -80,6 +80,7 @@ PLOTS_DIR = "plots"
 SUMMARY_NAME = "summary"
 SUMMARY_FORMAT = "sweep-summary"
 BLAS_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+WORKER_PRELOAD = ("crane_pin.simulate", "crane_pin.sweep", "crane_pin.plots")  # imported once per worker process
 CONNECT_TIMEOUT = "10s"  # to reach a Dask scheduler
 POOL_ATTEMPTS = 3  # broken process pools a case may be unfinished in before it fails
 _FIXED_COLUMNS = ("case", "key", "label", "scenario")
@@ -272,7 +273,7 @@ def _pool_context() -> multiprocessing.context.BaseContext:
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
     # the server imports the simulator once and every worker forks from it: no import per worker (~1.5 s each)
-    context.set_forkserver_preload(["crane_pin.simulate", "crane_pin.sweep", "crane_pin.plots"])
+    context.set_forkserver_preload(list(WORKER_PRELOAD))
     return context
 
 
@@ -344,6 +345,8 @@ def local_cluster(workers: int) -> Any:
     """A Dask LocalCluster for sweeps: ``workers`` single-threaded worker processes on 127.0.0.1, no dashboard.
 
     The workers' statistical profiler is off: it samples the running task every 10 ms and slows a case by ~15 %.
+    The workers use one BLAS thread each, as the process pool's do (N workers on N cores), and import the simulator
+    when they start (WORKER_PRELOAD), not with their first case.
 
     Args:
         workers: Number of worker processes.
@@ -354,9 +357,16 @@ def local_cluster(workers: int) -> Any:
     import dask
 
     distributed = _import_distributed(f"local:{workers}")
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    quiet = {  # the worker's event loop shares the GIL with the case: let it wake rarely
+        "distributed.worker.profile.enabled": False,
+        "distributed.admin.tick.interval": "1s",
+        "distributed.admin.system-monitor.interval": "5s",
+        "distributed.worker.memory.monitor-interval": "5s",
+    }
+    with dask.config.set(quiet), _single_threaded_blas():
         return distributed.LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+            preload=list(WORKER_PRELOAD),
         )
 
 
