@@ -9,6 +9,7 @@ a moment on B (and its opposite on A) from the alignment rows.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -65,8 +66,8 @@ class CutGeometry(NamedTuple):
     e_b: np.ndarray
 
 
-class CutJoint:
-    """Base of the cut types: the rows of one closure. Subclasses fill in the equations of their type."""
+class CutJoint(ABC):
+    """Base of the cut types: the rows of one closure. Each subclass gives the equations of its type."""
 
     rows = 0
     kind = ""
@@ -87,14 +88,15 @@ class CutJoint:
         return CutGeometry(translation_b - translation_a, rotation_a[:, 0], rotation_a[:, 1], rotation_a[:, 2],
                            rotation_b[:, 2])
 
+    @abstractmethod
     def residual(self, g: CutGeometry) -> np.ndarray:
         """Phi of this cut, shape (rows,)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:
         """C of this cut, shape (rows, nv), from the frame Jacobians of A and B (6, nv), world-aligned."""
-        raise NotImplementedError
 
+    @abstractmethod
     def gamma(self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
               acceleration_b: np.ndarray) -> np.ndarray:
         """dC/dt v of this cut, shape (rows,), from the frames' velocities and classical accelerations at a = 0.
@@ -106,8 +108,8 @@ class CutJoint:
             acceleration_a: Classical [a, alpha] of A at a = 0.
             acceleration_b: The same for B.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World force and moment on B per unit multiplier of each row, and the extra moment on A.
 
@@ -115,7 +117,6 @@ class CutJoint:
             force on B (rows, 3) [N], moment on B (rows, 3) [N m], extra moment on A (rows, 3) (planar rows:
             n_k x d, which vanishes at closure).
         """
-        raise NotImplementedError
 
     def wrench(self, g: CutGeometry, multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World force on B at r_B [N] and moment on B [N m] of the multipliers of all rows, shape (rows,)."""
