@@ -70,7 +70,7 @@ def test_loop_drift_gamma_equals_the_second_derivative(looped: object) -> None:
         v = RNG.standard_normal(model.nv)
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.updateFramePlacements(model, data)
-        gamma = loops.gamma(data, loops.geometries(views))  # type: ignore[attr-defined]
+        gamma = loops.gamma(views, loops.geometries(views))  # type: ignore[attr-defined]
         plus = _phi(model, data, views, loops, pin.integrate(model, q, h * v))
         middle = _phi(model, data, views, loops, q)
         minus = _phi(model, data, views, loops, pin.integrate(model, q, -h * v))
@@ -103,3 +103,19 @@ def test_an_evaluation_is_a_pure_function_of_the_state(name: str) -> None:
     # the batch path gives the scalar path's derivatives (to the friction loop's tolerance)
     batch = system.evaluate_batch(np.array([2.0, 2.0]), np.stack([x1, x1]))
     np.testing.assert_allclose(batch[0], first, rtol=1e-8, atol=1e-8 * np.abs(first).max())
+
+
+@pytest.mark.parametrize("name", ["forest-crane", "mobile-crane-slings"])
+def test_the_jacobian_that_shares_kinematics_equals_the_column_by_column_one(name: str) -> None:
+    """The stiff solvers' Jacobian copies the configuration terms (closure, C, M) into its velocity columns and the
+    whole kinematics into its bristle and slip columns; evaluating every column from scratch gives the same
+    matrix, bit for bit."""
+    system = build_system(load_scenario(name))
+    x, _ = initial_state(system)
+    layout = system.layout
+    x[layout.v] += 1e-3 * RNG.standard_normal(layout.n_free)
+    x[layout.z] += 1e-7 * RNG.standard_normal(layout.n_friction)
+    x[layout.slip] += 1e-5 * RNG.standard_normal(layout.n_slip)
+    shared = system.jacobian(2.0, x)
+    system._jacobian_shared = None  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(shared, system.jacobian(2.0, x))

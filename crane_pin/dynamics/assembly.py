@@ -253,7 +253,7 @@ class Assembly:
         worst = int(np.argmax([e for e, _ in errors])) if errors else 0
         if not residual <= ASSEMBLY_TOL or (errors and not errors[worst][0] <= ASSEMBLY_TOL):
             spec = loops.loops[worst].spec
-            gap = float(np.linalg.norm(loops.geometries(views)[worst].d))
+            gap = float(np.linalg.norm(loops.geometries(views).d[worst]))
             value, direction = errors[worst]
             raise ScenarioError(
                 f"{self.source}: <crane:loop name={spec.name!r}> ({spec.type} cut): cannot close at the start "

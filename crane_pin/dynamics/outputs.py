@@ -11,7 +11,6 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from ..stability import SupportPolygon
 from .points import PointSet
@@ -41,7 +40,6 @@ class Outputs:
         self.joints = list(crane.joints.values())
         self.joint_index = np.array([ref.index for ref in self.joints], dtype=int)
         model = assembly.model
-        self.all_joints = np.arange(model.njoints)
         self.load_joints = [crane.joints[name].index for name in assembly.load_joint_names]
         # The bodies' centres of mass (one per pinocchio joint with mass, load bodies included): the stability
         supports = assembly.supports
@@ -50,6 +48,8 @@ class Outputs:
         self.body_points = PointSet(heavy, np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3))
         self.polygon = SupportPolygon(supports.anchors[supports.pads], model.gravity.linear)
         self.pad_names = tuple(supports.names[k] for k in supports.pads)
+        self.weight = self.body_mass[:, None] * model.gravity.linear  # [N] per body
+        self.load_inertia = np.array([model.inertias[j].matrix() for j in self.load_joints]).reshape(-1, 6, 6)
 
     def sample(self, record: Evaluation) -> dict[str, np.ndarray]:
         """Every output quantity of the record's states, by results dataset name.
@@ -57,9 +57,10 @@ class Outputs:
         Returns:
             Dataset name -> array whose first axis is the batch.
         """
-        asm, rigid = self.assembly, self.rigid
+        asm = self.assembly
         q, v, a = record.q, record.v, record.a
-        reactions = rigid.rnea(record, a, record.total_wrench, joints=self.joint_index)
+        passes = self.rigid.output_pass(record, self.joint_index)
+        reactions = passes["reactions"]
         out: dict[str, np.ndarray] = {"q": q.copy(), "v": v.copy(), "a": a.copy()}
         for k, ref in enumerate(self.joints):
             out[f"joints/{ref.name}/reaction"] = reactions[:, k]
@@ -70,13 +71,15 @@ class Outputs:
         out.update(self.friction_outputs(record))
         out.update(self.drive_outputs(record))
         out.update(self.element_outputs(record))
-        passes = rigid.output_pass(record, self.all_joints, self.load_joints)
         if asm.load is not None:
-            out["energy/load_kinetic"] = passes["load_kinetic"]
+            velocity = passes["velocity"][:, self.load_joints]
+            out["energy/load_kinetic"] = 0.5 * np.einsum("bji,jik,bjk->b", velocity, self.load_inertia, velocity)
         out.update(self._point_outputs(passes))
+        centres = self.body_points.positions(passes["rotation"][:, self.body_points.unique],
+                                             passes["translation"][:, self.body_points.unique])
         if self.polygon.valid:
-            out.update(self._stability(record, passes))
-        out.update(self._energies(record, passes["kinetic"], passes["potential"]))
+            out.update(self._stability(record, centres))
+        out.update(self._energies(record, centres))
         if len(asm.loops):
             out.update(self._loop_outputs(record))
         return out
@@ -133,16 +136,14 @@ class Outputs:
         return (points.positions(rotation, passes["translation"][:, joints]), points.velocities(rotation, velocity),
                 points.accelerations(rotation, velocity, passes["acceleration"][:, joints]))
 
-    def _stability(self, record: Evaluation, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    def _stability(self, record: Evaluation, centres: np.ndarray) -> dict[str, np.ndarray]:
         """The stability datasets.
 
         stability/margin (restoring over overturning moment about the critical tipping line), stability/tipping_line
         (its index in the dataset attribute ``tipping_lines``) and stability/min_support_force (the smallest normal
         force of the unilateral supports [N]).
         """
-        position = self.body_points.positions(passes["rotation"][:, self.body_points.unique],
-                                              passes["translation"][:, self.body_points.unique])
-        margin, edge = self.polygon.margin(self.body_mass, position, np.zeros_like(position))  # weights only
+        margin, edge = self.polygon.margin(self.body_mass, centres, np.zeros_like(centres))  # weights only
         assert record.supports is not None
         normal = record.supports.force[:, self.assembly.supports.pads, 2]
         return {"stability/margin": margin, "stability/tipping_line": edge,
@@ -168,9 +169,15 @@ class Outputs:
             out[f"bodies/{name}/com_acceleration"] = acceleration[:, n_points + k]
         return out
 
-    def _energies(self, record: Evaluation, kinetic: np.ndarray, potential: np.ndarray) -> dict[str, np.ndarray]:
-        """energy/{kinetic,potential,elastic,dissipated,drive_work} [J], each (b,)."""
+    def _energies(self, record: Evaluation, centres: np.ndarray) -> dict[str, np.ndarray]:
+        """energy/{kinetic,potential,elastic,dissipated,drive_work} [J], each (b,).
+
+        Kinetic 1/2 v^T M v, potential -sum_j m_j g . c_j over the bodies' centres of mass c_j (pinocchio's
+        convention).
+        """
         asm, states = self.assembly, record.states
+        kinetic = 0.5 * np.einsum("bi,bij,bj->b", record.v, record.mass, record.v)
+        potential = -np.einsum("bjk,jk->b", centres, self.weight)
         elastic = self.forces.elastic_energy(record)
         bristle = np.zeros(len(states))
         if asm.friction.n:
@@ -189,24 +196,16 @@ class Outputs:
         loops/<name>/force: the cut joint's wrench [f, m] on link_b in the axes of the cut frame on link_a;
         loops/<name>/residual: |r_B - r_A| [m].
         """
-        rigid, loops = self.rigid, self.assembly.loops
-        model, data, views = rigid.model, rigid.data, rigid.views
-        b = record.batch
-        force = np.zeros((b, len(loops), 6))
-        gap = np.zeros((b, len(loops)))
-        for i in range(b):
-            pin.forwardKinematics(model, data, record.q[i])
-            pin.updateFramePlacements(model, data)
-            geometries = loops.geometries(views)
-            gap[i] = [np.linalg.norm(g.d) for g in geometries]
-            for k, (loop, (f, m)) in enumerate(zip(loops.loops, loops.wrenches(geometries, record.multipliers[i]),
-                                                    strict=True)):
-                axes = views.frame_rotation[loop.frame_a]
-                force[i, k, :3] = axes.T @ f
-                force[i, k, 3:] = axes.T @ m
+        loops = self.assembly.loops
+        geometries = loops.geometry_batch(record.cut_rotation, record.cut_translation)
+        force, moment = loops.wrenches_batch(geometries, record.multipliers)  # (b, n, 3), world axes
+        axes = record.cut_rotation[:, 0::2]  # (b, n, 3, 3): the cut frames on link_a
+        wrench = np.concatenate([(force[..., None, :] @ axes)[..., 0, :], (moment[..., None, :] @ axes)[..., 0, :]],
+                                axis=-1)
+        gap = np.linalg.norm(geometries.d, axis=-1).reshape(record.batch, -1)
         out = {}
         for k, name in enumerate(loops.names):
-            out[f"loops/{name}/force"] = force[:, k]
+            out[f"loops/{name}/force"] = wrench[:, k]
             out[f"loops/{name}/residual"] = gap[:, k]
         return out
 

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import SolverError
-from .cuts import solve_closure
+from .cuts.loops import Placements, placement_pass, solve_closure_batch
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 
@@ -24,7 +24,14 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["RigidBody"]
+__all__ = ["RigidBody", "SAME_Q", "SAME_QV"]
+
+SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
+# The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
+# a_known, which the closure fills, are copied whole: the other rows are the same in the sharing states).
+_CONFIGURATION = ("q", "dq", "transfer", "rotation", "translation", "loop_jacobian", "loop_solve",
+                  "loop_wrench_matrix", "friction_rows", "cut_reaction_matrix", "cut_rotation", "cut_translation")
+_VELOCITY = ("v", "a_known", "joint_velocity")
 
 
 class RigidBody:
@@ -51,61 +58,123 @@ class RigidBody:
         self._zero_a = np.zeros(model.nv)
 
     # ------------------------------------------------------------------------------------------------ kinematics
-    def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True) -> None:
+    def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
+                   shared: np.ndarray | None = None) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
         their velocities from C v = 0 and the dependent accelerations' known part -C_D^-1 (C_P a_P + gamma); T gets
-        its dependent rows -C_D^-1 C_F. Without ``close`` (a given motion) q is taken as it is.
+        its dependent rows -C_D^-1 C_F. Without ``close`` (a given motion) q is taken as it is. The pinocchio
+        passes run per state; the loops' geometry of all states is a few array expressions.
+
+        Args:
+            record: The evaluation.
+            with_mass: Compute M (CRBA).
+            close: Close the loops (False: q is given).
+            shared: Per state, what it shares with state 0 (the finite-difference columns of a Jacobian):
+                ``SAME_Q`` (the configuration: the closure, C, T, M and the placements are copied, the velocity
+                terms recomputed), ``SAME_QV`` (configuration and velocity: everything is copied), or 0.
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
         """
-        asm, model, data, views = self.assembly, self.model, self.data, self.views
-        loops, reactions = asm.loops, self.loop_reactions
-        dependent, free, prescribed = asm.dependent, asm.free, asm.prescribed
-        joints = self.point_joints
-        for i in range(record.batch):
-            if reactions.active:
-                if close:
-                    qi, residual, _ = solve_closure(model, data, views, loops, asm.q_ref, record.dq[i], dependent)
-                    if not residual <= 1e-9:
-                        raise SolverError(
-                            f"t={float(record.times[i]):.6g} s: the loops {', '.join(loops.names)} cannot close "
-                            f"(residual {residual:.3g}): the mechanism left its range"
-                        )
-                    record.q[i] = qi
-                else:
-                    qi = record.q[i]
-                    pin.computeJointJacobians(model, data, qi)
-                    pin.updateFramePlacements(model, data)
-                reactions.state_geometry(i, record, data, views)
-                jac, solve = record.loop_jacobian[i], record.loop_solve[i]
-                v = record.v[i]
-                if close:
-                    v[dependent] = -solve @ (jac[:, free] @ v[free] + jac[:, prescribed] @ v[prescribed])
-                pin.forwardKinematics(model, data, qi, v, self._zero_a)
-                pin.updateFramePlacements(model, data)
-                if close:
-                    gamma = loops.gamma(data, loops.geometries(views))[loops.kept]
-                    a = record.a_known[i]
-                    a[dependent] = -solve @ (jac[:, prescribed] @ a[prescribed] + gamma)
-                    record.transfer[i, dependent] = -solve @ jac[:, free]
-            else:
-                if close:
-                    qi = pin.integrate(model, asm.q_ref, record.dq[i])
-                    record.q[i] = qi
-                else:
-                    qi = record.q[i]
-                pin.forwardKinematics(model, data, qi, record.v[i])
-            record.rotation[i] = views.rotation[joints]
-            record.translation[i] = views.translation[joints]
-            record.joint_velocity[i] = views.v[joints]
-            if with_mass:
-                record.mass[i] = pin.crba(model, data, qi)
-        if with_mass:  # crba fills the upper triangle
-            upper = self._upper
+        b = record.batch
+        kind = np.zeros(b, dtype=int) if shared is None else np.asarray(shared, dtype=int).copy()
+        kind[0] = 0
+        fresh = np.flatnonzero(kind == 0)
+        moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
+        if self.loop_reactions.active:
+            self._configurations(record, fresh, close)
+        elif close:
+            model, q_ref = self.model, self.assembly.q_ref
+            for i in fresh:
+                record.q[i] = pin.integrate(model, q_ref, record.dq[i])
+        for i in np.flatnonzero(kind == SAME_Q):
+            self._copy_state(record, int(i), _CONFIGURATION)
+        self._velocity_pass(record, moving, fresh, with_mass, close)
+        for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
+            self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
+        if with_mass:
+            for i in np.flatnonzero(kind != 0):
+                record.mass[i] = record.mass[0]
+            upper = self._upper  # crba fills the upper triangle
             record.mass[:, upper[1], upper[0]] = record.mass[:, upper[0], upper[1]]
+
+    def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> None:
+        """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states."""
+        asm, model, data, views, loops = self.assembly, self.model, self.data, self.views, self.assembly.loops
+        if close:
+            dq = record.dq[rows]
+            q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent)
+            open_ = ~(residual <= 1e-9)
+            if open_.any():
+                k = int(np.argmax(open_))
+                raise SolverError(
+                    f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
+                    f"(residual {residual[k]:.3g}): the mechanism left its range"
+                )
+            record.dq[rows] = dq
+            record.q[rows] = q
+        else:
+            placements = Placements.empty(len(rows), 2 * len(loops), model)
+            placement_pass(model, data, views, loops, record.q[rows], placements, np.arange(len(rows)))
+        self.loop_reactions.geometry(record, rows, placements)
+        if close:
+            record.transfer[rows[:, None], asm.dependent[None, :]] = -record.loop_solve[rows] @ (
+                record.loop_jacobian[rows][:, :, asm.free])
+        record.rotation[rows] = placements.joint_rotation[:, self.point_joints]
+        record.translation[rows] = placements.joint_translation[:, self.point_joints]
+        record.cut_rotation[rows] = placements.frame_rotation
+        record.cut_translation[rows] = placements.frame_translation
+
+    def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray, with_mass: bool,
+                       close: bool) -> None:
+        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states, crba; with loops first v_D, then a_D.
+
+        Without loops the placements of the points' joints are read here too. With loops:
+        v_D = -C_D^-1 (C_F v_F + C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P
+        + gamma) after it.
+        """
+        asm, model, data, views = self.assembly, self.model, self.data, self.views
+        loops_active = self.loop_reactions.active
+        joints = self.point_joints
+        new = set(fresh.tolist())
+        if loops_active and close and len(rows):
+            jac, solve = record.loop_jacobian[rows], record.loop_solve[rows]
+            v = record.v[rows]
+            known = jac[:, :, asm.free] @ v[:, asm.free, None] + jac[:, :, asm.prescribed] @ v[:, asm.prescribed, None]
+            record.v[rows[:, None], asm.dependent[None, :]] = -(solve @ known)[..., 0]
+        frame_joints = self.assembly.loops.frame_joints
+        n_frames = len(frame_joints)
+        velocity, acceleration = np.empty((len(rows), n_frames, 6)), np.empty((len(rows), n_frames, 6))
+        rotation = np.empty((len(rows), n_frames, 3, 3))
+        for k, i in enumerate(rows):
+            qi, vi = record.q[i], record.v[i]
+            if loops_active:
+                pin.forwardKinematics(model, data, qi, vi, self._zero_a)
+                velocity[k], acceleration[k] = views.v[frame_joints], views.a[frame_joints]
+                rotation[k] = views.rotation[frame_joints]
+            else:
+                pin.forwardKinematics(model, data, qi, vi)
+                record.rotation[i] = views.rotation[joints]
+                record.translation[i] = views.translation[joints]
+            record.joint_velocity[i] = views.v[joints]
+            if with_mass and i in new:
+                record.mass[i] = pin.crba(model, data, qi)
+        if loops_active and close and len(rows):
+            loops = asm.loops
+            geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
+            gamma = loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept]
+            a = record.a_known[rows]
+            known = record.loop_jacobian[rows][:, :, asm.prescribed] @ a[:, asm.prescribed, None] + gamma[..., None]
+            record.a_known[rows[:, None], asm.dependent[None, :]] = -(record.loop_solve[rows] @ known)[..., 0]
+
+    @staticmethod
+    def _copy_state(record: Evaluation, i: int, fields: tuple[str, ...]) -> None:
+        """Copy state 0's results of the given record fields into state i."""
+        for name in fields:
+            array = getattr(record, name)
+            array[i] = array[0]
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def _set_wrench(self, wrench: np.ndarray) -> None:
@@ -138,30 +207,34 @@ class RigidBody:
                 out[k] = views.f[joints]
         return out
 
-    def output_pass(self, record: Evaluation, joints: np.ndarray, load_joints: list[int]) -> dict[str, np.ndarray]:
-        """Per state: forwardKinematics(q, v, a), the joints' placements, velocities, accelerations and energies.
+    def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
+        """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
 
-        The kinetic and potential energy of the model, and the kinetic energy of the load joints' bodies [J].
+        The placements, velocities and accelerations (without gravity) are read after forwardKinematics (rnea
+        updates neither oMi nor a gravity-free data.a), the reactions data.f after rnea.
+
+        Args:
+            record: The evaluation (q, v, a, total_wrench).
+            reaction_joints: Joints whose reactions data.f to return.
 
         Returns:
-            rotation (b, m, 3, 3), translation (b, m, 3), velocity and acceleration (b, m, 6) of the joints, and
-            kinetic, potential, load_kinetic (b,).
+            reactions (b, r, 6) [f, m] in joint frames; rotation (b, nj, 3, 3), translation (b, nj, 3), velocity
+            and acceleration (b, nj, 6) of every joint (joint frames).
         """
-        model, data, views = self.model, self.data, self.views
-        b, m = record.batch, len(joints)
+        model, data, fext, views = self.model, self.data, self.fext, self.views
+        b, nj = record.batch, model.njoints
         out = {
-            "rotation": np.empty((b, m, 3, 3)), "translation": np.empty((b, m, 3)), "velocity": np.empty((b, m, 6)),
-            "acceleration": np.empty((b, m, 6)), "kinetic": np.empty(b), "potential": np.empty(b),
-            "load_kinetic": np.zeros(b),
+            "reactions": np.empty((b, len(reaction_joints), 6)), "rotation": np.empty((b, nj, 3, 3)),
+            "translation": np.empty((b, nj, 3)), "velocity": np.empty((b, nj, 6)), "acceleration": np.empty((b, nj, 6)),
         }
+        q, v, a, wrench = record.q, record.v, record.a, record.total_wrench
         for i in range(b):
-            pin.forwardKinematics(model, data, record.q[i], record.v[i], record.a[i])  # data.a without gravity
-            out["rotation"][i] = views.rotation[joints]
-            out["translation"][i] = views.translation[joints]
-            out["velocity"][i] = views.v[joints]
-            out["acceleration"][i] = views.a[joints]
-            out["kinetic"][i] = pin.computeKineticEnergy(model, data)
-            out["potential"][i] = pin.computePotentialEnergy(model, data)
-            for j in load_joints:
-                out["load_kinetic"][i] += 0.5 * model.inertias[j].vtiv(data.v[j])
+            pin.forwardKinematics(model, data, q[i], v[i], a[i])
+            out["rotation"][i] = views.rotation
+            out["translation"][i] = views.translation
+            out["velocity"][i] = views.v
+            out["acceleration"][i] = views.a
+            self._set_wrench(wrench[i])
+            pin.rnea(model, data, q[i], v[i], a[i], fext)
+            out["reactions"][i] = views.f[reaction_joints]
         return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 __all__ = ["StateLayout", "EvaluationStats"]
@@ -11,6 +12,8 @@ __all__ = ["StateLayout", "EvaluationStats"]
 @dataclass(frozen=True)
 class StateLayout:
     """Slices of the state vector x = [dq_F, v_F, z, s, (N_lag), E_dissipated, W_drives, dq_D].
+
+    The slices are computed once, on first use (the evaluations read them often).
 
     Attributes:
         n_free: Number of free coordinates nF.
@@ -26,54 +29,54 @@ class StateLayout:
     n_dependent: int = 0
     n_slip: int = 0
 
-    @property
+    @cached_property
     def dq(self) -> slice:
         """Configuration increments of the free coordinates."""
         return slice(0, self.n_free)
 
-    @property
+    @cached_property
     def v(self) -> slice:
         """Velocities of the free coordinates."""
         return slice(self.n_free, 2 * self.n_free)
 
-    @property
+    @cached_property
     def z(self) -> slice:
         """LuGre bristle states [m]."""
         return slice(2 * self.n_free, 2 * self.n_free + self.n_friction)
 
-    @property
+    @cached_property
     def slip(self) -> slice:
         """How far the contact patches of the unilateral supports have slid, (x, y) per support [m]."""
         return slice(self.z.stop, self.z.stop + self.n_slip)
 
-    @property
+    @cached_property
     def differentiated(self) -> int:
         """Number of leading states that the derivative depends on (the Jacobian's columns)."""
         return self.slip.stop
 
-    @property
+    @cached_property
     def normal(self) -> slice:
         """Lagged normal forces [N] (empty unless lagged)."""
         start = self.slip.stop
         return slice(start, start + (self.n_friction if self.lagged else 0))
 
-    @property
+    @cached_property
     def dissipated(self) -> int:
         """Index of the dissipated energy [J] (friction work and dampers)."""
         return self.normal.stop
 
-    @property
+    @cached_property
     def drive_work(self) -> int:
         """Index of the work done by the drives [J]."""
         return self.normal.stop + 1
 
-    @property
+    @cached_property
     def dependent(self) -> slice:
         """Start values of the loops' dependent coordinates (their Newton guess)."""
         start = self.normal.stop + 2
         return slice(start, start + self.n_dependent)
 
-    @property
+    @cached_property
     def size(self) -> int:
         """Length of x."""
         return self.dependent.stop

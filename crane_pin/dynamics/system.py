@@ -46,7 +46,7 @@ from .assembly import Assembly
 from .forces import ElementForces
 from .friction_loop import FrictionLoop
 from .outputs import Outputs
-from .rigid_body import RigidBody
+from .rigid_body import SAME_Q, SAME_QV, RigidBody
 from .solve import ReducedSolve
 from .state import EvaluationStats, StateLayout
 from .workspace import Evaluation, Workspace
@@ -77,10 +77,14 @@ class System:
         self.outputs = Outputs(asm, self.rigid, self.forces)
         self.workspace = Workspace(
             asm.model.nq, asm.model.nv, len(asm.points.unique), asm.friction_rows, len(asm.loops.kept),
-            len(asm.wrench_joints), len(asm.cut_friction), asm.selection,
+            len(asm.wrench_joints), len(asm.cut_friction), asm.selection, 2 * len(asm.loops),
         )
         self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
+        layout = asm.layout  # the Jacobian's columns: a velocity column keeps q, a bristle or slip column q and v
+        self._jacobian_shared = np.zeros(layout.differentiated + 1, dtype=int)
+        self._jacobian_shared[1 + layout.v.start : 1 + layout.v.stop] = SAME_Q
+        self._jacobian_shared[1 + layout.z.start : 1 + layout.differentiated] = SAME_QV
         self.evaluate(0.0, self.initial_state())
 
     # ------------------------------------------------------------------------------------------------ the model
@@ -165,14 +169,18 @@ class System:
             if len(times) == 1:
                 self._motion_time, self._motion = float(times[0]), motion
         record = self.workspace.record(times, states, motion)
-        dq, v, a = record.dq, record.v, record.a_known
-        dq[:, asm.free] = states[:, layout.dq]
-        dq[:, asm.prescribed] = motion[0] - asm.q_ref[asm.prescribed_q]
-        dq[:, asm.dependent] = states[:, layout.dependent]
-        v[:, asm.free] = states[:, layout.v]
-        v[:, asm.prescribed] = motion[1]
-        a[:] = 0.0
-        a[:, asm.prescribed] = motion[2]
+        if len(times) == 1:  # the rows of one state (numpy indexes 1-D arrays faster)
+            dq, v, a, x, known = record.dq[0], record.v[0], record.a_known[0], states[0], motion[:, 0]
+        else:
+            dq, v, a, x, known = record.dq, record.v, record.a_known, states, motion
+        dq[..., asm.free] = x[..., layout.dq]
+        dq[..., asm.prescribed] = known[0] - asm.q_ref[asm.prescribed_q]
+        if layout.n_dependent:
+            dq[..., asm.dependent] = x[..., layout.dependent]
+        v[..., asm.free] = x[..., layout.v]
+        v[..., asm.prescribed] = known[1]
+        a[...] = 0.0
+        a[..., asm.prescribed] = known[2]
         return record
 
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
@@ -182,7 +190,8 @@ class System:
         return record.q[0].copy()
 
     # ------------------------------------------------------------------------------------------------ dynamics
-    def forward(self, times: np.ndarray, states: np.ndarray, *, iterate: bool = False) -> Evaluation:
+    def forward(self, times: np.ndarray, states: np.ndarray, *, iterate: bool = False,
+                shared: np.ndarray | None = None, derivative: bool = True) -> Evaluation:
         """One evaluation of a batch of states: the record with every intermediate result and x'.
 
         Args:
@@ -190,6 +199,8 @@ class System:
             states: States, shape (b, layout.size).
             iterate: Solve the friction loop even with the lagged loop (whose evaluations take the state's normal
                 forces); the iterated loop always solves it.
+            shared: Per state, what it shares with the first (:meth:`RigidBody.kinematics`): a Jacobian's columns.
+            derivative: Compute x' (record.xdot); the output samples do not need it.
 
         Returns:
             The evaluation record (valid until the next evaluation of the same batch size).
@@ -197,7 +208,7 @@ class System:
         asm, rigid = self.assembly, self.rigid
         self.stats.evaluations += len(times)
         record = self._record(times, states)
-        rigid.kinematics(record)
+        rigid.kinematics(record, shared=shared)
         self.forces.apply(record)
         record.bias = rigid.rnea(record, record.a_known, record.wrench)
         record.factor = self.reduced.factor(record.mass, record.transfer, times)
@@ -220,7 +231,8 @@ class System:
             record.a = record.a_known.copy()
             record.a[:, asm.free] = a_free
         self._reactions(record, record.joint_tau + record.friction_tau)
-        record.xdot = self._derivative(record)
+        if derivative:
+            record.xdot = self._derivative(record)
         return record
 
     def _reactions(self, record: Evaluation, tau: np.ndarray) -> None:
@@ -240,7 +252,8 @@ class System:
         asm, layout = self.assembly, self.assembly.layout
         v, b = record.v, record.batch
         xdot = np.empty((b, layout.size))
-        xdot[:, layout.dq] = v[:, asm.free]
+        rows = xdot[0] if b == 1 else xdot  # one state: its row (numpy indexes 1-D arrays faster)
+        rows[..., layout.dq] = (v[0] if b == 1 else v)[..., asm.free]
         for idx, pos in asm.lie_blocks:  # v = Jexp6(dq) d(dq)/dt, solved as is (exact for rotations below 2 pi)
             for i in range(b):
                 rate, info = lapack.dgesv(pin.Jexp6(record.dq[i, idx : idx + 6]), v[i, idx : idx + 6])[2:]
@@ -249,19 +262,20 @@ class System:
                                       "singular (a rotation of a multiple of 2 pi in one state)")
                 xdot[i, pos : pos + 6] = rate
         xdot[:, layout.v] = record.a_free
+        dissipated = self.forces.dissipation(record)
         if asm.friction.n:
             assert record.bristles is not None
             xdot[:, layout.z] = record.bristles.rate
-            xdot[:, layout.normal] = 0.0
+            if layout.lagged:
+                xdot[:, layout.normal] = 0.0
+            dissipated = dissipated + asm.friction.power(record.bristles, record.friction_force)
         if layout.n_slip:
             assert record.supports is not None
             xdot[:, layout.slip] = record.supports.slip_rate.reshape(b, -1)
-        xdot[:, layout.dissipated] = self.forces.dissipation(record)
-        if asm.friction.n:
-            assert record.bristles is not None
-            xdot[:, layout.dissipated] += asm.friction.power(record.bristles, record.friction_force)
+        xdot[:, layout.dissipated] = dissipated
         xdot[:, layout.drive_work] = self.forces.drive_power(record)
-        xdot[:, layout.dependent] = v[:, asm.dependent]
+        if layout.n_dependent:
+            rows[..., layout.dependent] = (v[0] if b == 1 else v)[..., asm.dependent]
         return xdot
 
     def evaluate(self, t: float, x: np.ndarray) -> np.ndarray:
@@ -301,7 +315,7 @@ class System:
         steps = 1e-7 * np.maximum(np.abs(x[:columns]), self.assembly.fd_scale[:columns])
         states = np.repeat(x[None, :], columns + 1, axis=0)
         states[np.arange(1, columns + 1), np.arange(columns)] += steps
-        f = self.evaluate_batch(np.full(columns + 1, float(t)), states)
+        f = self.forward(np.full(columns + 1, float(t)), states, shared=self._jacobian_shared).xdot
         jac = np.zeros((n, n))
         jac[:, :columns] = ((f[1:] - f[0]) / steps[:, None]).T
         return jac
@@ -450,6 +464,24 @@ class System:
         return out
 
     # ------------------------------------------------------------------------------------------------ inverse
+    def rigid_motion(self, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The motion of the states with the free coordinates' accelerations zero: (q, v, a), loops closed.
+
+        The prescribed coordinates follow their drive functions at the times; the free coordinates keep the states'
+        dq and v with a_F = 0 (held rigid when v_F = 0); the loops' dependent coordinates follow from the closure,
+        v_D = -C_D^-1 (C_F v_F + C_P v_P) and a_D = -C_D^-1 (C_P a_P + gamma).
+
+        Args:
+            times: Times [s], shape (b,).
+            states: States, shape (b, layout.size).
+
+        Returns:
+            q (b, nq), v (b, nv), a (b, nv), new arrays.
+        """
+        record = self._record(np.asarray(times, dtype=float), np.asarray(states, dtype=float))
+        self.rigid.kinematics(record, with_mass=False)
+        return record.q.copy(), record.v.copy(), record.a_known.copy()
+
     def inverse_record(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                        z: np.ndarray) -> Evaluation:
         """Inverse dynamics of a known motion: the record with reactions, normal forces, friction and drive loads.
@@ -529,7 +561,7 @@ class System:
         Returns:
             Dataset name -> array whose first axis is the batch.
         """
-        record = self.forward(np.asarray(times, dtype=float), np.asarray(states, dtype=float))
+        record = self.forward(np.asarray(times, dtype=float), np.asarray(states, dtype=float), derivative=False)
         return self.outputs.sample(record)
 
     def dataset_attrs(self) -> Mapping[str, Mapping[str, Any]]:

@@ -26,6 +26,7 @@ _EMPTY.setflags(write=False)
 _REQUIRED = (
     "times", "states", "motion", "dq", "q", "v", "a_known", "mass", "transfer", "rotation", "translation",
     "joint_velocity", "friction_rows", "loop_jacobian", "loop_solve", "loop_wrench_matrix", "cut_reaction_matrix",
+    "cut_rotation", "cut_translation",
 )
 _COMPUTED = (
     "a", "point_velocity", "wrench", "joint_tau", "bias", "rhs_free", "normal", "friction_torque",
@@ -65,6 +66,7 @@ class Evaluation:
         loop_jacobian, loop_solve: (b, rows, nv) C (kept rows), (b, rows, rows) C_D^-1.
         loop_wrench_matrix: (b, nW, 6, rows) joint wrenches per unit multiplier.
         cut_reaction_matrix: (b, n_cut_friction, 6, rows) cut-joint reactions in the cut frames per unit multiplier.
+        cut_rotation, cut_translation: (b, 2 n_loops, 3, 3), (b, 2 n_loops, 3) world placements of the cut frames.
         multipliers: (b, rows) lambda; total_wrench (b, nW, 6) element and cut-joint wrenches.
         drive_load: (b, nP) loads of the prescribed drives.
         a_free: (b, nF); xdot: (b, layout.size).
@@ -87,6 +89,8 @@ class Evaluation:
     loop_solve: np.ndarray
     loop_wrench_matrix: np.ndarray
     cut_reaction_matrix: np.ndarray
+    cut_rotation: np.ndarray
+    cut_translation: np.ndarray
     a: np.ndarray
     point_velocity: np.ndarray
     wrench: np.ndarray
@@ -128,11 +132,13 @@ class Workspace:
         n_friction: Friction elements; friction_rows: their constant velocity rows (nf, nv).
         n_rows, n_wrench, n_cut_friction: Kept closure rows, wrench joints, friction elements on cut joints.
         selection: T without loops (nv, nF).
+        n_cut_frames: Frames of the cut joints (2 per loop).
     """
 
     def __init__(self, nq: int, nv: int, n_point_joints: int, friction_rows: np.ndarray, n_rows: int,
-                 n_wrench: int, n_cut_friction: int, selection: np.ndarray) -> None:
+                 n_wrench: int, n_cut_friction: int, selection: np.ndarray, n_cut_frames: int = 0) -> None:
         self.sizes = (nq, nv, n_point_joints, n_rows, n_wrench, n_cut_friction)
+        self.n_cut_frames = n_cut_frames
         self.friction_rows = friction_rows
         self.selection = selection
         self._arrays: dict[int, dict[str, np.ndarray]] = {}
@@ -152,6 +158,8 @@ class Workspace:
                 "loop_jacobian": np.zeros((b, rows, nv)), "loop_solve": np.zeros((b, rows, rows)),
                 "loop_wrench_matrix": np.zeros((b, n_wrench, 6, rows)),
                 "cut_reaction_matrix": np.zeros((b, n_cut, 6, rows)),
+                "cut_rotation": np.zeros((b, self.n_cut_frames, 3, 3)),
+                "cut_translation": np.zeros((b, self.n_cut_frames, 3)),
             }
             if len(self._arrays) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 self._arrays.clear()

@@ -5,6 +5,9 @@ gives its closure equations Phi(q) = 0, their velocity rows C (C v = 0, from the
 axes), the drift gamma (C a + gamma = 0, from the frames' accelerations at a = 0) and the wrench that a multiplier
 lambda on its rows applies: C^T lambda is a force on B at r_B (and its opposite on A at r_A) from the position rows,
 a moment on B (and its opposite on A) from the alignment rows.
+
+A cut type evaluates all the cuts of its type at once: every array has the cuts first (k cuts), so that a crane's
+loops cost a few numpy expressions per state, not a Python loop over cuts and rows.
 """
 
 from __future__ import annotations
@@ -16,13 +19,14 @@ from typing import NamedTuple
 import numpy as np
 
 from ...urdf_ext import LoopSpec
+from ..points import cross_rows
 
-__all__ = ["CutFrames", "CutGeometry", "CutJoint", "cross3"]
+__all__ = ["CutFrames", "CutGeometry", "CutMotion", "CutJoint", "dot_rows"]
 
 
-def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """A x b of two 3-vectors (np.cross costs about 90 us on 3-vectors here)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product along the last axis, shape a.shape[:-1]."""
+    return (a * b).sum(axis=-1)
 
 
 @dataclass(frozen=True)
@@ -49,84 +53,108 @@ class CutFrames:
 
 
 class CutGeometry(NamedTuple):
-    """World geometry of a cut joint at one configuration.
+    """World geometry of k cut joints at one configuration, fields of shape (k, 3) but the normals (k, 2, 3).
 
     Attributes:
         d: r_B - r_A [m].
-        n1: First normal of A's axis.
-        n2: Second normal of A's axis.
+        normals: The normals n1, n2 of A's axis (A's x and y axes).
         e_a: A's axis.
         e_b: B's axis.
+        r_a: A's position [m].
+        r_b: B's position [m].
     """
 
     d: np.ndarray
-    n1: np.ndarray
-    n2: np.ndarray
+    normals: np.ndarray
     e_a: np.ndarray
     e_b: np.ndarray
+    r_a: np.ndarray
+    r_b: np.ndarray
+
+    @property
+    def n1(self) -> np.ndarray:
+        """First normal of A's axis, (k, 3)."""
+        return self.normals[:, 0]
+
+    @property
+    def n2(self) -> np.ndarray:
+        """Second normal of A's axis, (k, 3)."""
+        return self.normals[:, 1]
+
+    def select(self, index: np.ndarray) -> CutGeometry:
+        """The geometry of some of the cuts."""
+        return CutGeometry(*(field[index] for field in self))
+
+
+class CutMotion(NamedTuple):
+    """Velocities and classical accelerations at a = 0 of the frames A and B of k cuts, world axes, (k, 3) each."""
+
+    v_a: np.ndarray
+    w_a: np.ndarray
+    acc_a: np.ndarray
+    alpha_a: np.ndarray
+    v_b: np.ndarray
+    w_b: np.ndarray
+    acc_b: np.ndarray
+    alpha_b: np.ndarray
+
+    def select(self, index: np.ndarray) -> CutMotion:
+        """The motion of some of the cuts."""
+        return CutMotion(*(field[index] for field in self))
 
 
 class CutJoint(ABC):
-    """Base of the cut types: the rows of one closure. Each subclass gives the equations of its type."""
+    """Base of the cut types: the rows of k closures of one type. Each subclass gives the equations of its type."""
 
     rows = 0
     kind = ""
 
-    def __init__(self, frames: CutFrames) -> None:
-        """Set up the cut on its frames.
-
-        Args:
-            frames: The two frames of the cut.
-        """
-        self.frames = frames
-        self.name = frames.spec.name
-
     @staticmethod
     def geometry(rotation_a: np.ndarray, translation_a: np.ndarray, rotation_b: np.ndarray,
                  translation_b: np.ndarray) -> CutGeometry:
-        """The world geometry from the placements of A and B (oMf)."""
-        return CutGeometry(translation_b - translation_a, rotation_a[:, 0], rotation_a[:, 1], rotation_a[:, 2],
-                           rotation_b[:, 2])
+        """The world geometry from the placements of A and B (oMf), shapes (k, 3, 3) and (k, 3)."""
+        return CutGeometry(translation_b - translation_a, rotation_a[:, :, :2].transpose(0, 2, 1), rotation_a[:, :, 2],
+                           rotation_b[:, :, 2], translation_a, translation_b)
 
     @abstractmethod
     def residual(self, g: CutGeometry) -> np.ndarray:
-        """Phi of this cut, shape (rows,)."""
+        """Phi of the cuts, shape (k, rows)."""
 
     @abstractmethod
-    def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:
-        """C of this cut, shape (rows, nv), from the frame Jacobians of A and B (6, nv), world-aligned."""
-
-    @abstractmethod
-    def gamma(self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-              acceleration_b: np.ndarray) -> np.ndarray:
-        """dC/dt v of this cut, shape (rows,), from the frames' velocities and classical accelerations at a = 0.
+    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,
+                 ang_b: np.ndarray) -> np.ndarray:
+        """C of the cuts, shape (k, rows, nv), from the frame Jacobians of A and B, world-aligned.
 
         Args:
             g: The geometry.
-            velocity_a: [v, w] of A, world-aligned.
-            velocity_b: [v, w] of B.
-            acceleration_a: Classical [a, alpha] of A at a = 0.
-            acceleration_b: The same for B.
+            lin_a: Linear rows of A's Jacobian, (k, nv, 3) (columns first).
+            ang_a: Angular rows of A's Jacobian, (k, nv, 3).
+            lin_b: Linear rows of B's Jacobian.
+            ang_b: Angular rows of B's Jacobian.
         """
+
+    @abstractmethod
+    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:
+        """dC/dt v of the cuts, shape (k, rows), from the frames' velocities and classical accelerations at a = 0."""
 
     @abstractmethod
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World force and moment on B per unit multiplier of each row, and the extra moment on A.
 
         Returns:
-            force on B (rows, 3) [N], moment on B (rows, 3) [N m], extra moment on A (rows, 3) (planar rows:
-            n_k x d, which vanishes at closure).
+            force on B (k, rows, 3) [N], moment on B (k, rows, 3) [N m], extra moment on A (k, rows, 3) (planar
+            rows: n_k x d, which vanishes at closure).
         """
 
-    def wrench(self, g: CutGeometry, multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World force on B at r_B [N] and moment on B [N m] of the multipliers of all rows, shape (rows,)."""
-        force, moment, _ = self.unit_wrench(g)
-        return multipliers @ force, multipliers @ moment
-
-    def assembly_error(self, g: CutGeometry) -> tuple[float, str]:
-        """The largest violation of what the cut's type constrains, and which direction it is (the assembly check).
+    def assembly_error(self, g: CutGeometry) -> list[tuple[float, str]]:
+        """Per cut, the largest violation of what the cut's type constrains, and which direction it is.
 
         The default is the largest |Phi| row; a planar cut also checks what its in-plane rows leave out.
         """
         phi = np.abs(self.residual(g))
-        return float(phi.max()) if phi.size else 0.0, "closure"
+        return [(float(row.max()) if row.size else 0.0, "closure") for row in phi]
+
+
+def cross_normals(a: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """A x n for each cut's two normals, a (k, 3), normals (k, 2, 3): shape (k, 2, 3)."""
+    return cross_rows(a[:, None, :], normals)

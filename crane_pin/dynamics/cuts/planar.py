@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import CutGeometry, CutJoint, cross3
+from ..points import cross_rows
+from .base import CutGeometry, CutJoint, CutMotion, cross_normals, dot_rows
 
 __all__ = ["PlanarCut"]
 
@@ -24,37 +25,34 @@ class PlanarCut(CutJoint):
     kind = "planar"
 
     def residual(self, g: CutGeometry) -> np.ndarray:  # noqa: D102
-        return np.array([g.n1 @ g.d, g.n2 @ g.d])
+        return dot_rows(g.normals, g.d[:, None, :])
 
-    def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:  # noqa: D102
-        lin = jac_b[:3] - jac_a[:3]
-        out = np.empty((2, jac_a.shape[1]))
-        out[0] = g.n1 @ lin + cross3(g.n1, g.d) @ jac_a[3:]
-        out[1] = g.n2 @ lin + cross3(g.n2, g.d) @ jac_a[3:]
-        return out
+    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,  # noqa: D102
+                 ang_b: np.ndarray) -> np.ndarray:
+        normals = g.normals  # (k, 2, 3)
+        lever = cross_rows(normals, g.d[:, None, :])  # n_k x d
+        return normals @ (lin_b - lin_a).transpose(0, 2, 1) + lever @ ang_a.transpose(0, 2, 1)
 
-    def gamma(  # noqa: D102
-        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-        acceleration_b: np.ndarray,
-    ) -> np.ndarray:
-        w_a = velocity_a[3:]
-        d_dot = velocity_b[:3] - velocity_a[:3]
-        d_acc = acceleration_b[:3] - acceleration_a[:3]
-        out = np.empty(2)
-        for i, n in enumerate((g.n1, g.n2)):
-            w_n = cross3(w_a, n)
-            out[i] = n @ d_acc + 2.0 * (w_n @ d_dot) + (cross3(acceleration_a[3:], n) + cross3(w_a, w_n)) @ g.d
-        return out
+    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:  # noqa: D102
+        normals = g.normals
+        w_n = cross_normals(m.w_a, normals)  # (k, 2, 3)
+        turn = cross_normals(m.alpha_a, normals) + cross_rows(m.w_a[:, None, :], w_n)
+        return (dot_rows(normals, (m.acc_b - m.acc_a)[:, None, :]) + 2.0 * dot_rows(w_n, (m.v_b - m.v_a)[:, None, :])
+                + dot_rows(turn, g.d[:, None, :]))
 
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: D102
-        return np.array([g.n1, g.n2]), np.zeros((2, 3)), np.array([cross3(g.n1, g.d), cross3(g.n2, g.d)])
+        normals = g.normals
+        return normals, np.zeros_like(normals), cross_rows(normals, g.d[:, None, :])
 
-    def assembly_error(self, g: CutGeometry) -> tuple[float, str]:
-        """The in-plane rows, the out-of-plane distance e_A . d [m] and the axis misalignment e_B . n_k [rad]."""
-        errors = {
-            "in-plane gap": float(np.max(np.abs(self.residual(g)))),
-            "out-of-plane gap": abs(float(g.e_a @ g.d)),
-            "axis misalignment": max(abs(float(g.e_b @ g.n1)), abs(float(g.e_b @ g.n2))),
-        }
-        direction = max(errors, key=lambda key: errors[key])
-        return errors[direction], direction
+    def assembly_error(self, g: CutGeometry) -> list[tuple[float, str]]:
+        """Per cut: the in-plane rows, the out-of-plane distance e_A . d [m] and the axis misalignment e_B . n_k."""
+        in_plane = np.abs(self.residual(g)).max(axis=1)
+        out_of_plane = np.abs(dot_rows(g.e_a, g.d))
+        misalignment = np.maximum(np.abs(dot_rows(g.e_b, g.n1)), np.abs(dot_rows(g.e_b, g.n2)))
+        out = []
+        for k in range(len(g.d)):
+            errors = {"in-plane gap": float(in_plane[k]), "out-of-plane gap": float(out_of_plane[k]),
+                      "axis misalignment": float(misalignment[k])}
+            direction = max(errors, key=lambda key: errors[key])
+            out.append((errors[direction], direction))
+        return out

@@ -13,15 +13,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ...errors import SolverError
-from ..data_views import DataViews
 from ..points import skew
+from .loops import Placements
 
 if TYPE_CHECKING:
-    import pinocchio as pin
-
     from ..assembly import Assembly
     from ..workspace import Evaluation
 
@@ -43,7 +40,6 @@ class LoopReactions:
         self.loops = loops = assembly.loops
         self.kept = kept = assembly.loops.kept
         self.active = len(assembly.loops) > 0
-        self._identity = np.eye(len(kept))
         # Per kept row: the joints and points of its cut's two sides, their skew matrices, and one-hot maps from
         # rows to the wrench joints (zero for the world), so that the unit wrenches of all rows are one expression.
         row_loop = np.repeat(np.arange(len(loops)), np.diff(loops.offsets))[kept]
@@ -58,66 +54,72 @@ class LoopReactions:
             sides.append((joints, skew(local), onehot))
         self._sides = sides
 
-    def state_geometry(self, i: int, record: Evaluation, data: pin.Data, views: DataViews) -> None:
-        """C (kept rows), C_D^-1 and the unit cut-joint wrenches of state i, from data at its q.
+    def geometry(self, record: Evaluation, rows: np.ndarray, placements: Placements) -> None:
+        """C (kept rows), C_D^-1 and the unit cut-joint wrenches of the states in rows, from their placements.
 
-        Needs data after computeJointJacobians and updateFramePlacements at the state's q.
+        Args:
+            record: The evaluation (written at rows).
+            rows: The states.
+            placements: Their placement passes (in the order of rows).
 
         Raises:
             SolverError: At a singular configuration (a cylinder at dead centre).
         """
         loops, asm = self.loops, self.assembly
-        geometries = loops.geometries(views)
-        full, rotation_rows = loops.jacobians(data, geometries)
-        jac = full[self.kept]
-        block = jac[:, asm.dependent]
-        solve, info = lapack.dgesv(block, self._identity)[2:]
-        if info != 0:
+        geometries = loops.geometry_batch(placements.frame_rotation, placements.frame_translation)
+        full, rotation_rows = loops.jacobians_batch(geometries, placements.jacobian)
+        jac = full[:, self.kept]
+        block = jac[:, :, asm.dependent]
+        try:
+            solve = np.linalg.inv(block)
+        except np.linalg.LinAlgError:
             solve = np.full_like(block, np.inf)
-        if not np.abs(solve).max() * np.abs(block).max() < SINGULAR_CONDITION:
+        condition = np.abs(solve).max(axis=(1, 2)) * np.abs(block).max(axis=(1, 2))
+        singular = ~(condition < SINGULAR_CONDITION)
+        if singular.any():
             raise SolverError(
-                f"t={float(record.times[i]):.6g} s: the loops {', '.join(loops.names)} are at a singular "
-                "configuration (a cylinder at dead centre): the dependent joints are not determined"
+                f"t={float(record.times[rows[int(np.argmax(singular))]]):.6g} s: the loops {', '.join(loops.names)} "
+                "are at a singular configuration (a cylinder at dead centre): the dependent joints are not determined"
             )
-        record.loop_jacobian[i] = jac
-        record.loop_solve[i] = solve
-        unit = loops.unit_wrenches(geometries)
-        record.loop_wrench_matrix[i] = self._wrench_matrix(views, unit)
+        record.loop_jacobian[rows] = jac
+        record.loop_solve[rows] = solve
+        unit = loops.unit_wrenches_batch(geometries)
+        record.loop_wrench_matrix[rows] = self._wrench_matrix(placements.joint_rotation, unit)
         for c, (k, loop) in enumerate(asm.cut_friction):
-            record.friction_rows[i, k] = rotation_rows[loop]
-            record.cut_reaction_matrix[i, c] = self._cut_reaction_matrix(views, loop, unit[loop])
+            record.friction_rows[rows, k] = rotation_rows[:, loop]
+            record.cut_reaction_matrix[rows, c] = self._cut_reaction_matrix(placements.frame_rotation[:, 2 * loop],
+                                                                            loop, unit)
 
-    def _wrench_matrix(self, views: DataViews, unit: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
-        """Joint-frame wrenches per unit multiplier of each kept closure row, (nW, 6, rows).
+    def _wrench_matrix(self, joint_rotation: np.ndarray, unit: tuple[np.ndarray, np.ndarray, np.ndarray]
+                       ) -> np.ndarray:
+        """Joint-frame wrenches per unit multiplier of each kept closure row, (b, nW, 6, rows).
 
         B takes the force F and moment M_B of a row at r_B; A takes -F at r_A and the moment M_A - M_B (M_A: the
         planar rows' n_k x d). In a side's joint frame: f = R^T F, m = R^T M + p x f.
         """
         kept = self.kept
-        force = np.concatenate([u[0] for u in unit])[kept]
-        moment_b = np.concatenate([u[1] for u in unit])[kept]
-        moment_a = np.concatenate([u[2] for u in unit])[kept] - moment_b
-        out = np.zeros((len(self.assembly.wrench_joints), 6, len(kept)))
+        force, moment_b = unit[0][:, kept], unit[1][:, kept]  # (b, rows, 3)
+        moment_a = unit[2][:, kept] - moment_b
+        b = len(force)
+        out = np.zeros((b, len(self.assembly.wrench_joints), 6, len(kept)))
         for (joints, skew_local, onehot), sign, moment in zip(self._sides, (1.0, -1.0), (moment_b, moment_a),
                                                               strict=True):
-            rotation = views.rotation[joints]
-            f_local = sign * (force[:, None, :] @ rotation)[:, 0, :]  # rows of R^T F
-            m_local = (moment[:, None, :] @ rotation)[:, 0, :] + (skew_local @ f_local[..., None])[..., 0]
-            out[:, :3] += onehot[:, None, :] * f_local.T[None]
-            out[:, 3:] += onehot[:, None, :] * m_local.T[None]
+            rotation = joint_rotation[:, joints]  # (b, rows, 3, 3)
+            f_local = sign * (force[:, :, None, :] @ rotation)[:, :, 0, :]  # rows of R^T F
+            m_local = (moment[:, :, None, :] @ rotation)[:, :, 0, :] + (skew_local @ f_local[..., None])[..., 0]
+            out[:, :, :3] += onehot[None, :, None, :] * f_local.swapaxes(1, 2)[:, None]
+            out[:, :, 3:] += onehot[None, :, None, :] * m_local.swapaxes(1, 2)[:, None]
         return out
 
-    def _cut_reaction_matrix(self, views: DataViews, loop: int,
+    def _cut_reaction_matrix(self, axes: np.ndarray, loop: int,
                              unit: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """Cut-joint wrench on B in the cut frame's axes per unit multiplier of the kept rows, shape (6, kept)."""
+        """Cut-joint wrench on B in the cut frame's axes (axes: (b, 3, 3)) per unit multiplier, shape (b, 6, kept)."""
         loops = self.loops
-        axes = views.frame_rotation[loops.loops[loop].frame_a]
-        full = np.zeros((6, loops.n_rows))
+        full = np.zeros((len(axes), 6, loops.n_rows))
         rows = slice(int(loops.offsets[loop]), int(loops.offsets[loop + 1]))
-        force, moment, _ = unit
-        full[:3, rows] = (force @ axes).T
-        full[3:, rows] = (moment @ axes).T
-        return full[:, self.kept]
+        full[:, :3, rows] = (unit[0][:, rows] @ axes).swapaxes(1, 2)
+        full[:, 3:, rows] = (unit[1][:, rows] @ axes).swapaxes(1, 2)
+        return full[:, :, self.kept]
 
     def multipliers(self, record: Evaluation, residual: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
         """Lambda = C_D^-T r_D from the residual r = rnea - tau of the states in rows, shape (len(rows), kept)."""

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import CutGeometry, CutJoint, cross3
+from ..points import cross_rows
+from .base import CutGeometry, CutJoint, CutMotion, cross_normals, dot_rows
 
 __all__ = ["RevoluteCut"]
 
@@ -23,34 +24,36 @@ class RevoluteCut(CutJoint):
     kind = "revolute"
 
     def residual(self, g: CutGeometry) -> np.ndarray:  # noqa: D102
-        return np.array([g.d[0], g.d[1], g.d[2], g.e_b @ g.n1, g.e_b @ g.n2])
-
-    def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:  # noqa: D102
-        out = np.empty((5, jac_a.shape[1]))
-        out[:3] = jac_b[:3] - jac_a[:3]
-        ang = jac_b[3:] - jac_a[3:]
-        out[3] = cross3(g.e_b, g.n1) @ ang
-        out[4] = cross3(g.e_b, g.n2) @ ang
+        out = np.empty((len(g.d), 5))
+        out[:, :3] = g.d
+        out[:, 3] = dot_rows(g.e_b, g.n1)
+        out[:, 4] = dot_rows(g.e_b, g.n2)
         return out
 
-    def gamma(  # noqa: D102
-        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-        acceleration_b: np.ndarray,
-    ) -> np.ndarray:
-        out = np.empty(5)
-        out[:3] = acceleration_b[:3] - acceleration_a[:3]
-        w_a, w_b = velocity_a[3:], velocity_b[3:]
-        w_e = cross3(w_b, g.e_b)
-        turn_b = cross3(acceleration_b[3:], g.e_b) + cross3(w_b, w_e)
-        for i, n in enumerate((g.n1, g.n2)):
-            w_n = cross3(w_a, n)
-            out[3 + i] = turn_b @ n + 2.0 * (w_e @ w_n) + g.e_b @ (cross3(acceleration_a[3:], n) + cross3(w_a, w_n))
+    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,  # noqa: D102
+                 ang_b: np.ndarray) -> np.ndarray:
+        out = np.empty((len(g.d), 5, lin_a.shape[1]))
+        out[:, :3] = (lin_b - lin_a).transpose(0, 2, 1)
+        turn = cross_rows(g.e_b[:, None, :], g.normals)  # (k, 2, 3): e_B x n_k
+        out[:, 3:] = turn @ (ang_b - ang_a).transpose(0, 2, 1)
+        return out
+
+    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:  # noqa: D102
+        out = np.empty((len(g.d), 5))
+        out[:, :3] = m.acc_b - m.acc_a
+        normals = g.normals
+        w_e = cross_rows(m.w_b, g.e_b)
+        turn_b = cross_rows(m.alpha_b, g.e_b) + cross_rows(m.w_b, w_e)
+        w_n = cross_normals(m.w_a, normals)
+        turn_a = cross_normals(m.alpha_a, normals) + cross_rows(m.w_a[:, None, :], w_n)  # (k, 2, 3)
+        out[:, 3:] = (dot_rows(turn_b[:, None, :], normals) + 2.0 * dot_rows(w_e[:, None, :], w_n)
+                      + dot_rows(g.e_b[:, None, :], turn_a))
         return out
 
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: D102
-        force = np.zeros((5, 3))
-        force[:3] = np.eye(3)
-        moment = np.zeros((5, 3))
-        moment[3] = cross3(g.e_b, g.n1)
-        moment[4] = cross3(g.e_b, g.n2)
-        return force, moment, np.zeros((5, 3))
+        k = len(g.d)
+        force = np.zeros((k, 5, 3))
+        force[:, :3] = np.eye(3)
+        moment = np.zeros((k, 5, 3))
+        moment[:, 3:] = cross_rows(g.e_b[:, None, :], g.normals)
+        return force, moment, np.zeros((k, 5, 3))

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import CutGeometry, CutJoint
+from .base import CutGeometry, CutJoint, CutMotion
 
 __all__ = ["SphericalCut"]
+
+_EYE = np.eye(3)
 
 
 class SphericalCut(CutJoint):
@@ -18,14 +20,14 @@ class SphericalCut(CutJoint):
     def residual(self, g: CutGeometry) -> np.ndarray:  # noqa: D102
         return g.d.copy()
 
-    def jacobian(self, g: CutGeometry, jac_a: np.ndarray, jac_b: np.ndarray) -> np.ndarray:  # noqa: D102
-        return jac_b[:3] - jac_a[:3]
+    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,  # noqa: D102
+                 ang_b: np.ndarray) -> np.ndarray:
+        return (lin_b - lin_a).transpose(0, 2, 1)
 
-    def gamma(  # noqa: D102
-        self, g: CutGeometry, velocity_a: np.ndarray, velocity_b: np.ndarray, acceleration_a: np.ndarray,
-        acceleration_b: np.ndarray,
-    ) -> np.ndarray:
-        return acceleration_b[:3] - acceleration_a[:3]
+    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:  # noqa: D102
+        return m.acc_b - m.acc_a
 
     def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: D102
-        return np.eye(3), np.zeros((3, 3)), np.zeros((3, 3))
+        k = len(g.d)
+        zero = np.zeros((k, 3, 3))
+        return np.broadcast_to(_EYE, (k, 3, 3)).copy(), zero, zero.copy()
