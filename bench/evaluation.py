@@ -164,16 +164,13 @@ def _child(args: list[str], tree: Path | None) -> str:
 
 def _cycle(name: str, tree: Path | None, out: Path) -> tuple[float, str]:
     """Wall time [s] of `crane-pin simulate NAME` as a process, and how it ended."""
+    from common import simulate_process  # here, not at the top: the probe children import crane_pin themselves
+
     env = dict(os.environ)
-    command = [sys.executable, "-c", "import sys; from crane_pin.cli import main; sys.exit(main(sys.argv[1:]))",
-               "simulate", name, "-o", str(out), "--no-progress"]
     if tree is not None:
         env["PYTHONPATH"] = str(tree)
-    start = time.perf_counter()
-    done = subprocess.run(command, env=env, capture_output=True, text=True, cwd=out.parent)
-    wall = time.perf_counter() - start
-    message = "complete" if done.returncode == 0 else " ".join(done.stderr.strip().splitlines()[-1:])[:90]
-    return wall, message
+    done = simulate_process(name, out, env=env)
+    return done.wall, done.message
 
 
 def main() -> None:

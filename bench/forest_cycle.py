@@ -8,13 +8,15 @@ from t = 10 s, the telescope sliding), and labelled so.
 
     python bench/forest_cycle.py                         # forest-crane (set1, d = 0.10)
     python bench/forest_cycle.py --scenario forest-crane-set2-d020
+    python bench/forest_cycle.py --cache /tmp/refs       # keep the reference (reused as it is)
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from common import Candidate, Signal, relative_l2, run, start_state
+from common import Candidate, Signal, cycle_table, run, start_state
 
 SIGNALS = (
     Signal("seat acc", "points/seat/acceleration", 0.1),
@@ -27,6 +29,7 @@ CANDIDATES = (
     Candidate("bdf rtol=1e-6", "bdf", ("solver.rtol=1e-6", "solver.atol=1e-8")),
     Candidate("radau rtol=1e-8", "radau", ("solver.rtol=1e-8", "solver.atol=1e-10")),
 )
+REFERENCE = Candidate("radau rtol=1e-10", "radau", ("solver.rtol=1e-10", "solver.atol=1e-12"))
 
 
 def main() -> None:
@@ -36,34 +39,20 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default: the cycle)")
     parser.add_argument("--rk4-start", type=float, default=10.0, help="start of the RK4 timing window [s]")
     parser.add_argument("--rk4-window", type=float, default=0.2, help="RK4 timing window [s]")
+    parser.add_argument("--cache", type=Path, help="directory to keep the reference in (reused when present)")
     args = parser.parse_args()
     scenario, duration = args.scenario, args.duration
 
-    reference, ref_wall = run(scenario, "radau", ("solver.rtol=1e-10", "solver.atol=1e-12"), duration)
     state = start_state(scenario, args.rk4_start)
     rk4, rk4_wall = run(scenario, "rk4", ("solver.dt=1e-5",), args.rk4_window, args.rk4_start, state)
     rk4_per_second = rk4_wall / args.rk4_window
     rk4_cycle = rk4_per_second * duration
-    print(f"\n== {scenario}, 0..{duration:g} s; reference radau rtol=1e-10 ({ref_wall:.1f} s wall) ==")
     print(
         f"RK4 dt=1e-5 s: {rk4_wall:.1f} s wall for {args.rk4_window:g} s from t = {args.rk4_start:g} s "
         f"({rk4.attrs['solver_stats']['steps']} steps): {rk4_per_second:.0f} s per simulated second, "
         f"{rk4_cycle:.0f} s for the cycle (extrapolated)"
     )
-    header = f"{'method':<18}{'wall [s]':>10}{'steps':>9}{'f evals':>9}{'RTF':>8}{'vs RK4':>9}"
-    header += "".join(f"{s.label:>13}" for s in SIGNALS)
-    print(header)
-    for candidate in CANDIDATES:
-        results, wall = run(scenario, candidate.method, candidate.settings, duration)
-        stats = results.attrs["solver_stats"]
-        text = f"{candidate.label:<18}{wall:>10.2f}{stats['steps']:>9}{stats['evaluations']:>9}"
-        text += f"{duration / wall:>8.2f}{rk4_cycle / wall:>9.0f}"
-        for signal in SIGNALS:
-            error = relative_l2(results[signal.dataset], reference[signal.dataset], signal.scale)
-            text += f"{'n/a':>13}" if error is None else f"{error:>13.2e}"
-        print(text, flush=True)
-    print("wall times include the static equilibrium and the 1 kHz output samples; errors: relative L2 over the "
-          "cycle against the radau rtol=1e-10 reference")
+    cycle_table(scenario, duration, CANDIDATES, SIGNALS, REFERENCE, cache=args.cache, baseline=("vs RK4", rk4_cycle))
 
 
 if __name__ == "__main__":

@@ -4,10 +4,12 @@
 and :func:`load_chart` evaluate, at zero velocity, every configuration of a grid of the crane's driven joints (the
 other drives stay at the scenario's start values):
 
-* **Configuration.** The grid joints are set; loops (hydraulic cylinders, ``<crane:loop>``) are closed by Gauss-Newton
-  on the cut-joint residual (position, and for a revolute cut the axis alignment ``a_A x a_B``) in the loops'
-  passive joints, each point starting from its grid neighbour's solution. The floating base stays at its reference
-  placement (the small displacement on the supports' springs is neglected in the kinematics).
+* **Configuration.** The grid joints are set; loops (hydraulic cylinders, ``<crane:loop>``) are closed in the loops'
+  passive joints by the simulator's own closure (:func:`crane_pin.dynamics.cuts.solve_closure`: Newton's method on
+  the cut-joint equations of each cut type, on the rows independent at the start configuration), each point
+  starting from its grid neighbour's solution; a point whose step from that neighbour moves no joint of a loop (the
+  telescope beyond the cylinders) keeps the neighbour's closure and closure Jacobian. The floating base stays at its
+  reference placement (the small displacement on the supports' springs is neglected in the kinematics).
 * **Hanging bodies.** A joint that is neither driven, nor the base, nor in a loop hangs freely (forest-crane's j5,
   j6: link, rotator, grapple, trunk). At rest the weight of the subtree below the topmost such joint passes through
   that joint's pivot (a Cardan suspension whose axes lie in the boom's vertical plane), so the subtree is lumped
@@ -59,6 +61,8 @@ import h5py
 import numpy as np
 import pinocchio as pin
 
+from crane_pin.dynamics.cuts import Loops, solve_closure
+from crane_pin.dynamics.data_views import DataViews
 from crane_pin.errors import CranePinError, NotSupportedError, ScenarioError, SolverError
 from crane_pin.model import CraneModel, load_model
 from crane_pin.results import atomic_output
@@ -76,7 +80,7 @@ __all__ = [
 ]
 
 DEFAULT_TIPPING_FACTOR = 0.75  # [-] rated load = 75 % of the tipping load
-CLOSURE_TOL = 1e-11  # [m] loop residual at which Gauss-Newton stops
+CLOSURE_TOL = 1e-11  # [m] or [rad]: loop residual at which the closure stops
 CLOSURE_MAX_ITER = 30
 LIMIT_TOL = 1e-12  # grid values this far outside a joint limit still count as inside
 FORMAT_VALUE = "load_chart"
@@ -158,14 +162,6 @@ def parse_grid(text: str) -> GridAxis:
 # The statics model
 
 
-@dataclass(frozen=True)
-class _Loop:
-    name: str
-    frame_a: int
-    frame_b: int
-    axis: np.ndarray | None  # revolute cut: the axis in both links' frames
-
-
 class _Statics:
     """A copy of the crane's pinocchio model for statics: hanging subtrees lumped, the payload link emptied."""
 
@@ -179,21 +175,17 @@ class _Statics:
         base = {ref.index for ref in joints.values() if ref.kind == "free"}
         links = crane.links
 
-        # loop joints: the tree paths from each cut frame up to the common ancestor
+        # loop joints: the tree paths from each cut frame up to the common ancestor; the cuts as the core has them
         in_loop: set[int] = set()
-        loops: list[_Loop] = []
         for spec in crane.tags.loops:
             ja, jb = links[spec.link_a].joint, links[spec.link_b].joint
             in_loop |= self._ancestors(model, ja) ^ self._ancestors(model, jb)
-            frames = []
-            for link, xyz, tag in ((spec.link_a, spec.xyz_a, "a"), (spec.link_b, spec.xyz_b, "b")):
-                ref = links[link]
-                placement = ref.placement * pin.SE3(np.eye(3), np.asarray(xyz, dtype=float))
-                frame = pin.Frame(f"chart_{spec.name}_{tag}", ref.joint, placement, pin.FrameType.OP_FRAME)
-                frames.append(model.addFrame(frame, False))
-            axis = np.asarray(spec.axis, dtype=float) if spec.type == "revolute" and spec.axis else None
-            loops.append(_Loop(spec.name, frames[0], frames[1], axis))
-        self.loops = tuple(loops)
+        placements = {name: (ref.joint, ref.placement) for name, ref in links.items()}
+        cut_frames = Loops.add_frames(model, placements, crane.tags.loops)
+        self.loops = Loops(model, cut_frames)
+        # the joints that move a cut frame: a grid step in none of them leaves the closure and its Jacobian as they are
+        self.loop_joints = frozenset(j for f in cut_frames for joint in (f.joint_a, f.joint_b)
+                                     for j in model.supports[joint] if j > 0)
         dependent = sorted(in_loop - driven - base - {0})
         self.dependent_v = np.array([model.joints[j].idx_v for j in dependent], dtype=int)
         self.dependent_q = np.array([model.joints[j].idx_q for j in dependent], dtype=int)
@@ -251,6 +243,7 @@ class _Statics:
         )
         self.model = model
         self.data = model.createData()
+        self.views = DataViews(model, self.data)
         self.gravity = np.asarray(scenario.gravity, dtype=float)
         g_norm = float(np.linalg.norm(self.gravity))
         if g_norm == 0.0 or np.hypot(self.gravity[0], self.gravity[1]) > 1e-12 * g_norm:
@@ -268,6 +261,10 @@ class _Statics:
                 if joint_ref is not None and joint_ref.nq == 1:
                     q0[joint_ref.idx_q] = float(value)
         self.q0 = q0
+        if len(self.loops):  # the closure rows independent in the passive joints (a planar loop's redundant ones go)
+            pin.computeJointJacobians(model, self.data, q0)
+            pin.updateFramePlacements(model, self.data)
+            self.loops.select_rows(self.closure_jacobian(), self.dependent_v)
         self.floating = crane.floating
         self.base_v = next((ref.idx_v for ref in joints.values() if ref.kind == "free"), 0)
         self.slew = self._slewing_joint(q0)
@@ -314,47 +311,35 @@ class _Statics:
                 return ref.index, axis
         return None
 
-    def closure(self) -> tuple[np.ndarray, np.ndarray]:
-        """The loop residual and its Jacobian (rows x nv) at the kinematics in ``self.data``."""
-        model, data = self.model, self.data
-        residual, jacobian = [], []
-        for loop in self.loops:
-            ma, mb = data.oMf[loop.frame_a], data.oMf[loop.frame_b]
-            ja = pin.getFrameJacobian(model, data, loop.frame_a, pin.LOCAL_WORLD_ALIGNED)
-            jb = pin.getFrameJacobian(model, data, loop.frame_b, pin.LOCAL_WORLD_ALIGNED)
-            residual.append(mb.translation - ma.translation)
-            jacobian.append(jb[:3] - ja[:3])
-            if loop.axis is not None:
-                a, b = ma.rotation @ loop.axis, mb.rotation @ loop.axis
-                residual.append(np.cross(a, b))
-                jacobian.append(pin.skew(b) @ pin.skew(a) @ ja[3:] - pin.skew(a) @ pin.skew(b) @ jb[3:])
-        return np.concatenate(residual), np.vstack(jacobian)
+    def kinematics(self, q: np.ndarray) -> None:
+        """The joint placements and Jacobians and the frame placements of q into data."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+
+    def closure_jacobian(self) -> np.ndarray:
+        """The closure Jacobian C, all rows x nv, at the kinematics and joint Jacobians in ``self.data``."""
+        return self.loops.jacobians(self.data, self.loops.geometries(self.views))[0]
 
     def close(self, q: np.ndarray, label: str) -> np.ndarray:
-        """Close the loops in the dependent coordinates (Gauss-Newton); kinematics and Jacobians stay in data.
+        """Close the loops in the dependent coordinates; kinematics, frames and joint Jacobians stay in data.
 
         Raises:
             SolverError: The loops do not close at this configuration.
         """
         model, data = self.model, self.data
-        residual = np.zeros(0)
-        for _ in range(CLOSURE_MAX_ITER + 1):
-            pin.computeJointJacobians(model, data, q)
-            pin.updateFramePlacements(model, data)
-            if not self.loops:
-                return q
-            residual, jacobian = self.closure()
-            if float(np.abs(residual).max()) < CLOSURE_TOL:
-                self._check_limits(q, label)
-                return q
-            step = np.linalg.lstsq(jacobian[:, self.dependent_v], -residual, rcond=None)[0]
-            q = q.copy()
-            q[self.dependent_q] += step
-        worst = float(np.abs(residual).max())
-        raise SolverError(
-            f"{self.source}: chart at {label}: the loops do not close (residual {worst:.3g} m): the cylinders do not "
-            "reach this configuration"
-        )
+        if not len(self.loops):
+            self.kinematics(q)
+            return q
+        dq = pin.difference(model, self.q0, q)
+        q, residual, _ = solve_closure(model, data, self.views, self.loops, self.q0, dq, self.dependent_v,
+                                       max_iter=CLOSURE_MAX_ITER, tol=CLOSURE_TOL)
+        if not residual <= CLOSURE_TOL:
+            raise SolverError(
+                f"{self.source}: chart at {label}: the loops do not close (residual {residual:.3g} m): the cylinders "
+                "do not reach this configuration"
+            )
+        self._check_limits(q, label)
+        return q
 
     def _check_limits(self, q: np.ndarray, label: str) -> None:
         """The closed loop joints must lie within their URDF limits.
@@ -642,21 +627,27 @@ def load_chart(
     load_jacobian = np.empty((n, 3, nv))
     load_point = np.empty((n, 3))
     com = np.empty((n, 3))
-    n_rows = sum(3 if loop.axis is None else 6 for loop in statics.loops)
+    n_rows = len(statics.loops.kept)
     closure_jacobian = np.empty((n, n_rows, nv))
     dependent = np.empty((n, len(statics.dependent_q)))
     slew_origin = np.zeros((n, 3))
     slew_axis = np.tile(-statics.down, (n, 1))
     solutions = np.empty((n, model.nq))
     previous = _predecessors(shape)
+    in_loops = np.array([crane.joints[axis.joint].index in statics.loop_joints for axis in axes], dtype=bool)
     for k in range(n):
-        q = (statics.q0 if previous[k] < 0 else solutions[previous[k]]).copy()
+        before = previous[k]
+        q = (statics.q0 if before < 0 else solutions[before]).copy()
         q[grid_q] = mesh[k]
-        label = ", ".join(f"{axis.joint}={value:g}" for axis, value in zip(axes, mesh[k], strict=True))
-        q = statics.close(q, label)
+        if before >= 0 and len(statics.loops) and not np.any((mesh[k] != mesh[before]) & in_loops):
+            statics.kinematics(q)  # no cut frame moved from the neighbour: its closure and C hold
+            closure_jacobian[k] = closure_jacobian[before]
+        else:
+            label = ", ".join(f"{axis.joint}={value:g}" for axis, value in zip(axes, mesh[k], strict=True))
+            q = statics.close(q, label)
+            if len(statics.loops):
+                closure_jacobian[k] = statics.closure_jacobian()[statics.loops.kept]
         solutions[k] = q
-        if statics.loops:
-            closure_jacobian[k] = statics.closure()[1]
         load_jacobian[k] = pin.getFrameJacobian(model, data, statics.load_frame, pin.LOCAL_WORLD_ALIGNED)[:3]
         load_point[k] = data.oMf[statics.load_frame].translation
         if statics.slew is not None:

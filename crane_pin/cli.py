@@ -54,9 +54,33 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, help="integrator (default: the scenario's [solver] method)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    p = sub.add_parser("loads", help="inverse dynamics of the drive loads along a scenario's motion")
+    p = sub.add_parser(
+        "loads", help="drive loads, joint reactions, normal forces and friction by inverse dynamics (docs/loads.md)",
+        description="Drive loads by inverse dynamics, in three modes: --from a results file (its recorded q, v, a, "
+        "z; no integration), --motion a motion file (time and one column per driven joint), or the scenario's own "
+        "drive profiles. With --motion or the profiles, the passive coordinates are held rigid (--rigid: platform "
+        "and passive joints at the initial static equilibrium at rest, a rope's load carried with the rope's upper "
+        "end) or follow a forward simulation (--follow). Every mode writes the same results schema.",
+    )
     _add_scenario(p)
-    p.add_argument("-o", "--output", type=Path, help="results file (default: SCENARIO-NAME-loads.h5)")
+    p.add_argument("-o", "--output", type=Path,
+                   help="results file (default: SCENARIO-NAME-loads.h5, or RESULTS-loads.h5 with --from)")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--from", dest="from_results", type=Path, metavar="RESULTS.h5",
+                        help="recompute the loads of a simulate results file (scenario and model from its attributes)")
+    source.add_argument("--motion", type=Path, metavar="MOTION.csv|.h5",
+                        help="a measured or planned motion: time plus one column per driven joint [rad] or [m]")
+    p.add_argument("--smooth", type=float, metavar="SIGMA",
+                   help="--motion: r.m.s. deviation allowed between the samples and the smoothing spline [rad] or "
+                   "[m] (default 0: the spline interpolates)")
+    p.add_argument("--order", type=int, metavar="K",
+                   help="--motion: degree of the smoothing spline, 3 or 5 (default 5, quintic)")
+    held = p.add_mutually_exclusive_group()
+    held.add_argument("--rigid", dest="mode", action="store_const", const="rigid",
+                      help="hold the passive coordinates rigid (the default with --motion)")
+    held.add_argument("--follow", dest="mode", action="store_const", const="follow",
+                      help="the passive coordinates follow a forward simulation (the default without --motion)")
+    p.add_argument("--method", choices=METHODS, help="--follow: integrator (default: the scenario's [solver] method)")
 
     p = sub.add_parser("view", help="replay a results file in the browser (Meshcat)")
     p.add_argument("results", type=Path)
@@ -167,24 +191,46 @@ def contact_summary(events: list[dict[str, Any]]) -> list[str]:
 
 
 def _loads(args: argparse.Namespace) -> int:
-    from .inverse import drive_loads
+    from .inverse import drive_loads, loads_from
+    from .motion import DEFAULT_ORDER, DEFAULT_SMOOTH, read_motion
     from .results import check_output
     from .scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, args.overrides)
-    output = args.output or Path(f"{scenario.name}-loads.h5")
-    check_output(output)  # before the run
-    results = drive_loads(scenario)
+    if args.motion is None and (args.smooth is not None or args.order is not None):
+        raise UsageError("crane-pin loads: --smooth and --order apply to --motion only")
+    if args.from_results is not None:
+        if args.mode is not None or args.overrides or args.scenario != DEFAULT_SCENARIO or args.method:
+            raise UsageError("crane-pin loads: --from takes its scenario and motion from the results file (no "
+                             "SCENARIO, --set, --rigid, --follow or --method)")
+        output = args.output or Path(f"{args.from_results.stem}-loads.h5")
+        check_output(output)
+        results = loads_from(args.from_results)
+        checked: str | None = "recorded"
+    else:
+        scenario = load_scenario(args.scenario, args.overrides)
+        output = args.output or Path(f"{scenario.name}-loads.h5")
+        check_output(output)  # before the run
+        motion = None
+        if args.motion is not None:
+            driven = [name for name, spec in scenario.drives.items() if spec.kind == "prescribed"]
+            motion = read_motion(args.motion, driven)
+        mode = args.mode or ("rigid" if motion is not None else "follow")
+        smooth = DEFAULT_SMOOTH if args.smooth is None else args.smooth
+        order = DEFAULT_ORDER if args.order is None else args.order
+        results = drive_loads(scenario, mode=mode, motion=motion, smooth=smooth, order=order, method=args.method)
+        checked = "forward" if mode == "follow" else None
     path = results.write(output)
     largest = 0.0
     for name in results.group("drives"):
         load = results[f"drives/{name}/load"]
         largest = max(largest, float(abs(load).max()))
         print(f"{name}: drive load min {load.min():.6g}, max {load.max():.6g}")
-    difference = float(results.attrs["max_load_difference"])
-    relative = f" ({difference / largest:.3g} of the largest |load|)" if largest > 0 else ""
-    print(f"cross-check: max |forward - inverse| drive load difference {difference:.6g}{relative}")
-    print(f"-> {path}")
+    if checked is not None and "max_load_difference" in results.attrs:
+        difference = float(results.attrs["max_load_difference"])
+        relative = f" ({difference / largest:.3g} of the largest |load|)" if largest > 0 else ""
+        print(f"cross-check: max |{checked} - inverse| drive load difference {difference:.6g}{relative}")
+    wall = float(results.attrs["inverse_wall_time"]) + float(results.attrs.get("motion_wall_time", 0.0))
+    print(f"{results.attrs['loads_mode']}: {len(results)} samples, inverse dynamics in {wall:.3f} s -> {path}")
     return 0
 
 

@@ -46,10 +46,12 @@ def describe_model(crane: CraneModel) -> str:
         lines.append(text)
     lines.append(f"  supports ({len(tags.supports)}):")
     for s in tags.supports:
+        contact = f", unilateral, mu {s.mu:.6g}" if s.unilateral else ""  # mu bounds a unilateral pad's f_t only
         lines.append(
             f"    {s.name}: {s.link} at {_vec(s.xyz)} m, stiffness {_vec(s.stiffness)} N/m, "
-            f"damping {_vec(s.damping)} N s/m{', unilateral' if s.unilateral else ''}"
+            f"damping {_vec(s.damping)} N s/m{contact}"
         )
+    lines.extend(_capacity_lines(crane))
     for sp in tags.springs:
         lines.append(f"  spring {sp.name}: {sp.link_a} -> {sp.link_b}, k {sp.stiffness:.6g} N/m, c {sp.damping:.6g}")
     for r in tags.ropes:
@@ -64,6 +66,24 @@ def describe_model(crane: CraneModel) -> str:
             sets = ", ".join(f"{k}: mu_k {v[0]:g} mu_s {v[1]:g}" for k, v in f.coefficients.items())
             lines.append(f"    {f.joint}: sigma0 {f.sigma0:g} 1/m, sigma1 {f.sigma1:g} s/m, v_s {f.v_s:g} m/s; {sets}")
     return "\n".join(lines)
+
+
+def _capacity_lines(crane: CraneModel) -> list[str]:
+    """The drive capacities ``<crane:drive joint max_load min_load>``: the load range of each drive, with its unit.
+
+    The unit follows from the joint: [N] for a prismatic joint (a cylinder's force), [N m] for a revolute one.
+    """
+    drives = crane.tags.drives
+    if not drives:
+        return []
+    lines = [f"  drive capacities ({len(drives)}, <crane:drive>):"]
+    for drive in drives:
+        ref = crane.joints.get(drive.joint)
+        kind = ref.kind if ref is not None else "joint"
+        unit = "N" if kind == "prismatic" else "N m"
+        lines.append(f"    {drive.joint} ({kind}): max_load {drive.max_load:.6g} {unit}, "
+                     f"min_load {drive.min_load:.6g} {unit}")
+    return lines
 
 
 def describe_scenario(scenario: Scenario) -> str:

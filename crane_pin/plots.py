@@ -9,7 +9,12 @@ Figures (each written only when its datasets are present in the main Results; AR
 3. ``drive_loads.png``: every ``drives/<joint>/load`` (seed 001 Fig. 6: f_dr4 [N], t_dr7 [N m]);
 4. ``joint_friction.png``: per joint ``joints/<joint>/normal_force`` and ``joints/<joint>/friction``;
 5. ``supports.png``: the vertical force F_z of every support (tires and outriggers); the title names the supports
-   that lift off (F_z = 0 exactly: a unilateral support transmits nothing) with the first time they do;
+   that lift off (F_z = 0 exactly: a unilateral support transmits nothing) with the first time they do. The
+   lift-off and touch-down events of the attribute ``support_events`` are vertical lines (gid
+   ``support-event:<support>:<event>``), labelled with the support and the event; the intervals where
+   ``supports/<s>/contact`` says a support is off the ground are shaded in its colour. With ``stability/*``, a
+   panel each for the static stability margin (log scale, the tipping limit 1 and the EN 12999 limit 1 / 0.75
+   marked) and the minimum support force;
 6. ``ropes.png`` (tensions), ``loops.png`` (per cut joint: the reaction force norm, the moment norm when some cut
    joint transmits a moment, and the closure residual ``loops/<name>/residual`` [m] on a log scale spanning
    :data:`LOG_DECADES` decades below its peak), ``energy.png`` (every ``energy/*``);
@@ -35,6 +40,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import LogFormatter
 
 from crane_pin.comfort import seat_comfort
 from crane_pin.errors import ResultsError
@@ -48,6 +54,8 @@ __all__ = [
     "seat_comfort_values",
     "peak_sway",
     "lifted_off",
+    "support_events",
+    "EVENT_GID",
     "LOG_DECADES",
     "figure_size",
     "FIGURE_NAMES",
@@ -352,6 +360,16 @@ def _friction_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Fi
     return _finish(fig, list(axes.ravel()), "Joint friction: effective normal force and friction force or torque")
 
 
+def _overlay_names(results: Results, prefix: str, leaf: str | None) -> list[tuple[str, str]]:
+    """(element, dataset) of every ``<prefix>/<element>/<leaf>`` (or ``<prefix>/<element>``) in the results."""
+    names = []
+    for element in results.group(prefix):
+        name = f"{prefix}/{element}/{leaf}" if leaf else f"{prefix}/{element}"
+        if name in results:
+            names.append((element, name))
+    return names
+
+
 def _overlay_figure(
     runs: Sequence[_Run],
     prefix: str,
@@ -359,22 +377,26 @@ def _overlay_figure(
     values: Callable[[np.ndarray], np.ndarray],
     ylabel: str,
     title: str,
-) -> Figure | None:
-    """One axes with one series per element ``<prefix>/<element>/<leaf>`` (or ``<prefix>/<element>``)."""
+    extra: Sequence[str] = (),
+) -> tuple[Figure, np.ndarray] | None:
+    """One axes with one series per element ``<prefix>/<element>/<leaf>`` (or ``<prefix>/<element>``).
+
+    Below it, one axes per dataset of ``extra`` that the main results hold (drawn as they are, labelled by the
+    caller). Returns the figure and its axes array, shape (rows, 1).
+    """
     main = runs[0].results
-    names = []
-    for element in main.group(prefix):
-        name = f"{prefix}/{element}/{leaf}" if leaf else f"{prefix}/{element}"
-        if name in main:
-            names.append((element, name))
+    names = _overlay_names(main, prefix, leaf)
     if not names:
         return None
-    fig, axes = _new_figure(1)
+    below = [name for name in extra if name in main]
+    fig, axes = _new_figure(1 + len(below))
     for i, (element, name) in enumerate(names):
         _draw(axes[0, 0], runs, name, values, series=element, series_index=i)
+    for ax, name in zip(axes[1:, 0], below, strict=True):
+        _draw(ax, runs, name, _identity)
     axes[0, 0].set_ylabel(ylabel)
     _label_time(axes)
-    return _finish(fig, list(axes.ravel()), title)
+    return _finish(fig, list(axes.ravel()), title), axes
 
 
 def lifted_off(results: Results) -> list[tuple[str, float]]:
@@ -398,16 +420,98 @@ def lifted_off(results: Results) -> list[tuple[str, float]]:
     return found
 
 
+def support_events(results: Results) -> list[tuple[float, str, str]]:
+    """The lift-off and touch-down events of a run, from the attribute ``support_events``.
+
+    Args:
+        results: The results.
+
+    Returns:
+        (time [s], support, "lift-off" or "touch-down") in the attribute's order; empty without the attribute.
+    """
+    events = results.attrs.get("support_events", [])
+    return [(float(e["time"]), str(e["support"]), str(e["event"])) for e in events] if isinstance(events, list) else []
+
+
+EVENT_GID = "support-event"  # gid of an event line: "support-event:<support>:<event>"
+STABILITY_MARGIN = "stability/margin"
+MIN_SUPPORT_FORCE = "stability/min_support_force"
+_EVENT_TEXTS = 16  # [-] at most this many event groups get a text (a chattering support has more); all get lines
+TIPPING_RULE = 0.75  # [-] EN 12999 / ISO 4305: the overturning moment at most 75 % of the restoring one
+
+
+def _mark_contact(ax: Axes, results: Results, supports: Sequence[str]) -> None:
+    """Shade where each support is off the ground (``supports/<s>/contact`` false) and line its events.
+
+    The colours are those of the supports' series (series index = position in ``supports``).
+    """
+    color = {name: f"C{i % 10}" for i, name in enumerate(supports)}
+    for name in supports:
+        contact = f"supports/{name}/contact"
+        if contact not in results or len(results.time) < 2:
+            continue
+        off = ~np.asarray(results[contact], dtype=bool).reshape(len(results.time))
+        edges = np.flatnonzero(np.diff(np.concatenate([[False], off, [False]]).astype(np.int8)))
+        for first, end in zip(edges[::2], edges[1::2], strict=True):  # off from sample first to sample end - 1
+            t0, t1 = results.time[first], results.time[min(end, len(results.time) - 1)]
+            ax.axvspan(float(t0), float(t1), color=color[name], alpha=0.12, linewidth=0.0)
+    events = support_events(results)
+    for time, support, event in events:
+        line = ax.axvline(time, color=color.get(support, "k"), linestyle="--" if event == "lift-off" else ":",
+                          linewidth=0.8, label="_event")
+        line.set_gid(f"{EVENT_GID}:{support}:{event}")
+    # one text per group of events of one kind closer than 1 % of the time axis (they would overprint)
+    close = 0.01 * float(results.time[-1] - results.time[0]) if len(results.time) > 1 else 0.0
+    groups: list[tuple[float, str, list[str]]] = []
+    for time, support, event in sorted(events):
+        if groups and groups[-1][1] == event and time - groups[-1][0] <= close:
+            groups[-1][2].append(support)
+        else:
+            groups.append((time, event, [support]))
+    for time, event, names in groups[:_EVENT_TEXTS]:
+        ax.text(time, 0.98, f"{', '.join(names)} {event} ", transform=ax.get_xaxis_transform(), rotation=90,
+                fontsize="x-small", ha="right", va="top", color=color.get(names[0], "k"))
+
+
 def _supports_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
-    off = lifted_off(runs[0].results)
+    main = runs[0].results
+    off = lifted_off(main)
     title = "Support forces, vertical"
     if off:
         title += "; lifted off (F_z = 0): " + ", ".join(f"{name} from t = {t:.4g} s" for name, t in off)
-    return _overlay_figure(runs, "supports", "force", _component(2), "$F_z$ [N]", title)
+    events = support_events(main)
+    if events:
+        title += f"; {len(events)} contact events (lines)"
+    drawn = _overlay_figure(runs, "supports", "force", _component(2), "$F_z$ [N]", title,
+                            extra=(STABILITY_MARGIN, MIN_SUPPORT_FORCE))
+    if drawn is None:
+        return None
+    fig, axes = drawn
+    _mark_contact(axes[0, 0], main, [element for element, _ in _overlay_names(main, "supports", "force")])
+    below = iter(axes[1:, 0])
+    if STABILITY_MARGIN in main:
+        ax = next(below)
+        margin = np.asarray(main[STABILITY_MARGIN], dtype=float)
+        if np.any(np.isfinite(margin) & (margin > 0.0)):
+            ax.set_yscale("log", nonpositive="mask")
+            for axis_ticks in (ax.yaxis.set_major_formatter, ax.yaxis.set_minor_formatter):
+                axis_ticks(LogFormatter(labelOnlyBase=False))  # "2", "3", "1e+04" rather than "2 x 10^0"
+        ax.axhline(1.0, color="k", linewidth=0.8, label="_tipping")
+        ax.axhline(1.0 / TIPPING_RULE, color="k", linestyle="--", linewidth=0.8, label="_rule")
+        ax.set_ylabel("stability margin [-]")
+        ax.set_title("static stability margin about the critical tipping line (1: tips; dashed: 1 / 0.75, "
+                     "EN 12999)", fontsize="small")
+    if MIN_SUPPORT_FORCE in main:
+        ax = next(below)
+        ax.axhline(0.0, color="k", linewidth=0.8, label="_zero")
+        ax.set_ylabel("min support $F_z$ [N]")
+        ax.set_title("minimum vertical support force (unilateral supports)", fontsize="small")
+    return fig
 
 
 def _energy_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
-    return _overlay_figure(runs, "energy", None, lambda e: e, "energy [J]", "Energies")
+    drawn = _overlay_figure(runs, "energy", None, lambda e: e, "energy [J]", "Energies")
+    return drawn[0] if drawn is not None else None
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,13 @@ Outputs in ``<out>``:
 
 - ``cases/<key>.h5``: one results file per case (written atomically; :func:`crane_pin.study.case_key` names it),
   with the attributes ``overrides`` (the ``key=value`` list applied), ``sweep_case`` (the key), ``sweep_label``,
-  ``sweep_study`` and ``sweep_wall_time`` [s] besides those of every results file;
+  ``sweep_study``, ``sweep_wall_time`` [s] and ``sweep_cpu_time`` [s] besides those of every results file;
 - ``summary.csv``, ``summary.h5`` (and ``summary.parquet`` when pyarrow imports): a row per case with its index,
   key, label, scenario, one column per swept key, the overrides, status (``ok``, ``failed``, or ``pending`` for a
   case an interruption left undone), the one-line error, whether the file was reused from disk, the wall time [s],
-  the solver statistics (``solver.<name>``) and the metrics (:mod:`crane_pin.metrics`);
+  the CPU time of the thread that ran the case [s] (``cpu_time``: wall / CPU above 1 says the case waited for a
+  core), the process that ran it (``worker``, ``host:pid``), the solver statistics (``solver.<name>``) and the
+  metrics (:mod:`crane_pin.metrics`);
 - ``plots/``: the comparison figures of the cases that ran (:func:`crane_pin.plots.plot` with every case on the
   same axes), when the study asks for them.
 
@@ -40,6 +42,7 @@ import csv
 import math
 import multiprocessing
 import os
+import socket
 import sys
 import tempfile
 import time
@@ -84,7 +87,7 @@ WORKER_PRELOAD = ("crane_pin.simulate", "crane_pin.sweep", "crane_pin.plots")  #
 CONNECT_TIMEOUT = "10s"  # to reach a Dask scheduler
 POOL_ATTEMPTS = 3  # broken process pools a case may be unfinished in before it fails
 _FIXED_COLUMNS = ("case", "key", "label", "scenario")
-_ROW_COLUMNS = ("overrides", "status", "error", "reused", "wall_time", "file")
+_ROW_COLUMNS = ("overrides", "status", "error", "reused", "wall_time", "cpu_time", "worker", "file")
 
 
 class SweepError(CranePinError):
@@ -126,6 +129,9 @@ class CaseOutcome:
         status: ``"ok"`` or ``"failed"``.
         error: The one-line error of a failed case ("" if ok).
         wall_time: Wall time of loading and simulating [s] (NaN if it did not run).
+        cpu_time: CPU time of the thread that loaded and simulated it [s] (NaN if it did not run): without BLAS
+            helper threads and, on Dask, without the worker's event loop.
+        worker: ``host:pid`` of the process that ran it ("" if it did not run here).
         solver_stats: The run's solver statistics (results attribute ``solver_stats``).
         metrics: The metric columns.
         data: The case file's bytes (``gather``), else None.
@@ -136,13 +142,15 @@ class CaseOutcome:
     status: str
     error: str = ""
     wall_time: float = math.nan
+    cpu_time: float = math.nan
+    worker: str = ""
     solver_stats: Mapping[str, Any] = field(default_factory=dict)
     metrics: Mapping[str, float] = field(default_factory=dict)
     data: bytes | None = None
     reused: bool = False
 
 
-def _case_results(results: Results, task: CaseTask, wall_time: float) -> Results:
+def _case_results(results: Results, task: CaseTask, wall_time: float, cpu_time: float) -> Results:
     """The run's results with the case's attributes added."""
     names = results.names()
     attrs = {
@@ -152,6 +160,7 @@ def _case_results(results: Results, task: CaseTask, wall_time: float) -> Results
         "sweep_label": task.label,
         "sweep_study": task.study,
         "sweep_wall_time": wall_time,
+        "sweep_cpu_time": cpu_time,
     }
     dataset_attrs = {name: results.dataset_attrs(name) for name in names if results.dataset_attrs(name)}
     return Results({name: results[name] for name in names}, attrs, dataset_attrs)
@@ -175,11 +184,18 @@ def run_case(task: CaseTask) -> CaseOutcome:
     from crane_pin.scenario import load_scenario
     from crane_pin.simulate import SimulationInterrupted, simulate
 
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.thread_time()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+
+    def failed(error: str) -> CaseOutcome:
+        return CaseOutcome(
+            task.key, "failed", error, time.perf_counter() - start, time.thread_time() - cpu_start, worker
+        )
+
     try:
         results = simulate(load_scenario(task.scenario, task.overrides))
-        wall_time = time.perf_counter() - start
-        case = _case_results(results, task, wall_time)
+        wall_time, cpu_time = time.perf_counter() - start, time.thread_time() - cpu_start
+        case = _case_results(results, task, wall_time, cpu_time)
         metrics = case_metrics(case, task.metrics)
         data = None
         if task.gather:
@@ -190,11 +206,12 @@ def run_case(task: CaseTask) -> CaseOutcome:
     except SimulationInterrupted as stop:
         if getattr(stop, "signum", None) is not None or str(stop).startswith("interrupted"):  # Ctrl-C, SIGTERM
             raise KeyboardInterrupt from None
-        return CaseOutcome(task.key, "failed", one_line(stop), time.perf_counter() - start)
+        return failed(one_line(stop))
     except Exception as exc:  # a case's failure, whatever it is, must not stop the others
-        return CaseOutcome(task.key, "failed", one_line(exc), time.perf_counter() - start)
+        return failed(one_line(exc))
     return CaseOutcome(
-        task.key, "ok", wall_time=wall_time, solver_stats=dict(case.attrs["solver_stats"]), metrics=metrics, data=data
+        task.key, "ok", wall_time=wall_time, cpu_time=cpu_time, worker=worker,
+        solver_stats=dict(case.attrs["solver_stats"]), metrics=metrics, data=data,
     )
 
 
@@ -209,11 +226,12 @@ def _reused(task: CaseTask) -> CaseOutcome | None:
         return None
     if results.attrs.get("sweep_case") != task.key or results.attrs.get("complete") is not True:
         return None
-    wall = results.attrs.get("sweep_wall_time")
+    wall, cpu = results.attrs.get("sweep_wall_time"), results.attrs.get("sweep_cpu_time")
     return CaseOutcome(
         task.key,
         "ok",
         wall_time=float(wall) if isinstance(wall, (int, float)) else math.nan,
+        cpu_time=float(cpu) if isinstance(cpu, (int, float)) else math.nan,
         solver_stats=dict(results.attrs.get("solver_stats", {})),
         metrics=case_metrics(results, task.metrics),
         reused=True,
@@ -346,7 +364,14 @@ def local_cluster(workers: int) -> Any:
 
     The workers' statistical profiler is off: it samples the running task every 10 ms and slows a case by ~15 %.
     The workers use one BLAS thread each, as the process pool's do (N workers on N cores), and import the simulator
-    when they start (WORKER_PRELOAD), not with their first case.
+    when they start (WORKER_PRELOAD), not with their first case. They keep glibc's own malloc thresholds: Dask's
+    nanny sets MALLOC_TRIM_THRESHOLD_=65536 for its workers, which also fixes the mmap threshold at 128 KiB, so that
+    every larger array is a fresh mmap that faults its pages in again: ~1e5 page faults and ~0.3 s of system time
+    per case of the 20 s cycle, against ~1e3 and 0.05 s in a pool process (a MALLOC_TRIM_THRESHOLD_ of this
+    process's environment is still passed on). The variables that the nannies set in this process's environment to
+    pass them to the workers (``distributed.nanny.pre-spawn-environ``: PYTHONHASHSEED, the BLAS threads, ...) are
+    taken back once the workers run, so that processes started later by this one (a ``workers=N`` pool) do not
+    inherit them.
 
     Args:
         workers: Number of worker processes.
@@ -357,17 +382,26 @@ def local_cluster(workers: int) -> Any:
     import dask
 
     distributed = _import_distributed(f"local:{workers}")
-    quiet = {  # the worker's event loop shares the GIL with the case: let it wake rarely
+    quiet = {  # the worker's event loop shares the GIL with the case: let it wake rarely; glibc's malloc thresholds
         "distributed.worker.profile.enabled": False,
         "distributed.admin.tick.interval": "1s",
         "distributed.admin.system-monitor.interval": "5s",
         "distributed.worker.memory.monitor-interval": "5s",
+        "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,  # None: not set (see the docstring)
     }
-    with dask.config.set(quiet), _single_threaded_blas():
-        return distributed.LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-            preload=list(WORKER_PRELOAD),
-        )
+    environment = dict(os.environ)
+    try:
+        with dask.config.set(quiet), _single_threaded_blas():
+            return distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                preload=list(WORKER_PRELOAD),
+                # the scheduler's HTTP server (health, metrics) on a free port, not on 8787 that a cluster may hold
+                scheduler_kwargs={"dashboard_address": ":0"},
+            )
+    finally:
+        for name in [name for name in os.environ if name not in environment]:
+            del os.environ[name]
+        os.environ.update({name: value for name, value in environment.items() if os.environ.get(name) != value})
 
 
 def _run_dask(tasks: Sequence[CaseTask], scheduler: str, done: Done) -> None:
@@ -489,6 +523,8 @@ def _row(case: Case, outcome: CaseOutcome | None, task: CaseTask | None, directo
         return row
     row.update({"status": outcome.status, "error": outcome.error, "reused": outcome.reused})
     row["wall_time"] = outcome.wall_time
+    row["cpu_time"] = outcome.cpu_time
+    row["worker"] = outcome.worker
     if outcome.status == "ok" and task is not None:
         row["file"] = os.path.relpath(task.path, directory)
     row.update({f"solver.{name}": value for name, value in outcome.solver_stats.items()})
@@ -702,7 +738,9 @@ def sweep(
                     tmp.write_bytes(outcome.data)
                 outcome = replace(outcome, data=None)
             except ResultsError as exc:
-                outcome = CaseOutcome(task.key, "failed", one_line(exc), outcome.wall_time)
+                outcome = CaseOutcome(
+                    task.key, "failed", one_line(exc), outcome.wall_time, outcome.cpu_time, outcome.worker
+                )
         outcomes[task.key] = outcome
         for case in by_key[task.key]:
             bar.case_done(case, outcome)

@@ -315,3 +315,20 @@ def test_a_spring_in_the_model_is_refused(boom_dir: Path) -> None:
     with pytest.raises(NotSupportedError) as error:
         load_chart(scenario, {"j2": [0.0]})
     assert str(error.value) == "spring.toml: <crane:spring name='k1'>: load charts do not take springs"
+
+
+def test_points_that_move_no_loop_joint_equal_a_closure_at_every_point() -> None:
+    """mobile-crane over lift stroke x telescope: with the telescope inner (C order), a step along it moves no loop
+    joint and keeps the neighbour's closure; with the lift stroke inner every point is closed by the core's Newton.
+    The two orders give the same chart (transposed) to round-off: drive loads, support forces, rated loads."""
+    strokes, extensions = np.linspace(0.7, 1.1, 5), np.linspace(0.0, 2.0, 4)
+    masses = [0.0, 1500.0]
+    reused = load_chart("mobile-crane", {"lift_stroke": strokes, "z4": extensions}, payloads=masses)
+    closed = load_chart("mobile-crane", {"z4": extensions, "lift_stroke": strokes}, payloads=masses)
+    order = [closed.drive_names.index(name) for name in reused.drive_names]
+    for mass in masses:
+        loads, other = reused.drive_loads(mass), closed.drive_loads(mass).swapaxes(0, 1)[..., order]
+        np.testing.assert_allclose(loads, other, rtol=0.0, atol=1e-9 * np.max(np.abs(loads)))
+        forces, other = reused.support_forces(mass), closed.support_forces(mass).swapaxes(0, 1)
+        np.testing.assert_allclose(forces, other, rtol=0.0, atol=1e-9 * np.max(np.abs(forces)))
+    np.testing.assert_allclose(reused.rated_load, closed.rated_load.T, rtol=1e-9)

@@ -8,12 +8,27 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import STANDARD_GRAVITY, CaseWriter
 from matplotlib import image
+from matplotlib.patches import Rectangle
+from test_contact import PLATFORM, _scenario
 
 from crane_pin.comfort import seat_comfort, weighting_gain
 from crane_pin.errors import ResultsError
-from crane_pin.plots import DPI, FIGURE_NAMES, figure_size, figures, lifted_off, peak_sway, plot, seat_title
+from crane_pin.plots import (
+    DPI,
+    EVENT_GID,
+    FIGURE_NAMES,
+    figure_size,
+    figures,
+    lifted_off,
+    peak_sway,
+    plot,
+    seat_title,
+    support_events,
+)
 from crane_pin.results import Results
+from crane_pin.simulate import simulate
 
 FS = 200.0  # [Hz]
 DURATION = 20.0  # [s]
@@ -242,3 +257,43 @@ def test_supports_figure_shows_every_support_and_names_the_lifted_ones() -> None
     assert fig.get_suptitle() == "Support forces, vertical; lifted off (F_z = 0): o3 from t = 0.5 s"
     assert ax.get_ylabel() == "$F_z$ [N]"
     assert figures(_full())["supports.png"].get_suptitle() == "Support forces, vertical"
+
+
+def test_supports_figure_marks_the_contact_events_and_shows_the_stability(write_case: CaseWriter) -> None:
+    """The platform of test_contact with its 600 kg slider moved out at 2 m/s: the rear pads lift off when the CoG
+    crosses the front edge, at t* = (1000 + 600) 1.0 / 600 / 2 s (hand statics, to 1e-4). The figure's event lines
+    sit at the times of the attribute support_events (to 1e-12 s), the shading of each rear pad runs from its first
+    sample off the ground to the end, and the panels below draw stability/margin (crossing 1 at t*) and
+    stability/min_support_force."""
+    rate = 2.0  # [m/s]
+    text = _scenario((0.0, 0.0, -STANDARD_GRAVITY), "equilibrium", 1.6, rate=100.0, method="bdf", rtol=1e-8,
+                     atol=1e-10)
+    text += f'[drives.shift]\nkind = "prescribed"\nprofile = [{{ type = "linear", t0 = 0.0, rate = {rate!r} }}]\n'
+    results = simulate(write_case(PLATFORM, text))
+    expected = (1000.0 + 600.0) * 1.0 / 600.0 / rate  # [s]
+    events = support_events(results)
+    assert [(support, event) for _, support, event in events] == [("rear_left", "lift-off"), ("rear_right", "lift-off")]
+    for time, _, _ in events:
+        assert time == pytest.approx(expected, rel=1e-4)
+
+    force_ax, margin_ax, minimum_ax = figures(results)["supports.png"].axes
+    marks = [line for line in force_ax.get_lines() if str(line.get_gid()).startswith(EVENT_GID)]
+    assert [line.get_gid() for line in marks] == [f"{EVENT_GID}:{s}:{e}" for _, s, e in events]
+    for line, (time, _, _) in zip(marks, events, strict=True):
+        np.testing.assert_allclose(np.asarray(line.get_xdata(), dtype=float), time, rtol=0.0, atol=1e-12)
+    spans = [patch for patch in force_ax.patches if isinstance(patch, Rectangle)]
+    assert len(spans) == 2  # one interval off the ground per rear pad
+    for span, pad in zip(spans, ("rear_left", "rear_right"), strict=True):
+        off = np.flatnonzero(~results[f"supports/{pad}/contact"].astype(bool))
+        assert results.time[off[0] - 1] < expected < results.time[off[0]]  # off from the first sample after t*
+        assert span.get_x() == pytest.approx(results.time[off[0]], abs=1e-12)
+        assert span.get_x() + span.get_width() == pytest.approx(results.time[-1], abs=1e-12)
+
+    margin = results["stability/margin"]
+    assert np.array_equal(np.asarray(margin_ax.get_lines()[0].get_ydata()), margin)
+    assert margin_ax.get_yscale() == "log"
+    t, k = results.time, int(np.flatnonzero((margin[:-1] >= 1.0) & (margin[1:] < 1.0))[0])
+    assert t[k] + (1.0 - margin[k]) / (margin[k + 1] - margin[k]) * (t[k + 1] - t[k]) == pytest.approx(expected,
+                                                                                                      rel=1e-4)
+    assert np.array_equal(np.asarray(minimum_ax.get_lines()[0].get_ydata()), results["stability/min_support_force"])
+    assert minimum_ax.get_ylabel() == "min support $F_z$ [N]"

@@ -13,6 +13,7 @@ import math
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -105,17 +106,24 @@ def test_dask_cluster_and_process_pool_give_the_serial_bits(serial: Path, dask_s
     runs = {
         "dask": {"scheduler": dask_scheduler},
         "dask-gather": {"scheduler": dask_scheduler, "gather": True},
+        "dask-local": {"scheduler": "local:1"},
         "pool": {"workers": 2},
     }
+    environment = dict(os.environ)
+    here = f"{socket.gethostname()}:{os.getpid()}"
     for name, options in runs.items():
         summary = sweep(_study(), tmp_path / name, progress=False, **options)  # type: ignore[arg-type]
         assert len(summary.rows) == 4
         assert [row["status"] for row in summary.rows] == ["ok"] * 4
         assert len(read_summary(tmp_path / name)) == 4
+        workers = {row["worker"] for row in summary.rows}
+        assert 1 <= len(workers) <= 2 and here not in workers, name  # the cases ran in the worker processes
         got = _datasets(tmp_path / name)
         assert sorted(got) == sorted(expected), name  # the same case keys
         differ = [(file, d) for file, sets in expected.items() for d in sets if got[file].get(d) != sets[d]]
         assert not differ, f"{name}: datasets that differ from the serial run: {differ[:5]}"  # the same bits
+    # the LocalCluster's nannies set PYTHONHASHSEED, the BLAS threads, ... here for their workers: taken back
+    assert dict(os.environ) == environment
 
 
 def test_summary_metric_is_the_metric_of_the_case_file(serial: Path) -> None:
@@ -127,6 +135,18 @@ def test_summary_metric_is_the_metric_of_the_case_file(serial: Path) -> None:
         assert recomputed  # the default metrics of this run: seat, ISO 2631, drive loads, energy
         for column, value in recomputed.items():
             assert float(row[column]) == value, column  # CSV holds repr(float): exact
+
+
+def test_case_cpu_time_is_bounded_by_its_wall_time_and_stored_in_its_file(serial: Path) -> None:
+    here = f"{socket.gethostname()}:{os.getpid()}"
+    rows = read_summary(serial)
+    assert len(rows) == 4
+    for row in rows:
+        cpu, wall = float(row["cpu_time"]), float(row["wall_time"])
+        assert 0.0 < cpu <= wall + 1e-3  # one thread's CPU time cannot exceed the wall time it ran for
+        attrs = Results.read(serial / row["file"]).attrs
+        assert attrs["sweep_cpu_time"] == cpu and attrs["sweep_wall_time"] == wall  # CSV holds repr(float): exact
+        assert row["worker"] == here  # a serial sweep runs its cases in this process
 
 
 def test_static_telescope_drive_load_is_the_weight_along_its_axis(serial: Path) -> None:
@@ -206,7 +226,8 @@ def test_draws_depend_on_the_seed_alone() -> None:
     for case in cases:
         mass = float(dict(case.varying)["payload.mass"])
         assert mass == expected[case.index % 3]
-        assert load_scenario(case.scenario, case.overrides).payload.mass == mass  # repr(float) reads back exactly
+        payload = load_scenario(case.scenario, case.overrides).payload
+        assert payload is not None and payload.mass == mass  # repr(float) reads back exactly
     other = expand_cases(load_study("forest-crane-nofriction", samples_specs=["payload.mass=uniform:900:1100"],
                                     samples=3, seed=8, overrides=SHORT))
     assert [dict(c.varying)["payload.mass"] for c in other] != [dict(c.varying)["payload.mass"] for c in cases[:3]]

@@ -37,27 +37,44 @@ class ElementForces:
         self.damped = assembly.damped
         self.damping = assembly.joint_damping[assembly.damped]
         self.nv = assembly.model.nv
+        # the point wrenches are the wrench joints' wrenches as they are (no other wrench joint, none on the world)
+        self._wrench_direct = (len(assembly.point_slots) == self.n_wrench
+                               and np.array_equal(assembly.point_slots, np.arange(self.n_wrench))
+                               and bool(np.all(assembly.point_on_body)))
+        supports = assembly.support_rows  # the support forces are all the point forces
+        self._supports_only = bool(len(self.supports)) and (supports.start, supports.stop) == (0, assembly.points.n)
 
     def apply(self, record: Evaluation) -> None:
         """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau."""
         asm, points, b = self.assembly, self.points, record.batch
-        wrench = np.zeros((b, self.n_wrench, 6))
         if points.n:
-            position = points.positions(record.rotation, record.translation)
-            velocity = points.velocities(record.rotation, record.joint_velocity)
+            rotation = points.point_rotations(record.rotation)
+            position = points.positions_at(rotation, record.translation)
+            velocity = points.velocities_at(rotation, record.joint_velocity)
             record.point_velocity = velocity
-            force = np.empty((b, points.n, 3))
-            if len(self.supports):
-                rows = self.support_rows
+            if self._supports_only:
                 slip = record.states[:, self.slip].reshape(b, -1, 2) if self.supports.n_pads else None
-                record.supports = self.supports.forces(position[:, rows], velocity[:, rows], slip)
-                force[:, rows] = record.supports.force
-            if len(self.lines):
-                rows = self.line_rows
-                record.lines = self.lines.forces(record.times, position[:, rows], velocity[:, rows])
-                force[:, rows] = record.lines.force
-            wrench[:, asm.point_slots] = points.wrenches(record.rotation, force)[:, asm.point_on_body]
-        record.wrench = wrench
+                record.supports = self.supports.forces(position, velocity, slip)
+                force = record.supports.force
+            else:
+                force = np.empty((b, points.n, 3))
+                if len(self.supports):
+                    rows = self.support_rows
+                    slip = record.states[:, self.slip].reshape(b, -1, 2) if self.supports.n_pads else None
+                    record.supports = self.supports.forces(position[:, rows], velocity[:, rows], slip)
+                    force[:, rows] = record.supports.force
+                if len(self.lines):
+                    rows = self.line_rows
+                    record.lines = self.lines.forces(record.times, position[:, rows], velocity[:, rows])
+                    force[:, rows] = record.lines.force
+            point_wrench = points.wrenches_at(rotation, force)
+            if self._wrench_direct:
+                record.wrench = point_wrench
+            else:
+                record.wrench = np.zeros((b, self.n_wrench, 6))
+                record.wrench[:, asm.point_slots] = point_wrench[:, asm.point_on_body]
+        else:
+            record.wrench = np.zeros((b, self.n_wrench, 6))
         record.drive = self.drives.loads(record.times, record.q, record.v)
         record.joint_tau = self.drives.joint_torques(record.drive, self.nv)
         if len(self.damped):  # URDF <dynamics damping>: tau = -c dq/dt
@@ -76,13 +93,19 @@ class ElementForces:
     def dissipation(self, record: Evaluation) -> np.ndarray:
         """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
         assert record.drive is not None
-        power = self.drives.dissipation(record.drive) if self.drives.flexible else np.zeros(record.batch)
+        parts = [self.drives.dissipation(record.drive)] if self.drives.flexible else []
         if len(self.damped):
-            power = power + np.einsum("bk,bk,k->b", record.v[:, self.damped], record.v[:, self.damped], self.damping)
+            v = record.v[:, self.damped]
+            parts.append(np.einsum("bk,bk,k->b", v, v, self.damping))
         if record.supports is not None:
-            power = power + self.supports.dissipation(record.supports)
+            parts.append(self.supports.dissipation(record.supports))
         if record.lines is not None:
-            power = power + self.lines.dissipation(record.lines)
+            parts.append(self.lines.dissipation(record.lines))
+        if not parts:
+            return np.zeros(record.batch)
+        power = parts[0]
+        for part in parts[1:]:
+            power = power + part
         return power
 
     def drive_power(self, record: Evaluation) -> np.ndarray:

@@ -52,9 +52,16 @@ class FrictionLoop:
         self.moving = assembly.friction_moving_index
         self.tol, self.max_iter = assembly.friction_tol, assembly.friction_max_iter
         self.loops = rigid.loop_reactions
+        self.layout = assembly.layout
+        # every friction element on a joint (none on a cut joint): the rnea reactions are all of them, in order
+        self._all_joints = not assembly.cut_friction and np.array_equal(assembly.joint_friction,
+                                                                          np.arange(self.friction.n))
+        self._state_rows: dict[tuple[int, int], np.ndarray] = {}  # (b, trials) -> the state of each trial
+        # without loops the friction rows g and T (a selection) are constant: T^T g of the moving elements, once
+        self._g_t = None if self.loops.active else (assembly.friction_rows[self.moving] @ assembly.selection).T
 
     # ------------------------------------------------------------------------------------------------ reactions
-    def reactions(self, record: Evaluation, a: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def reactions(self, record: Evaluation, a: np.ndarray, tau: np.ndarray | None) -> np.ndarray:
         """Reaction wrenches of every friction element for trial accelerations and joint forces.
 
         Joints: data.f after rnea with the element and cut-joint wrenches; cut joints: their reaction lambda, in the
@@ -63,28 +70,41 @@ class FrictionLoop:
         Args:
             record: The evaluation.
             a: Trial accelerations, shape (b, T, nv).
-            tau: Trial joint forces (drives and friction), shape (b, T, nv).
+            tau: Trial joint forces (drives and friction), shape (b, T, nv); only loops need them (None without).
 
         Returns:
             Reactions [f, m], shape (b, T, nf, 6).
         """
         asm = self.assembly
         b, trials = a.shape[:2]
-        out = np.zeros((b, trials, self.friction.n, 6))
-        wrench = np.repeat(record.wrench[:, None], trials, axis=1)
         if self.loops.active:
+            assert tau is not None
             residual = record.bias[:, None] + ((a - record.a_known[:, None]) @ record.mass) - tau
             multipliers = (residual[..., asm.dependent] @ record.loop_solve)  # (b, T, rows)
-            wrench = wrench + (record.loop_wrench_matrix[:, None] @ multipliers[:, :, None, :, None])[..., 0]
+            cut = (record.loop_wrench_matrix[:, None] @ multipliers[:, :, None, :, None])[..., 0]
+            wrench = (record.wrench[:, None] + cut).reshape(b * trials, *record.wrench.shape[1:])
+        else:  # every trial has the element wrenches of its state
+            wrench = np.repeat(record.wrench, trials, axis=0)
+        if self._all_joints:
+            return self._joint_reactions(record, a, wrench).reshape(b, trials, -1, 6)
+        out = np.zeros((b, trials, self.friction.n, 6))
+        if self.loops.active:
             for c, (k, _) in enumerate(asm.cut_friction):
                 out[:, :, k] = (multipliers @ record.cut_reaction_matrix[:, c].transpose(0, 2, 1))
         if len(asm.joint_friction):
-            flat = self.rigid.rnea(
-                record, a.reshape(b * trials, -1), wrench.reshape(b * trials, *wrench.shape[2:]),
-                rows=np.repeat(np.arange(b), trials), joints=asm.friction_joints,
-            )
-            out[:, :, asm.joint_friction] = flat.reshape(b, trials, -1, 6)
+            out[:, :, asm.joint_friction] = self._joint_reactions(record, a, wrench).reshape(b, trials, -1, 6)
         return out
+
+    def _joint_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """data.f of the friction joints after rnea per trial, shape (b T, n_joint_friction, 6)."""
+        b, trials = a.shape[:2]
+        rows = self._state_rows.get((b, trials))
+        if rows is None:
+            if len(self._state_rows) > 8:
+                self._state_rows.clear()
+            rows = self._state_rows[b, trials] = np.repeat(np.arange(b), trials)
+        return self.rigid.rnea(record, a.reshape(b * trials, -1), wrench, rows=rows,
+                               joints=self.assembly.friction_joints)
 
     # ------------------------------------------------------------------------------------------------ forward
     def forward(self, record: Evaluation, iterate: bool = True) -> np.ndarray:
@@ -97,29 +117,31 @@ class FrictionLoop:
         Returns:
             a_F, shape (b, nF).
         """
-        friction, layout = self.friction, self.assembly.layout
+        friction, layout, moving = self.friction, self.layout, self.moving
         z = record.states[:, layout.z]
         rows = record.friction_rows
         bristles = friction.bristle((rows @ record.v[..., None])[..., 0], z)
         record.bristles = bristles
-        unit = friction.unit_torque(bristles, z)
+        unit = friction.unit_torque(bristles)[:, moving]  # of the moving elements
         base = friction.viscous_torque(bristles)  # the friction torque at N = 0
-        moving = self.moving
-        rows_t = rows[:, moving] @ record.transfer  # (b, n_f, nF): g^T T of the moving elements
-        columns = np.concatenate(
-            [record.rhs_free[..., None] + rows_t.transpose(0, 2, 1) @ base[:, moving, None],
-             rows_t.transpose(0, 2, 1) * unit[:, None, moving]], axis=-1,
-        )
+        rows_moving = rows[:, moving]
+        g_t = self._g_t  # (b, nF, n_f) or (nF, n_f): T^T g of the moving elements
+        if g_t is None:
+            g_t = (rows_moving @ record.transfer).transpose(0, 2, 1)
+        columns = np.concatenate([record.rhs_free[..., None] + g_t @ base[:, moving, None], g_t * unit[:, None, :]],
+                                 axis=-1)
         solution = self.solve.solve(record.factor, columns)  # (b, nF, 1 + n_f)
         a_base, direction = solution[..., 0], solution[..., 1:]
         if layout.lagged and not iterate:
             normal = record.states[:, layout.normal].copy()
         else:
-            tau_base = record.joint_tau + (base[:, None, :] @ rows)[:, 0, :]
             trial_free = np.concatenate([a_base[:, None, :], a_base[:, None, :] + direction.transpose(0, 2, 1)], axis=1)
             trial_a = record.a_known[:, None, :] + trial_free @ record.transfer.transpose(0, 2, 1)
-            trial_tau = np.repeat(tau_base[:, None, :], 1 + len(moving), axis=1)
-            trial_tau[:, 1:] += rows[:, moving] * unit[:, moving, None]
+            trial_tau = None
+            if self.loops.active:  # the multipliers of the trials need their joint forces
+                tau_base = record.joint_tau + (base[:, None, :] @ rows)[:, 0, :]
+                trial_tau = np.repeat(tau_base[:, None, :], 1 + len(moving), axis=1)
+                trial_tau[:, 1:] += rows_moving * unit[..., None]
             reactions = self.reactions(record, trial_a, trial_tau)
             normal = self._normal_forces(record, reactions[:, 0], reactions[:, 1:] - reactions[:, :1], moving)
         self._friction(record, z, normal)
@@ -132,21 +154,32 @@ class FrictionLoop:
         record.friction_tau = (record.friction_torque[:, None, :] @ record.friction_rows)[:, 0, :]
 
     # ------------------------------------------------------------------------------------------------ inverse
-    def inverse(self, record: Evaluation, a: np.ndarray) -> None:
-        """The friction of a known motion (record.a_known = a, record.bias = rnea(q, v, a, f_ext)) in the record."""
+    def inverse(self, record: Evaluation, a: np.ndarray, reactions: np.ndarray | None = None) -> None:
+        """The friction of a known motion (record.a_known = a, record.bias = rnea(q, v, a, f_ext)) in the record.
+
+        Args:
+            record: The evaluation.
+            a: The accelerations, (b, nv).
+            reactions: Without loops, the friction joints' reactions of that rnea, (b, nf, 6) (the friction does
+                not change them); None: computed here.
+        """
         asm, friction = self.assembly, self.friction
         z = record.states[:, asm.layout.z]
         rows = record.friction_rows
         bristles = friction.bristle((rows @ record.v[..., None])[..., 0], z)
         record.bristles = bristles
-        unit = friction.unit_torque(bristles, z)
-        tau_base = record.joint_tau + (friction.viscous_torque(bristles)[:, None, :] @ rows)[:, 0, :]
         active = np.arange(friction.n) if self.loops.active else np.zeros(0, dtype=int)
-        trial_tau = np.repeat(tau_base[:, None, :], 1 + len(active), axis=1)
-        trial_tau[:, 1:] += rows[:, active] * unit[:, active, None]
-        trial_a = np.repeat(a[:, None, :], 1 + len(active), axis=1)
-        reactions = self.reactions(record, trial_a, trial_tau)
-        normal = self._normal_forces(record, reactions[:, 0], reactions[:, 1:] - reactions[:, :1], active)
+        trial_tau = None
+        if self.loops.active:  # the multipliers of the trials need their joint forces
+            unit = friction.unit_torque(bristles)
+            tau_base = record.joint_tau + (friction.viscous_torque(bristles)[:, None, :] @ rows)[:, 0, :]
+            trial_tau = np.repeat(tau_base[:, None, :], 1 + len(active), axis=1)
+            trial_tau[:, 1:] += rows[:, active] * unit[:, active, None]
+        if reactions is None:
+            trials = self.reactions(record, np.repeat(a[:, None, :], 1 + len(active), axis=1), trial_tau)
+        else:
+            trials = reactions[:, None]
+        normal = self._normal_forces(record, trials[:, 0], trials[:, 1:] - trials[:, :1], active)
         self._friction(record, z, normal)
 
     # ------------------------------------------------------------------------------------------------ fixed point
@@ -161,7 +194,9 @@ class FrictionLoop:
             active: Indices of the active elements.
         """
         friction, stats, tol = self.friction, self.stats, self.tol
-        projection = friction.projection(record.q[:, self.assembly.friction_q])  # (b, nf, 6, 6)
+        projection = friction.fixed_projection  # (nf, 6, 6) or (b, nf, 6, 6)
+        if projection is None:
+            projection = friction.projection(record.q[:, self.assembly.friction_q])
         u0 = (projection @ base[..., None])[..., 0]  # (b, nf, 6)
         b, n_active = len(base), len(active)
         frictionless = friction.normal_from_projection(u0)
@@ -214,20 +249,24 @@ class FrictionLoop:
         u_flat = u0.reshape(-1)
         gain_flat = gain.reshape(-1, gain.shape[-1])
         normal = start[0]
+        every = len(active) == len(normal)  # then N_active is N
         previous = np.inf
         scale = 1.0 / (float(normal.max()) + 1.0)  # N > 0: the frictionless normal forces set the scale
-        for iteration in range(1, self.max_iter + 1):
-            updated = friction.normal_flat(u_flat + gain_flat @ normal[active])
+        iteration = 0
+        while iteration < self.max_iter:
+            iteration += 1
+            updated = friction.normal_flat(u_flat + gain_flat @ (normal if every else normal[active]))
             change = float(np.abs(updated - normal).max()) * scale
             normal = updated
-            stats.friction_iterations += 1
             if change <= tol:
+                stats.friction_iterations += iteration
                 stats.friction_max_iterations = max(stats.friction_max_iterations, iteration)
                 stats.friction_max_residual = max(stats.friction_max_residual, change)
                 return normal[None, :]
             if iteration >= 4 and change > 0.5 * previous:
-                return None
+                break
             previous = change
+        stats.friction_iterations += iteration
         return None
 
     def _newton(self, normal: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray, index: np.ndarray,

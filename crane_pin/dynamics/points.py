@@ -27,14 +27,11 @@ def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, e])
 
 
-_NEXT = np.array([1, 2, 0])
-_PREVIOUS = np.array([2, 0, 1])
-
-
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product along the last axis (np.cross is several times slower on small arrays).
 
-    a x b = a[(1, 2, 0)] b[(2, 0, 1)] - a[(2, 0, 1)] b[(1, 2, 0)] componentwise.
+    a x b = a[(1, 2, 0)] b[(2, 0, 1)] - a[(2, 0, 1)] b[(1, 2, 0)] componentwise, the cyclic shifts read as slices
+    of [a0, a1, a2, a0, a1] (one concatenation instead of two gathers per factor).
 
     Args:
         a: Left factors, shape (..., 3).
@@ -43,7 +40,8 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Returns:
         a x b, shape (..., 3).
     """
-    return a[..., _NEXT] * b[..., _PREVIOUS] - a[..., _PREVIOUS] * b[..., _NEXT]
+    a, b = np.concatenate((a, a[..., :2]), axis=-1), np.concatenate((b, b[..., :2]), axis=-1)
+    return a[..., 1:4] * b[..., 2:5] - a[..., 2:5] * b[..., 1:4]
 
 
 def skew(p: np.ndarray) -> np.ndarray:
@@ -69,7 +67,9 @@ class PointSet:
     joint add up. Joint 0 is the world: its points are fixed and its wrench is ignored.
 
     The joint arrays are gathered per joint of :attr:`unique`: rotation (b, m, 3, 3), translation (b, m, 3),
-    velocity and acceleration (b, m, 6) [linear, angular], m = len(unique).
+    velocity and acceleration (b, m, 6) [linear, angular], m = len(unique). The point rotations
+    (:meth:`point_rotations`) are the rotations of the points' joints, (b, n, 3, 3): gathered once per evaluation
+    for the positions, velocities and wrenches.
     """
 
     def __init__(self, joints: Sequence[int], local: np.ndarray) -> None:
@@ -90,20 +90,34 @@ class PointSet:
         self._lift = np.concatenate([np.broadcast_to(np.eye(3), (self.n, 3, 3)), self._skew], axis=1)
         # membership[k, i] = 1 if point i is on joint unique[k]: sums wrenches per joint in one product
         self._membership = (self.slot[None, :] == np.arange(len(self.unique))[:, None]).astype(float)
+        # one joint per point, in order: the joint rows need no gather
+        self._gather: slice | np.ndarray = slice(None) if np.array_equal(self.slot, np.arange(self.n)) else self.slot
 
     def world_positions(self, data: pin.Data) -> np.ndarray:
         """World positions of the points of one state, after forwardKinematics (through the accessors) [m], (n, 3)."""
         return np.array([data.oMi[int(j)].act(p) for j, p in zip(self.joints, self.local, strict=True)]).reshape(-1, 3)
 
+    def point_rotations(self, rotation: np.ndarray) -> np.ndarray:
+        """The rotations of the points' joints, (b, n, 3, 3), from the joint rotations (b, m, 3, 3)."""
+        return rotation[:, self._gather]
+
     def positions(self, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
         """World positions [m], shape (b, n, 3)."""
-        return (rotation[:, self.slot] @ self._local_column)[..., 0] + translation[:, self.slot]
+        return self.positions_at(rotation[:, self._gather], translation)
+
+    def positions_at(self, point_rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
+        """World positions [m] from the point rotations and the joint translations (b, m, 3), shape (b, n, 3)."""
+        return (point_rotation @ self._local_column)[..., 0] + translation[:, self._gather]
 
     def velocities(self, rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
         """World velocities [m/s], shape (b, n, 3)."""
-        motion = velocity[:, self.slot, :, None]
+        return self.velocities_at(rotation[:, self._gather], velocity)
+
+    def velocities_at(self, point_rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """World velocities [m/s] from the point rotations and the joint velocities (b, m, 6), shape (b, n, 3)."""
+        motion = velocity[:, self._gather, :, None]
         local = motion[..., :3, :] - self._skew @ motion[..., 3:, :]
-        return (rotation[:, self.slot] @ local)[..., 0]
+        return (point_rotation @ local)[..., 0]
 
     def accelerations(self, rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
         """Classical world accelerations [m/s^2], shape (b, n, 3)."""
@@ -123,5 +137,9 @@ class PointSet:
         Returns:
             Wrenches on the joints of :attr:`unique`, shape (b, m, 6), [N] and [N m].
         """
-        local_force = (forces[..., None, :] @ rotation[:, self.slot]).transpose(0, 1, 3, 2)  # R^T F, (b, n, 3, 1)
+        return self.wrenches_at(rotation[:, self._gather], forces)
+
+    def wrenches_at(self, point_rotation: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """:meth:`wrenches` from the point rotations (:meth:`point_rotations`), shape (b, m, 6)."""
+        local_force = (forces[..., None, :] @ point_rotation).transpose(0, 1, 3, 2)  # R^T F, (b, n, 3, 1)
         return self._membership @ (self._lift @ local_force)[..., 0]

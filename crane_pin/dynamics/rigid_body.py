@@ -79,24 +79,30 @@ class RigidBody:
             SolverError: If the loops cannot close or are at a singular configuration.
         """
         b = record.batch
-        kind = np.zeros(b, dtype=int) if shared is None else np.asarray(shared, dtype=int).copy()
-        kind[0] = 0
-        fresh = np.flatnonzero(kind == 0)
-        moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
+        if shared is None:
+            kind = np.zeros(b, dtype=int)
+            fresh = moving = np.arange(b)
+        else:
+            kind = np.asarray(shared, dtype=int).copy()
+            kind[0] = 0
+            fresh = np.flatnonzero(kind == 0)
+            moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
         if self.loop_reactions.active:
             self._configurations(record, fresh, close)
         elif close:
             model, q_ref = self.model, self.assembly.q_ref
             for i in fresh:
                 record.q[i] = pin.integrate(model, q_ref, record.dq[i])
-        for i in np.flatnonzero(kind == SAME_Q):
-            self._copy_state(record, int(i), _CONFIGURATION)
-        self._velocity_pass(record, moving, fresh, with_mass, close)
-        for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
-            self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
-        if with_mass:
-            for i in np.flatnonzero(kind != 0):
-                record.mass[i] = record.mass[0]
+        copied = shared is not None
+        if copied:
+            for i in np.flatnonzero(kind == SAME_Q):
+                self._copy_state(record, int(i), _CONFIGURATION)
+        self._velocity_pass(record, moving, kind == 0, with_mass, close)
+        if copied:
+            for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
+                self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
+            if with_mass:
+                record.mass[kind != 0] = record.mass[0]
             upper = self._upper  # crba fills the upper triangle
             record.mass[:, upper[1], upper[0]] = record.mass[:, upper[0], upper[1]]
 
@@ -129,7 +135,7 @@ class RigidBody:
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray, with_mass: bool,
                        close: bool) -> None:
-        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states, crba; with loops first v_D, then a_D.
+        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask), crba; with loops v_D, then a_D.
 
         Without loops the placements of the points' joints are read here too. With loops:
         v_D = -C_D^-1 (C_F v_F + C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P
@@ -138,12 +144,17 @@ class RigidBody:
         asm, model, data, views = self.assembly, self.model, self.data, self.views
         loops_active = self.loop_reactions.active
         joints = self.point_joints
-        new = set(fresh.tolist())
+        every = len(rows) == record.batch  # (then the rows' arrays are the record's own: no gathering)
         if loops_active and close and len(rows):
-            jac, solve = record.loop_jacobian[rows], record.loop_solve[rows]
-            v = record.v[rows]
+            jac = record.loop_jacobian if every else record.loop_jacobian[rows]
+            solve = record.loop_solve if every else record.loop_solve[rows]
+            v = record.v if every else record.v[rows]
             known = jac[:, :, asm.free] @ v[:, asm.free, None] + jac[:, :, asm.prescribed] @ v[:, asm.prescribed, None]
-            record.v[rows[:, None], asm.dependent[None, :]] = -(solve @ known)[..., 0]
+            dependent_v = -(solve @ known)[..., 0]
+            if every:
+                record.v[:, asm.dependent] = dependent_v
+            else:
+                record.v[rows[:, None], asm.dependent[None, :]] = dependent_v
         frame_joints = self.assembly.loops.frame_joints
         n_frames = len(frame_joints)
         velocity, acceleration = np.empty((len(rows), n_frames, 6)), np.empty((len(rows), n_frames, 6))
@@ -159,15 +170,22 @@ class RigidBody:
                 record.rotation[i] = views.rotation[joints]
                 record.translation[i] = views.translation[joints]
             record.joint_velocity[i] = views.v[joints]
-            if with_mass and i in new:
+            if with_mass and fresh[i]:
                 record.mass[i] = pin.crba(model, data, qi)
         if loops_active and close and len(rows):
             loops = asm.loops
-            geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
+            if every:
+                geometries = loops.geometry_batch(record.cut_rotation, record.cut_translation)
+            else:
+                geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
             gamma = loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept]
-            a = record.a_known[rows]
-            known = record.loop_jacobian[rows][:, :, asm.prescribed] @ a[:, asm.prescribed, None] + gamma[..., None]
-            record.a_known[rows[:, None], asm.dependent[None, :]] = -(record.loop_solve[rows] @ known)[..., 0]
+            a = record.a_known if every else record.a_known[rows]
+            known = jac[:, :, asm.prescribed] @ a[:, asm.prescribed, None] + gamma[..., None]
+            dependent_a = -(solve @ known)[..., 0]
+            if every:
+                record.a_known[:, asm.dependent] = dependent_a
+            else:
+                record.a_known[rows[:, None], asm.dependent[None, :]] = dependent_a
 
     @staticmethod
     def _copy_state(record: Evaluation, i: int, fields: tuple[str, ...]) -> None:
@@ -194,18 +212,32 @@ class RigidBody:
         Returns:
             Generalized forces (len(rows), nv), or reactions (len(rows), len(joints), 6) [f, m] in joint frames.
         """
+        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints)
+        return tau if reactions is None else reactions
+
+    def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
+                  joints: np.ndarray | None = None, *, with_tau: bool = False
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+        """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
+
+        Returns:
+            (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
+            (len(rows), len(joints), 6) or None without joints).
+        """
         model, data, fext, views = self.model, self.data, self.fext, self.views
         index = range(record.batch) if rows is None else rows
-        out = np.empty((len(index), model.nv)) if joints is None else np.empty((len(index), len(joints), 6))
+        want_tau = joints is None or with_tau
+        tau = np.empty((len(index), model.nv) if want_tau else (0, model.nv))
+        reactions = None if joints is None else np.empty((len(index), len(joints), 6))
         q, v = record.q, record.v
         for k, i in enumerate(index):
             self._set_wrench(wrench[k])
-            tau = pin.rnea(model, data, q[i], v[i], a[k], fext)
-            if joints is None:
-                out[k] = tau
-            else:
-                out[k] = views.f[joints]
-        return out
+            generalized = pin.rnea(model, data, q[i], v[i], a[k], fext)
+            if want_tau:
+                tau[k] = generalized
+            if reactions is not None:
+                reactions[k] = views.f[joints]
+        return tau, reactions
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.

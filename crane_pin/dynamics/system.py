@@ -81,6 +81,7 @@ class System:
         )
         self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
+        self._all_joints = np.arange(asm.model.njoints)
         layout = asm.layout  # the Jacobian's columns: a velocity column keeps q, a bristle or slip column q and v
         self._jacobian_shared = np.zeros(layout.differentiated + 1, dtype=int)
         self._jacobian_shared[1 + layout.v.start : 1 + layout.v.stop] = SAME_Q
@@ -509,11 +510,18 @@ class System:
         record.a_known[:] = a
         rigid.kinematics(record, with_mass=False, close=False)
         self.forces.apply(record)
-        record.bias = rigid.rnea(record, record.a_known, record.wrench)
+        if self._loops:
+            record.bias = rigid.rnea(record, record.a_known, record.wrench)
+        else:  # the friction does not change the reactions: one rnea gives the forces and all of them
+            record.bias, reactions = rigid.rnea_pass(record, record.a_known, record.wrench, joints=self._all_joints,
+                                                     with_tau=True)
+            assert reactions is not None
+            record.joint_reactions = reactions
         record.a = record.a_known.copy()
         record.mass[:] = 0.0  # M (a - a_known) = 0: the residual is bias - tau
         if asm.friction.n:
-            self.friction_loop.inverse(record, record.a)
+            self.friction_loop.inverse(
+                record, record.a, None if self._loops else record.joint_reactions[:, asm.friction_joints])
         else:
             record.friction_tau = np.zeros_like(record.joint_tau)
             record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
@@ -538,7 +546,10 @@ class System:
         record = self.inverse_record(times, q, v, a, z)
         outputs = self.outputs
         out: dict[str, np.ndarray] = {}
-        reactions = self.rigid.rnea(record, record.a, record.total_wrench, joints=outputs.joint_index)
+        if self._loops:  # the total wrenches hold the cut-joint wrenches of the multipliers
+            reactions = self.rigid.rnea(record, record.a, record.total_wrench, joints=outputs.joint_index)
+        else:
+            reactions = record.joint_reactions[:, outputs.joint_index]
         for k, ref in enumerate(outputs.joints):
             out[f"joints/{ref.name}/reaction"] = reactions[:, k]
         out.update(outputs.friction_outputs(record))

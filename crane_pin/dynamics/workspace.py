@@ -31,6 +31,7 @@ _REQUIRED = (
 _COMPUTED = (
     "a", "point_velocity", "wrench", "joint_tau", "bias", "rhs_free", "normal", "friction_torque",
     "friction_force", "friction_tau", "multipliers", "total_wrench", "drive_load", "a_free", "xdot",
+    "joint_reactions",
 )
 
 
@@ -70,6 +71,7 @@ class Evaluation:
         multipliers: (b, rows) lambda; total_wrench (b, nW, 6) element and cut-joint wrenches.
         drive_load: (b, nP) loads of the prescribed drives.
         a_free: (b, nF); xdot: (b, layout.size).
+        joint_reactions: (b, njoints, 6) data.f of every joint (inverse dynamics without loops).
     """
 
     times: np.ndarray
@@ -106,6 +108,7 @@ class Evaluation:
     drive_load: np.ndarray
     a_free: np.ndarray
     xdot: np.ndarray
+    joint_reactions: np.ndarray
     supports: SupportForces | None
     lines: LineState | None
     drive: DriveLoads | None

@@ -182,7 +182,7 @@ class Loops:
         v_r = velocity[..., :3] + turned[..., 0]
         a_r = acceleration[..., :3] + turned[..., 1] + cross_rows(w, v_r)
         world = rotation @ np.stack([v_r, w, a_r, acceleration[..., 3:]], axis=-1)  # (b, 2n, 3, 4)
-        motion = np.moveaxis(world, -1, 0)  # (4, b, 2n, 3)
+        motion = world.transpose(3, 0, 1, 2)  # (4, b, 2n, 3)
         out = np.empty((b, self.n_rows))
         for cut, index, rows, every in self._groups:
             a, c = 2 * index, 2 * index + 1

@@ -87,12 +87,14 @@ class Bristles(NamedTuple):
     Attributes:
         contact_velocity: v_c = r dq/dt (revolute) or dq/dt (prismatic) [m/s].
         rate: dz/dt [m/s].
-        damping: sigma1(v_c) [s/m].
+        damping: sigma1(v_c) [s/m] (shape (n,) when no joint has the velocity-dependent sigma1: the constants).
+        coefficient: c = sigma0 z + sigma1(v_c) dz/dt, the friction force per unit normal force [-].
     """
 
     contact_velocity: np.ndarray
     rate: np.ndarray
     damping: np.ndarray
+    coefficient: np.ndarray
 
 
 class JointFriction:
@@ -154,10 +156,13 @@ class JointFriction:
         self.mu_k = column("mu_k")
         self.mu_s = column("mu_s")
         self.radius = np.where(self.revolute, column("d_a") / 2.0, 1.0)  # [m] revolute, [-] prismatic
+        self._neg_radius = -self.radius  # tau_f = -r F
+        self._viscous = -self.radius * self.sigma2  # tau_f at N = 0 per unit v_c
         self._inv_v_s = 1.0 / self.v_s if self.n else self.v_s
         self._mu_drop = self.mu_s - self.mu_k
         self.quadratic = bool(np.all(self.alpha == 2.0))
         self.preload = column("preload")
+        self._preloaded = bool(np.any(self.preload != 0.0))
         # Bearing span a (revolute, constant) or guide length l(q) = length + length_rate q (prismatic).
         self.span = np.where(self.revolute, column("a"), column("guide_length"))
         self.span_rate = np.where(self.revolute, 0.0, column("guide_length_rate"))
@@ -193,6 +198,9 @@ class JointFriction:
         for k in range(n):
             self.flat_weights[4 * k : 4 * k + 4, k] = self.weights[k]
         self._projections(flag("radial").astype(float), flag("bending").astype(float))
+        # G when it does not depend on q (no guide length or centre that moves with the joint), computed once
+        fixed = self.constant_span and not bool(np.any(self.centre_rate != 0.0))
+        self.fixed_projection = self.projection(np.zeros((1, n)))[0] if fixed else None
 
     def _projections(self, radial: np.ndarray, bending: np.ndarray) -> None:
         """G_0, G_m, G_c of U = (G_0 + k G_m + k c G_c) R, with the basis rows b = (e, b1, b2) for f and m."""
@@ -231,12 +239,13 @@ class JointFriction:
 
     def normal_from_projection(self, u: np.ndarray) -> np.ndarray:
         """N from the projected reactions U [N], shape (..., n, 6) -> (..., n)."""
-        return (np.sqrt((u * u) @ self.pairs + self.norm_eps) * self.weights).sum(axis=-1) + self.preload
+        normal = (np.sqrt((u * u) @ self.pairs + self.norm_eps) * self.weights).sum(axis=-1)
+        return normal + self.preload if self._preloaded else normal
 
     def normal_flat(self, u: np.ndarray) -> np.ndarray:
         """N of one state from its projected reactions flattened to (6 n,) [N], shape (n,)."""
-        norms = np.sqrt((u * u) @ self.flat_pairs + self.flat_eps)
-        return norms @ self.flat_weights + self.preload
+        normal = np.sqrt((u * u) @ self.flat_pairs + self.flat_eps) @ self.flat_weights
+        return normal + self.preload if self._preloaded else normal
 
     def normal_derivative(self, u: np.ndarray) -> np.ndarray:
         """dN/dU, shape (..., n, 6), at the projected reactions U."""
@@ -282,31 +291,31 @@ class JointFriction:
         if self.any_v_d:
             damping = np.where(self.has_v_d, self.sigma1 * np.exp(-((v_c / self.v_d) ** 2)), self.sigma1)
         else:
-            damping = np.broadcast_to(self.sigma1, v_c.shape)
-        return Bristles(v_c, rate, damping)
+            damping = self.sigma1
+        return Bristles(v_c, rate, damping, self.sigma0 * z + damping * rate)
 
-    def unit_torque(self, bristles: Bristles, z: np.ndarray) -> np.ndarray:
+    def unit_torque(self, bristles: Bristles) -> np.ndarray:
         """D tau_f / dN = -r (sigma0 z + sigma1 dz/dt) [m] or [-], shape (b, n)."""
-        return -self.radius * (self.sigma0 * z + bristles.damping * bristles.rate)
+        return self._neg_radius * bristles.coefficient
 
     def viscous_torque(self, bristles: Bristles) -> np.ndarray:
         """tau_f at N = 0: -r sigma2 v_c [N m] or [N], shape (b, n)."""
-        return -self.radius * self.sigma2 * bristles.contact_velocity
+        return self._viscous * bristles.contact_velocity
 
     def torques(self, bristles: Bristles, z: np.ndarray, normal_force: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Generalized friction forces on the joint coordinates and the friction forces.
 
         Args:
-            bristles: The bristle kinematics of the states.
-            z: Bristle states [m], shape (b, n).
+            bristles: The bristle kinematics of the states (its coefficient holds sigma0 z + sigma1 dz/dt).
+            z: Bristle states [m], shape (b, n): those the bristles were computed from.
             normal_force: Effective normal forces N [N], shape (b, n).
 
         Returns:
             (tau_f [N m] or [N], F [N]), each shape (b, n).
         """
-        force = normal_force * (self.sigma0 * z + bristles.damping * bristles.rate)
+        force = normal_force * bristles.coefficient
         force += self.sigma2 * bristles.contact_velocity
-        return -self.radius * force, force
+        return self._neg_radius * force, force
 
     def bristle_energy(self, z: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
         """Energy stored in the bristles, sum of N sigma0 z^2 / 2 [J], shape (b,)."""

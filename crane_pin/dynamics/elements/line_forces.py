@@ -29,13 +29,13 @@ class LineState(NamedTuple):
     """The line forces of one evaluation, shape (b, n) unless noted.
 
     Attributes:
-        rest_length: L0 [m].
-        stiffness: k [N/m].
+        rest_length: L0 [m] (shape (n,) when nothing is hoisted: the constants).
+        stiffness: k [N/m] (shape (n,) when nothing is hoisted).
         reel_rate: dL0/dt [m/s].
         length: l [m].
         rate: dl/dt [m/s].
         tension: T [N] (0 for a slack rope).
-        elastic_tension: k (l - L0) where taut [N].
+        slack: Whether a rope is slack (pushes nothing): l <= L0 or T < 0 (False for springs).
         direction: u from A to B, shape (b, n, 3).
         force: World forces on the bodies at the points [N], shape (b, 2n, 3).
     """
@@ -46,7 +46,7 @@ class LineState(NamedTuple):
     length: np.ndarray
     rate: np.ndarray
     tension: np.ndarray
-    elastic_tension: np.ndarray
+    slack: np.ndarray
     direction: np.ndarray
     force: np.ndarray
 
@@ -87,6 +87,7 @@ class LineForces:
         self.rest_length = np.array(rest_length, dtype=float).reshape(-1)
         self.tension_only = np.array(tension_only, dtype=bool).reshape(-1)
         self.reeled = dict(reeled or {})
+        self.any_rope = bool(self.tension_only.any())
 
     def __len__(self) -> int:
         return len(self.names)
@@ -98,13 +99,12 @@ class LineForces:
             times: Times of the batch [s], shape (b,).
 
         Returns:
-            (L0 [m], k [N/m], dL0/dt [m/s]), each shape (b, n) (broadcast views when nothing is hoisted).
+            (L0 [m], k [N/m], dL0/dt [m/s]), each shape (b, n) (L0 and k: the constants, shape (n,), when nothing is
+            hoisted).
         """
         b, n = len(times), len(self.names)
         if not self.reeled:
-            shape = (b, n)
-            return (np.broadcast_to(self.rest_length, shape), np.broadcast_to(self.stiffness, shape),
-                    np.zeros(shape))
+            return self.rest_length, self.stiffness, np.zeros((b, n))
         rest = np.repeat(self.rest_length[None, :], b, axis=0)
         stiffness = np.repeat(self.stiffness[None, :], b, axis=0)
         reel_rate = np.zeros((b, n))
@@ -134,16 +134,22 @@ class LineForces:
         length = np.sqrt((delta * delta).sum(axis=-1))
         unit = delta / np.maximum(length, 1e-12)[..., None]
         rate = (unit * (velocity[:, 1::2] - velocity[:, 0::2])).sum(axis=-1)
-        elastic = stiffness * (length - rest)
-        tension = elastic + self.damping * rate
-        slack = self.tension_only & ((length <= rest) | (tension < 0.0))
-        tension[slack] = 0.0
-        elastic_tension = np.where(self.tension_only & (slack | (elastic < 0.0)), 0.0, elastic)
+        tension = stiffness * (length - rest) + self.damping * rate
+        if self.any_rope:
+            slack = self.tension_only & ((length <= rest) | (tension < 0.0))
+            tension[slack] = 0.0
+        else:
+            slack = np.zeros(tension.shape, dtype=bool)
         pull = tension[..., None] * unit
         force = np.empty_like(position)
         force[:, 0::2] = pull
         force[:, 1::2] = -pull
-        return LineState(rest, stiffness, reel_rate, length, rate, tension, elastic_tension, unit, force)
+        return LineState(rest, stiffness, reel_rate, length, rate, tension, slack, unit, force)
+
+    def elastic_tension(self, state: LineState) -> np.ndarray:
+        """The elastic tension k (l - L0) where taut, 0 for a slack or compressed rope [N], shape (b, n)."""
+        elastic = state.stiffness * (state.length - state.rest_length)
+        return np.where(self.tension_only & (state.slack | (elastic < 0.0)), 0.0, elastic)
 
     def elastic_energy(self, state: LineState) -> np.ndarray:
         """Spring energy [J], shape (b,) (a slack rope stores none)."""
@@ -162,7 +168,7 @@ class LineForces:
         if not self.reeled:
             return np.zeros(len(state.length))
         axial = state.stiffness * state.rest_length  # EA [N]
-        elastic = state.elastic_tension  # the damper's part is dissipated, not stored
+        elastic = self.elastic_tension(state)  # the damper's part is dissipated, not stored
         return -np.sum(elastic * (1.0 + elastic / (2.0 * axial)) * state.reel_rate, axis=-1)
 
     def dissipation(self, state: LineState) -> np.ndarray:

@@ -43,6 +43,9 @@ SLIP_TIME = 1e-3  # [s] the contact patch takes up the deflection beyond the fri
 class SupportForces(NamedTuple):
     """The support forces of one evaluation (n supports; nu of them unilateral).
 
+    The energy in the springs is not needed by x' and is computed from these on demand
+    (:meth:`Supports.elastic_energy`).
+
     Attributes:
         force: World forces on the bodies [N], shape (b, n, 3).
         deflection: r_p - g [m], shape (b, n, 3).
@@ -50,7 +53,7 @@ class SupportForces(NamedTuple):
         contact: Whether each support carries load, shape (b, n).
         contact_function: phi of each unilateral support (> 0 in contact) [N], shape (b, nu).
         slip_rate: ds/dt of the unilateral supports' contact patches [m/s], shape (b, nu, 2).
-        stored: Energy in the springs [J], shape (b,).
+        patch_deflection: e = (r_xy - g_xy) - s of the unilateral supports [m], shape (b, nu, 2).
         dissipation: Power the supports dissipate [W], shape (b,).
     """
 
@@ -60,8 +63,15 @@ class SupportForces(NamedTuple):
     contact: np.ndarray
     contact_function: np.ndarray
     slip_rate: np.ndarray
-    stored: np.ndarray
+    patch_deflection: np.ndarray
     dissipation: np.ndarray
+
+
+def _rows(index: np.ndarray) -> slice | np.ndarray:
+    """A slice for contiguous indices (indexing with it gives a view), else the indices."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
 
 
 class Supports:
@@ -100,8 +110,13 @@ class Supports:
         pads = self.pads
         self._k_t, self._c_t = self.stiffness[pads, :2], self.damping[pads, :2]
         self._k_n, self._c_n = self.stiffness[pads, 2], self.damping[pads, 2]
+        self._neg_k_n, self._neg_c_n = -self._k_n, -self._c_n  # k delta = -k d_z exactly
         self._mu = self.mu[pads]
         self._inv_k_t = np.where(self._k_t > 0.0, 1.0 / np.where(self._k_t > 0.0, self._k_t, 1.0), 0.0)
+        self._stiffness_legs, self._damping_legs = self.stiffness[self.legs], self.damping[self.legs]
+        # the rows of the legs and pads: a slice when they are contiguous (a view instead of a copy)
+        self._leg_rows, self._pad_rows = _rows(self.legs), _rows(self.pads)
+        self._only_pads = self.n_pads == n
 
     def __len__(self) -> int:
         return len(self.names)
@@ -121,54 +136,70 @@ class Supports:
         b = len(position)
         if not self.any_unilateral:
             force = -(self.stiffness * deflection + self.damping * velocity)
-            stored = 0.5 * np.einsum("bnk,bnk,nk->b", deflection, deflection, self.stiffness)
             dissipation = np.einsum("bnk,bnk,nk->b", velocity, velocity, self.damping)
             return SupportForces(force, deflection, velocity, np.ones((b, len(self)), dtype=bool), np.zeros((b, 0)),
-                                 np.zeros((b, 0, 2)), stored, dissipation)
+                                 np.zeros((b, 0, 2)), np.zeros((b, 0, 2)), dissipation)
         force = np.empty_like(deflection)
-        stored = np.zeros(b)
-        dissipation = np.zeros(b)
-        legs, pads = self.legs, self.pads
-        if len(legs):
+        legs, pads = self._leg_rows, self._pad_rows
+        leg_power = None
+        if len(self.legs):
             d, v = deflection[:, legs], velocity[:, legs]
-            force[:, legs] = -(self.stiffness[legs] * d + self.damping[legs] * v)
-            stored += 0.5 * np.einsum("bnk,bnk,nk->b", d, d, self.stiffness[legs])
-            dissipation += np.einsum("bnk,bnk,nk->b", v, v, self.damping[legs])
-        contact = np.ones((b, len(self)), dtype=bool)
+            force[:, legs] = -(self._stiffness_legs * d + self._damping_legs * v)
+            leg_power = np.einsum("bnk,bnk,nk->b", v, v, self._damping_legs)
         d, v = deflection[:, pads], velocity[:, pads]
-        # normal: compression delta and its rate
-        delta, delta_rate = -d[..., 2], -v[..., 2]
-        spring = self._k_n * delta
-        total = spring + self._c_n * delta_rate
+        # normal: compression delta = -d_z and its rate -v_z (the signs folded into the constants, exactly)
+        d_z, v_z = d[..., 2], v[..., 2]
+        spring = self._neg_k_n * d_z
+        total = spring + self._neg_c_n * v_z
         phi = np.minimum(spring, total)
         touching = phi > 0.0
         normal = np.where(touching, total, 0.0)
-        compressed = delta > 0.0
-        stored += 0.5 * np.einsum("bn,bn,n->b", delta * compressed, delta, self._k_n)
-        dissipation += ((normal - spring) * delta_rate * compressed).sum(axis=-1)
+        dissipation = ((spring - normal) * v_z * (d_z < 0.0)).sum(axis=-1)  # (f_n - k delta) d(delta)/dt, delta > 0
+        if leg_power is not None:
+            dissipation = leg_power + dissipation
         # tangential: the spring to the slid anchor and the damper, saturated at mu f_n
-        e = d[..., :2] - (0.0 if slip is None else slip)
+        e = d[..., :2] if slip is None else d[..., :2] - slip
         v_t = v[..., :2]
-        raw = self._k_t * e + self._c_t * v_t
+        spring_t = self._k_t * e
+        raw = spring_t + self._c_t * v_t
         size = np.sqrt((raw * raw).sum(axis=-1) + 1e-300)
         limit = self._mu * normal
         scale = np.minimum(1.0, limit / size)
         tangential = -raw * scale[..., None]
-        spring_t = self._k_t * e
         spring_size = np.sqrt((spring_t * spring_t).sum(axis=-1))
         # the patch slides by the deflection beyond the friction limit, in SLIP_TIME (all of it when lifted)
         excess = np.maximum(0.0, 1.0 - limit / np.maximum(spring_size, 1e-300))
         slip_rate = e * (excess / SLIP_TIME)[..., None]
-        stored += 0.5 * np.einsum("bnk,bnk,nk->b", e, e, self._k_t)
-        dissipation += -(tangential * v_t).sum(axis=(-2, -1)) - (self._k_t * e * (v_t - slip_rate)).sum(axis=(-2, -1))
-        force[:, pads, :2] = tangential
-        force[:, pads, 2] = normal
-        contact[:, pads] = touching
-        return SupportForces(force, deflection, velocity, contact, phi, slip_rate, stored, dissipation)
+        dissipation += -(tangential * v_t).sum(axis=(-2, -1)) - (spring_t * (v_t - slip_rate)).sum(axis=(-2, -1))
+        if self._only_pads:
+            force[..., :2] = tangential
+            force[..., 2] = normal
+            contact = touching
+        else:
+            force[:, pads, :2] = tangential
+            force[:, pads, 2] = normal
+            contact = np.ones((b, len(self)), dtype=bool)
+            contact[:, pads] = touching
+        return SupportForces(force, deflection, velocity, contact, phi, slip_rate, e, dissipation)
 
     def elastic_energy(self, state: SupportForces) -> np.ndarray:
-        """Energy in the supports' springs [J], shape (b,)."""
-        return state.stored
+        """Energy in the supports' springs [J], shape (b,).
+
+        kx dx^2 / 2 + ky dy^2 / 2 + kz dz^2 / 2 per bilateral support; kz delta^2 / 2 (delta > 0) and k_xy e^2 / 2
+        per unilateral one.
+        """
+        deflection = state.deflection
+        if not self.any_unilateral:
+            return 0.5 * np.einsum("bnk,bnk,nk->b", deflection, deflection, self.stiffness)
+        stored = np.zeros(len(deflection))
+        if len(self.legs):
+            d = deflection[:, self._leg_rows]
+            stored += 0.5 * np.einsum("bnk,bnk,nk->b", d, d, self._stiffness_legs)
+        delta = -deflection[:, self._pad_rows, 2]
+        stored += 0.5 * np.einsum("bn,bn,n->b", delta * (delta > 0.0), delta, self._k_n)
+        e = state.patch_deflection
+        stored += 0.5 * np.einsum("bnk,bnk,nk->b", e, e, self._k_t)
+        return stored
 
     def dissipation(self, state: SupportForces) -> np.ndarray:
         """Power the supports dissipate [W], shape (b,)."""
