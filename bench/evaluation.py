@@ -108,13 +108,14 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
 
         setattr(owner, attribute, timed)
 
-    wrap(rigid_body.RigidBody, "rnea", "pinocchio rnea (bias, friction trials)")
-    wrap(cuts.loops, "solve_closure", "loops: Newton closure")
-    wrap(cuts.reactions.LoopReactions, "state_geometry", "loops: C, C_D^-1, unit wrenches")
-    wrap(cuts.loops.Loops, "gamma", "loops: gamma")
+    wrap(rigid_body.RigidBody, "rnea_pass", "pinocchio rnea (bias, friction trials)")
+    wrap(cuts.loops, "solve_closure_batch", "loops: Newton closure (placement passes, residuals, steps)")
+    wrap(cuts.reactions.LoopReactions, "geometry", "loops: C, C_D^-1, unit wrenches")
+    wrap(cuts.loops.Loops, "gamma_batch", "loops: gamma")
+    wrap(rigid_body.RigidBody, "_velocity_pass", "forwardKinematics(q, v), crba, v_D, a_D (gamma included)")
     wrap(forces.ElementForces, "apply", "elements (supports, ropes, drives)")
     wrap(friction_loop.FrictionLoop, "_normal_forces", "friction loop: normal-force fixed point")
-    rigid_body.solve_closure = cuts.loops.solve_closure  # the module imported it by name
+    rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch  # the module imported it by name
     n = 100
     total_start = time.process_time()
     for _ in range(n):
@@ -123,7 +124,7 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
     total = time.process_time() - total_start
     for owner, attribute, function in originals:
         setattr(owner, attribute, function)
-    rigid_body.solve_closure = cuts.loops.solve_closure
+    rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch
     count = n * len(states)
     out = {f"part: {label}": value / count * 1e6 for label, value in spent.items()}
     out["part: everything else (kinematics, crba, numpy glue)"] = (total - sum(spent.values())) / count * 1e6
@@ -143,6 +144,13 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
 
 
 # ------------------------------------------------------------------------------------------------ parent side
+def _fastest(probes: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """Per case, the smallest evaluation and Jacobian cost over several probes."""
+    return {name: {key: min(p[name][key] for p in probes) for key in ("evaluation_us", "jacobian_us")}
+            for name in probes[0]}
+
+
+
 def _worktree(revision: str, where: Path) -> Path:
     """Check out revision in a worktree under where; its package data are linked where the package looks."""
     tree = where / "before"
@@ -178,6 +186,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="5ac59a5", help="git revision to compare with (default: 5ac59a5)")
     parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
+    parser.add_argument("--rounds", type=int, default=3, help="alternated before/after rounds (minimum taken)")
     parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
     parser.add_argument("--probe", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--states", type=Path, help=argparse.SUPPRESS)
@@ -195,11 +204,18 @@ def main() -> None:
         try:
             states = where / "states.npz"
             _child(["--states", str(states)], None)
-            before = json.loads(_child(["--probe", str(states), "--reps", str(args.reps)], tree))
-            after = json.loads(_child(["--probe", str(states), "--reps", str(args.reps), "--breakdown"], None))
-            again = json.loads(_child(["--probe", str(states), "--reps", str(args.reps)], tree))
-            print(f"One evaluation (CPU time, min of {args.reps}; before = {args.before}, measured before and after "
-                  "the new code)\n")
+            probe = ["--probe", str(states), "--reps", str(args.reps)]
+            befores, afters = [], []
+            for round_ in range(args.rounds):  # alternated: a burst of the host's load falls on both alike
+                befores.append(json.loads(_child(probe, tree)))
+                last = round_ == args.rounds - 1
+                afters.append(json.loads(_child(probe + (["--breakdown"] if last else []), None)))
+            before, again, after = befores[0], _fastest(befores), afters[-1]
+            fastest_after = _fastest(afters)
+            for name in CASES:
+                after[name].update({key: fastest_after[name][key] for key in ("evaluation_us", "jacobian_us")})
+            print(f"One evaluation (CPU time, min of {args.reps} repetitions and {args.rounds} alternated rounds; "
+                  f"before = {args.before})\n")
             print("| case | before [us] | after [us] | speed-up | Jacobian before [ms] | after [ms] | columns |")
             print("|---|---|---|---|---|---|---|")
             for name in CASES:
