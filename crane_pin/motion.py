@@ -112,7 +112,7 @@ def _checked(source: str, times: np.ndarray, joints: list[str], positions: np.nd
     if bad.size:
         row, column = (int(i) for i in bad[0])
         label = "time" if column == 0 else joints[column - 1]
-        raise ScenarioError(f"{source}: {rows[row]}, column {label!r}: {values[row, column]!r} is not finite")
+        raise ScenarioError(f"{source}: {rows[row]}, column {label!r}: {float(values[row, column])!r} is not finite")
     if len(times) and times[0] < 0.0:
         raise ScenarioError(f"{source}: {rows[0]}, column 'time': {times[0]!r}: must be >= 0 [s]")
     steps = np.flatnonzero(np.diff(times) <= 0.0)
