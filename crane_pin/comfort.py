@@ -41,7 +41,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from scipy import signal
+from scipy.linalg import lapack
 
 __all__ = [
     "Weighting",
@@ -146,7 +146,7 @@ def weighting_gain(f: np.ndarray | float, weighting: WeightingName) -> np.ndarra
 
 
 def weighting_sos(fs: float, weighting: WeightingName) -> np.ndarray:
-    """The digital weighting filter at sample rate ``fs``, as second-order sections (``scipy.signal.sosfilt``).
+    """The digital weighting filter at sample rate ``fs``, as second-order sections (:func:`sos_filter`).
 
     Each analogue section is mapped by the bilinear transform s = c (z - 1) / (z + 1) with
     c = omega_p / tan(omega_p / (2 fs)) (prewarped at its characteristic frequency f_p = omega_p / (2 pi)) when
@@ -165,9 +165,77 @@ def weighting_sos(fs: float, weighting: WeightingName) -> np.ndarray:
         omega = 2.0 * math.pi * f_char
         c = omega / math.tan(omega / (2.0 * fs)) if f_char < fs / 4.0 else 2.0 * fs
         # scipy's bilinear uses s = 2 fs' (z - 1)/(z + 1): fs' = c / 2 realizes the prewarped map
-        b, a = signal.bilinear(numerator, denominator, fs=c / 2.0)
+        b, a = bilinear(numerator, denominator, c)
         rows.append(np.concatenate([np.pad(b, (3 - len(b), 0)), np.pad(a, (3 - len(a), 0))]))
     return np.array(rows)
+
+
+def bilinear(numerator: np.ndarray, denominator: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """The digital filter of an analogue b(s)/a(s) under s = c (z - 1) / (z + 1).
+
+    With N the order, B(z) = sum_p b_p c^p (z - 1)^p (z + 1)^(N - p) (and A likewise), normalized to A's leading
+    coefficient 1; the coefficients in powers of z^-1, highest-first polynomials as ``np.polyval`` takes them.
+
+    Args:
+        numerator: b(s), highest power first.
+        denominator: a(s), highest power first.
+        c: The map's constant [1/s] (2 fs for the plain bilinear transform).
+
+    Returns:
+        (b, a), each of length N + 1, a[0] = 1.
+    """
+    order = max(len(numerator), len(denominator)) - 1
+
+    def mapped(poly: np.ndarray) -> np.ndarray:
+        out = np.zeros(order + 1)
+        degree = len(poly) - 1
+        for i, coefficient in enumerate(np.asarray(poly, dtype=float)):
+            p = degree - i
+            out += coefficient * c**p * np.polymul(np.poly(np.ones(p)), np.poly(-np.ones(order - p)))
+        return out
+
+    b, a = mapped(numerator), mapped(denominator)
+    return b / a[0], a / a[0]
+
+
+def sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Filter x through second-order sections, each y[n] = b0 x[n] + b1 x[n-1] + b2 x[n-2] - a1 y[n-1] - a2 y[n-2].
+
+    Each section's recursion is the lower-triangular banded system (1, a1, a2 on the diagonals) y = rhs, solved by
+    forward substitution (LAPACK dtbtrs: the recursion itself, O(n)); the state carries the last two inputs and
+    outputs of every section from block to block (zero: from rest).
+
+    Args:
+        sos: Sections ``[b0, b1, b2, 1, a1, a2]``, shape (k, 6).
+        x: Samples, shape (n,).
+        state: ``[x[-1], x[-2], y[-1], y[-2]]`` per section, shape (k, 4).
+
+    Returns:
+        The filtered samples (n,), and the new state (k, 4).
+    """
+    signal = np.asarray(x, dtype=float)
+    new_state = np.empty_like(state)
+    n = len(signal)
+    if n == 0:
+        return signal.copy(), state.copy()
+    for k, (b0, b1, b2, _, a1, a2) in enumerate(sos):
+        x1, x2, y1, y2 = state[k]
+        extended = np.concatenate([[x2, x1], signal])
+        rhs = b0 * extended[2:] + b1 * extended[1:-1] + b2 * extended[:-2]
+        rhs[0] -= a1 * y1 + a2 * y2
+        if n > 1:
+            rhs[1] -= a2 * y1
+        band = np.zeros((3, n))
+        band[0] = 1.0
+        band[1, :-1] = a1
+        band[2, :-2] = a2
+        out, info = lapack.dtbtrs(band, rhs[:, None], uplo="L")
+        if info != 0:
+            raise ValueError(f"sos_filter: the section {k} cannot be solved (LAPACK info {info})")
+        output = np.concatenate([[y2, y1], out[:, 0]])
+        new_state[k] = extended[-1], extended[-2], output[-1], output[-2]
+        signal = out[:, 0]
+    return signal, new_state
 
 
 def _check_rate(fs: float) -> None:
@@ -196,7 +264,11 @@ def weighted_acceleration(a: np.ndarray, fs: float, weighting: WeightingName) ->
         a_w [m/s^2], same shape as ``a``.
     """
     array = _check_signal(a, "a")
-    return np.asarray(signal.sosfilt(weighting_sos(fs, weighting), array, axis=0))
+    sos = weighting_sos(fs, weighting)
+    columns = array.reshape(len(array), -1)
+    out = np.column_stack([sos_filter(sos, columns[:, i], np.zeros((len(sos), 4)))[0]
+                           for i in range(columns.shape[1])])
+    return out.reshape(array.shape)
 
 
 def weighted_rms(a: np.ndarray, fs: float, weighting: WeightingName) -> float:
@@ -235,7 +307,7 @@ def seat_comfort(acc: np.ndarray, fs: float, k: tuple[float, float, float] = (1.
 class SeatComfort:
     """The ISO 2631-1 seat evaluation of :func:`seat_comfort`, fed block by block (a run that streams its samples).
 
-    The filters carry their state from block to block (``scipy.signal.sosfilt`` with ``zi``, starting from rest),
+    The filters carry their state from block to block (:func:`sos_filter`, starting from rest),
     and the sums of a_w^2 and a_w^4 and the peak |a_w| accumulate, so any split of the record into blocks gives the
     values of the whole record (up to the rounding of the sums' order).
 
@@ -249,7 +321,7 @@ class SeatComfort:
         self.fs = float(fs)
         self.k = k
         self._sos = [weighting_sos(self.fs, w) for w in AXIS_WEIGHTINGS]
-        self._state = [np.zeros((sos.shape[0], 2)) for sos in self._sos]
+        self._state = [np.zeros((sos.shape[0], 4)) for sos in self._sos]
         self._square = np.zeros(3)
         self._fourth = np.zeros(3)
         self._peak = np.zeros(3)
@@ -265,7 +337,7 @@ class SeatComfort:
         if array.ndim != 2 or array.shape[1] != 3:
             raise ValueError(f"acc shape={array.shape}: must be (n, 3) [m/s^2]")
         for i in range(3):
-            weighted, self._state[i] = signal.sosfilt(self._sos[i], array[:, i], zi=self._state[i])
+            weighted, self._state[i] = sos_filter(self._sos[i], array[:, i], self._state[i])
             self._square[i] += float(np.dot(weighted, weighted))
             self._fourth[i] += float(np.sum(weighted**4))
             self._peak[i] = max(self._peak[i], float(np.max(np.abs(weighted))))

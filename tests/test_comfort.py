@@ -10,6 +10,7 @@ from scipy import signal
 
 from crane_pin.comfort import (
     seat_comfort,
+    sos_filter,
     weighted_acceleration,
     weighted_rms,
     weighting_gain,
@@ -130,3 +131,19 @@ def test_bad_input_messages() -> None:
         seat_comfort(np.ones((10, 2)), FS)
     with pytest.raises(ValueError, match=r"^a: the acceleration must be a non-empty array of finite values"):
         weighted_acceleration(np.array([0.0, np.nan]), FS, "d")
+
+
+@pytest.mark.parametrize("weighting", ["k", "d"])
+def test_the_section_filter_equals_scipy_sosfilt_in_any_block_split(weighting: str) -> None:
+    """The weighting filters run as banded triangular solves (comfort.sos_filter), block by block with their state:
+    the same a_w as scipy.signal.sosfilt of the whole record (direct form II transposed), to 1e-9 of its peak, for
+    blocks of 1, 1, 698, 1, 2299 and 2000 samples."""
+    sos = weighting_sos(FS, weighting)  # type: ignore[arg-type]
+    x = np.random.default_rng(7).standard_normal(5000)
+    reference = signal.sosfilt(sos, x)
+    state = np.zeros((len(sos), 4))
+    parts = []
+    for block in np.array_split(x, [1, 2, 700, 701, 3000]):
+        out, state = sos_filter(sos, block, state)
+        parts.append(out)
+    np.testing.assert_allclose(np.concatenate(parts), reference, rtol=0, atol=1e-9 * np.abs(reference).max())
