@@ -221,19 +221,19 @@ def sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray) -> tuple[np.nd
     for k, (b0, b1, b2, _, a1, a2) in enumerate(sos):
         x1, x2, y1, y2 = state[k]
         extended = np.concatenate([[x2, x1], signal])
-        rhs = b0 * extended[2:] + b1 * extended[1:-1] + b2 * extended[:-2]
-        rhs[0] -= a1 * y1 + a2 * y2
-        if n > 1:
-            rhs[1] -= a2 * y1
-        band = np.zeros((3, n))
+        rhs = np.empty(n + 2)  # the two carried outputs are the system's first rows (unknowns fixed to them), so
+        rhs[:2] = y2, y1  # that every block runs the recursion the same way, and any split gives the same bits
+        rhs[2:] = b0 * extended[2:] + b1 * extended[1:-1] + b2 * extended[:-2]
+        band = np.zeros((3, n + 2))
         band[0] = 1.0
-        band[1, :-1] = a1
+        band[1, 1:-1] = a1
         band[2, :-2] = a2
-        out, info = lapack.dtbtrs(band, rhs[:, None], uplo="L")
+        band[1, 0] = 0.0  # (row 1 is y1 itself; row 2 takes a1 y1 + a2 y2)
+        solved, info = lapack.dtbtrs(band, rhs[:, None], uplo="L")
         if info != 0:
             raise ValueError(f"sos_filter: the section {k} cannot be solved (LAPACK info {info})")
-        output = np.concatenate([[y2, y1], out[:, 0]])
-        new_state[k] = extended[-1], extended[-2], output[-1], output[-2]
+        out = solved[2:]
+        new_state[k] = extended[-1], extended[-2], solved[-1, 0], solved[-2, 0]
         signal = out[:, 0]
     return signal, new_state
 
