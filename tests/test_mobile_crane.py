@@ -106,6 +106,30 @@ def test_short_lift_keeps_the_loops_closed() -> None:
         assert np.max(results[f"loops/{loop}/residual"]) < 1e-10
 
 
+def test_switching_functions_leave_the_loops_open_exactly() -> None:
+    """The pads' contact functions at a state off the closure (dq_D 1 mrad off, the truck rolled, every velocity
+    nonzero) equal those of a full evaluation, which closes the loops first: the pads are on the truck, which no
+    dependent coordinate moves. A dependent joint's limit function is off by at most its dq_D's offset."""
+    system = build_system(load_scenario("mobile-crane"))
+    x0, _ = initial_state(system)
+    layout, rng = system.layout, np.random.default_rng(7)
+    x = x0.copy()
+    x[layout.dq.start + 3] += 0.02  # roll [rad]: the outriggers on one side unload
+    x[layout.v] = 0.05 * rng.standard_normal(layout.n_free)
+    x[layout.dependent] += 1e-3
+    n_pads = len(system.pad_names)
+    events = system.switching_functions(0.0, x)  # (t = 0: the drives at the equilibrium's positions)
+    closed = system.forward(np.array([0.0]), x[None, :])
+    assert closed.supports is not None
+    assert np.array_equal(events[:n_pads], closed.supports.contact_function[0])
+    assert np.ptp(np.sign(events[:n_pads])) == 2.0  # some pads lift off, some carry
+    asm = system.assembly
+    limits = np.minimum(closed.q[0, asm.limited_q] - asm.lower, asm.upper - closed.q[0, asm.limited_q])
+    offset = np.max(np.abs(closed.dq[0, asm.dependent] - x[layout.dependent]))
+    assert 0.0 < offset < 2e-3
+    assert np.max(np.abs(events[n_pads : n_pads + len(limits)] - limits)) <= offset * (1 + 1e-9)
+
+
 def _cycle_checks(r: Results) -> None:
     """A loader-crane cycle run through: the energy balance closes, the loops stay closed, the outrigger o3 lifts
     off as the slew unloads it (and the contact series says so), and the truck does not tip."""

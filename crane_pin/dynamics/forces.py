@@ -48,21 +48,17 @@ class ElementForces:
         """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau."""
         asm, points, b = self.assembly, self.points, record.batch
         if points.n:
-            rotation = points.point_rotations(record.rotation)
-            position = points.positions_at(rotation, record.translation)
-            velocity = points.velocities_at(rotation, record.joint_velocity)
-            record.point_velocity = velocity
+            rotation, position, velocity = self._point_kinematics(record)
             if self._supports_only:
-                slip = record.states[:, self.slip].reshape(b, -1, 2) if self.supports.n_pads else None
-                record.supports = self.supports.forces(position, velocity, slip)
+                self._support_forces(record, position, velocity)
+                assert record.supports is not None
                 force = record.supports.force
             else:
                 force = np.empty((b, points.n, 3))
                 if len(self.supports):
-                    rows = self.support_rows
-                    slip = record.states[:, self.slip].reshape(b, -1, 2) if self.supports.n_pads else None
-                    record.supports = self.supports.forces(position[:, rows], velocity[:, rows], slip)
-                    force[:, rows] = record.supports.force
+                    self._support_forces(record, position, velocity)
+                    assert record.supports is not None
+                    force[:, self.support_rows] = record.supports.force
                 if len(self.lines):
                     rows = self.line_rows
                     record.lines = self.lines.forces(record.times, position[:, rows], velocity[:, rows])
@@ -79,6 +75,29 @@ class ElementForces:
         record.joint_tau = self.drives.joint_torques(record.drive, self.nv)
         if len(self.damped):  # URDF <dynamics damping>: tau = -c dq/dt
             record.joint_tau[:, self.damped] -= self.damping * record.v[:, self.damped]
+
+    def support_forces(self, record: Evaluation) -> None:
+        """The support forces alone -> record.supports (the switching functions of the pads need no more)."""
+        _, position, velocity = self._point_kinematics(record)
+        self._support_forces(record, position, velocity)
+
+    def _point_kinematics(self, record: Evaluation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points' joint rotations (b, n, 3, 3), world positions and velocities (b, n, 3) (also kept)."""
+        points = self.points
+        rotation = points.point_rotations(record.rotation)
+        position = points.positions_at(rotation, record.translation)
+        velocity = points.velocities_at(rotation, record.joint_velocity)
+        record.point_velocity = velocity
+        return rotation, position, velocity
+
+    def _support_forces(self, record: Evaluation, position: np.ndarray, velocity: np.ndarray) -> None:
+        """record.supports from all points' positions and velocities (the support rows are taken)."""
+        slip = record.states[:, self.slip].reshape(record.batch, -1, 2) if self.supports.n_pads else None
+        if self._supports_only:
+            record.supports = self.supports.forces(position, velocity, slip)
+        else:
+            rows = self.support_rows
+            record.supports = self.supports.forces(position[:, rows], velocity[:, rows], slip)
 
     def elastic_energy(self, record: Evaluation) -> np.ndarray:
         """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,)."""

@@ -59,7 +59,7 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
-                   shared: np.ndarray | None = None) -> None:
+                   shared: np.ndarray | None = None, loops: bool = True) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -74,6 +74,9 @@ class RigidBody:
             shared: Per state, what it shares with state 0 (the finite-difference columns of a Jacobian):
                 ``SAME_Q`` (the configuration: the closure, C, T, M and the placements are copied, the velocity
                 terms recomputed), ``SAME_QV`` (configuration and velocity: everything is copied), or 0.
+            loops: False: leave the loops open (q from the state's increments as they are, the dependent velocities
+                as they are in the record): for what depends on none of the dependent coordinates (the pads of a
+                truck whose cylinders are on the crane), at the cost of the points' kinematics only.
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -87,7 +90,8 @@ class RigidBody:
             kind[0] = 0
             fresh = np.flatnonzero(kind == 0)
             moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
-        if self.loop_reactions.active:
+        closing = loops and self.loop_reactions.active
+        if closing:
             self._configurations(record, fresh, close)
         elif close:
             model, q_ref = self.model, self.assembly.q_ref
@@ -97,7 +101,7 @@ class RigidBody:
         if copied:
             for i in np.flatnonzero(kind == SAME_Q):
                 self._copy_state(record, int(i), _CONFIGURATION)
-        self._velocity_pass(record, moving, kind == 0, with_mass, close)
+        self._velocity_pass(record, moving, kind == 0, with_mass, close, closing)
         if copied:
             for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
                 self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
@@ -134,15 +138,15 @@ class RigidBody:
         record.cut_translation[rows] = placements.frame_translation
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray, with_mass: bool,
-                       close: bool) -> None:
+                       close: bool, loops_active: bool) -> None:
         """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask), crba; with loops v_D, then a_D.
 
-        Without loops the placements of the points' joints are read here too. With loops:
+        Without loops (or with loops_active False: left open) the placements of the points' joints are read here
+        too. With loops:
         v_D = -C_D^-1 (C_F v_F + C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P
         + gamma) after it.
         """
         asm, model, data, views = self.assembly, self.model, self.data, self.views
-        loops_active = self.loop_reactions.active
         joints = self.point_joints
         every = len(rows) == record.batch  # (then the rows' arrays are the record's own: no gathering)
         if loops_active and close and len(rows):

@@ -86,6 +86,8 @@ class System:
         self._jacobian_shared = np.zeros(layout.differentiated + 1, dtype=int)
         self._jacobian_shared[1 + layout.v.start : 1 + layout.v.stop] = SAME_Q
         self._jacobian_shared[1 + layout.z.start : 1 + layout.differentiated] = SAME_QV
+        # the switching functions leave the loops open when no pad moves with a dependent coordinate
+        self._events_close = self._moves_with_dependent(asm.points.joints[asm.support_rows.rows].tolist())
         self.evaluate(0.0, self.initial_state())
 
     # ------------------------------------------------------------------------------------------------ the model
@@ -371,14 +373,17 @@ class System:
         - pi - |theta| of each free-flyer's rotation increment [rad]: the chart of the rotation is renewed at half
           a turn (:meth:`on_event`), so that a load spins through any number of turns.
 
-        Needs the kinematics and the element forces only (no dynamics).
+        Needs the kinematics and the support forces only (no dynamics). When no pad moves with a loop's dependent
+        coordinate (a truck's pads, the cylinders on the crane), the loops are left open: the limits of dependent
+        joints are then those of the state's dq_D, which the integrator carries within its tolerance of the closed
+        q_D (the Newton start of every evaluation), and the pads are exact.
         """
         asm = self.assembly
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False)
+        self.rigid.kinematics(record, with_mass=False, loops=self._events_close)
         parts = []
         if asm.supports.n_pads:
-            self.forces.apply(record)
+            self.forces.support_forces(record)
             assert record.supports is not None
             parts.append(record.supports.contact_function[0])
         if len(asm.limited_q):
@@ -387,6 +392,16 @@ class System:
         for _, pos in asm.lie_blocks:
             parts.append(np.array([np.pi - float(np.linalg.norm(x[pos + 3 : pos + 6]))]))
         return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _moves_with_dependent(self, joints: list[int]) -> bool:
+        """Whether any of the joints (pinocchio indices) moves with a loop's dependent coordinate."""
+        model, dependent = self.assembly.model, set(self.assembly.dependent.tolist())
+        for joint in joints:
+            for j in model.supports[int(joint)][1:]:
+                ref = model.joints[j]
+                if dependent & set(range(ref.idx_v, ref.idx_v + ref.nv)):
+                    return True
+        return False
 
     @property
     def has_events(self) -> bool:
