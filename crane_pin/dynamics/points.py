@@ -27,11 +27,18 @@ def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.column_stack([x, y, e])
 
 
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
+_SMALL = 256  # elements of both factors below which one einsum call beats the slices
+
+
 def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product along the last axis (np.cross is several times slower on small arrays).
 
+    Small factors (one state's rows): (a x b)_i = eps_ijk a_j b_k in one einsum call (about 2 us). Larger ones:
     a x b = a[(1, 2, 0)] b[(2, 0, 1)] - a[(2, 0, 1)] b[(1, 2, 0)] componentwise, the cyclic shifts read as slices
-    of [a0, a1, a2, a0, a1] (one concatenation instead of two gathers per factor).
+    of [a0, a1, a2, a0, a1] (one concatenation instead of two gathers per factor), which scales better.
 
     Args:
         a: Left factors, shape (..., 3).
@@ -40,6 +47,8 @@ def cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     Returns:
         a x b, shape (..., 3).
     """
+    if a.size + b.size < _SMALL:
+        return np.einsum("...j,...k,ijk->...i", a, b, _LEVI_CIVITA)
     a, b = np.concatenate((a, a[..., :2]), axis=-1), np.concatenate((b, b[..., :2]), axis=-1)
     return a[..., 1:4] * b[..., 2:5] - a[..., 2:5] * b[..., 1:4]
 

@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import SolverError
+from .cuts.base import CutGeometry
 from .cuts.loops import Placements, placement_pass, solve_closure_batch
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
@@ -91,8 +92,11 @@ class RigidBody:
             fresh = np.flatnonzero(kind == 0)
             moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
         closing = loops and self.loop_reactions.active
+        geometries = None  # the cuts' geometry of every state, when the closure has it (no sharing)
         if closing:
-            self._configurations(record, fresh, close)
+            fresh_geometries = self._configurations(record, fresh, close)
+            if shared is None:
+                geometries = fresh_geometries
         elif close:
             model, q_ref = self.model, self.assembly.q_ref
             for i in fresh:
@@ -101,7 +105,7 @@ class RigidBody:
         if copied:
             for i in np.flatnonzero(kind == SAME_Q):
                 self._copy_state(record, int(i), _CONFIGURATION)
-        self._velocity_pass(record, moving, kind == 0, with_mass, close, closing)
+        self._velocity_pass(record, moving, kind == 0, with_mass, close, closing, geometries)
         if copied:
             for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
                 self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
@@ -110,8 +114,12 @@ class RigidBody:
             upper = self._upper  # crba fills the upper triangle
             record.mass[:, upper[1], upper[0]] = record.mass[:, upper[0], upper[1]]
 
-    def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> None:
-        """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states."""
+    def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> CutGeometry:
+        """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states.
+
+        Returns:
+            The cuts' geometry of the states.
+        """
         asm, model, data, views, loops = self.assembly, self.model, self.data, self.views, self.assembly.loops
         if close:
             dq = record.dq[rows]
@@ -128,7 +136,7 @@ class RigidBody:
         else:
             placements = Placements.empty(len(rows), 2 * len(loops), model)
             placement_pass(model, data, views, loops, record.q[rows], placements, np.arange(len(rows)))
-        self.loop_reactions.geometry(record, rows, placements)
+        geometries = self.loop_reactions.geometry(record, rows, placements)
         if close:
             record.transfer[rows[:, None], asm.dependent[None, :]] = -record.loop_solve[rows] @ (
                 record.loop_jacobian[rows][:, :, asm.free])
@@ -136,9 +144,10 @@ class RigidBody:
         record.translation[rows] = placements.joint_translation[:, self.point_joints]
         record.cut_rotation[rows] = placements.frame_rotation
         record.cut_translation[rows] = placements.frame_translation
+        return geometries
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray, with_mass: bool,
-                       close: bool, loops_active: bool) -> None:
+                       close: bool, loops_active: bool, geometries: CutGeometry | None = None) -> None:
         """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask), crba; with loops v_D, then a_D.
 
         Without loops (or with loops_active False: left open) the placements of the points' joints are read here
@@ -152,9 +161,9 @@ class RigidBody:
         if loops_active and close and len(rows):
             jac = record.loop_jacobian if every else record.loop_jacobian[rows]
             solve = record.loop_solve if every else record.loop_solve[rows]
+            record.v[:, asm.dependent] = 0.0  # then C v = C_F v_F + C_P v_P
             v = record.v if every else record.v[rows]
-            known = jac[:, :, asm.free] @ v[:, asm.free, None] + jac[:, :, asm.prescribed] @ v[:, asm.prescribed, None]
-            dependent_v = -(solve @ known)[..., 0]
+            dependent_v = -(solve @ (jac @ v[..., None]))[..., 0]
             if every:
                 record.v[:, asm.dependent] = dependent_v
             else:
@@ -178,14 +187,11 @@ class RigidBody:
                 record.mass[i] = pin.crba(model, data, qi)
         if loops_active and close and len(rows):
             loops = asm.loops
-            if every:
-                geometries = loops.geometry_batch(record.cut_rotation, record.cut_translation)
-            else:
+            if geometries is None or not every:
                 geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
             gamma = loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept]
-            a = record.a_known if every else record.a_known[rows]
-            known = jac[:, :, asm.prescribed] @ a[:, asm.prescribed, None] + gamma[..., None]
-            dependent_a = -(solve @ known)[..., 0]
+            a = record.a_known if every else record.a_known[rows]  # zero but for the prescribed rows: C a = C_P a_P
+            dependent_a = -(solve @ (jac @ a[..., None] + gamma[..., None]))[..., 0]
             if every:
                 record.a_known[:, asm.dependent] = dependent_a
             else:

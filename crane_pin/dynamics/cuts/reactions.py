@@ -16,6 +16,7 @@ import numpy as np
 
 from ...errors import SolverError
 from ..points import skew
+from .base import CutGeometry
 from .loops import Placements
 
 if TYPE_CHECKING:
@@ -40,27 +41,31 @@ class LoopReactions:
         self.loops = loops = assembly.loops
         self.kept = kept = assembly.loops.kept
         self.active = len(assembly.loops) > 0
-        # Per kept row: the joints and points of its cut's two sides, their skew matrices, and one-hot maps from
-        # rows to the wrench joints (zero for the world), so that the unit wrenches of all rows are one expression.
+        # Both sides of every kept row, B then A: their joints, their points' skew matrices, and where the row's
+        # wrench goes in (wrench joint, row); the world takes none (its rows are dropped).
         row_loop = np.repeat(np.arange(len(loops)), np.diff(loops.offsets))[kept]
-        sides = []
+        joints, local = [], []
         for joint_of, local_of in (("joint_b", "local_b"), ("joint_a", "local_a")):
-            joints = np.array([getattr(loops.loops[k], joint_of) for k in row_loop], dtype=int)
-            local = np.array([getattr(loops.loops[k], local_of) for k in row_loop]).reshape(-1, 3)
-            onehot = np.zeros((len(assembly.wrench_joints), len(row_loop)))
-            for r, j in enumerate(joints):
-                if j != 0:
-                    onehot[assembly.wrench_slot[int(j)], r] = 1.0
-            sides.append((joints, skew(local), onehot))
-        self._sides = sides
+            joints += [getattr(loops.loops[k], joint_of) for k in row_loop]
+            local += [getattr(loops.loops[k], local_of) for k in row_loop]
+        side_joints = np.array(joints, dtype=int)
+        on_body = side_joints != 0
+        self._side_joints = side_joints[on_body]
+        self._side_skew = skew(np.array(local, dtype=float).reshape(-1, 3)[on_body])
+        self._side_slot = np.array([assembly.wrench_slot.get(int(j), 0) for j in self._side_joints], dtype=int)
+        self._side_row = np.tile(np.arange(len(row_loop)), 2)[on_body]
+        self._on_body = on_body
 
-    def geometry(self, record: Evaluation, rows: np.ndarray, placements: Placements) -> None:
+    def geometry(self, record: Evaluation, rows: np.ndarray, placements: Placements) -> CutGeometry:
         """C (kept rows), C_D^-1 and the unit cut-joint wrenches of the states in rows, from their placements.
 
         Args:
             record: The evaluation (written at rows).
             rows: The states.
             placements: Their placement passes (in the order of rows).
+
+        Returns:
+            The cuts' geometry of the states.
 
         Raises:
             SolverError: At a singular configuration (a cylinder at dead centre).
@@ -89,26 +94,27 @@ class LoopReactions:
             record.friction_rows[rows, k] = rotation_rows[:, loop]
             record.cut_reaction_matrix[rows, c] = self._cut_reaction_matrix(placements.frame_rotation[:, 2 * loop],
                                                                             loop, unit)
+        return geometries
 
     def _wrench_matrix(self, joint_rotation: np.ndarray, unit: tuple[np.ndarray, np.ndarray, np.ndarray]
                        ) -> np.ndarray:
         """Joint-frame wrenches per unit multiplier of each kept closure row, (b, nW, 6, rows).
 
         B takes the force F and moment M_B of a row at r_B; A takes -F at r_A and the moment M_A - M_B (M_A: the
-        planar rows' n_k x d). In a side's joint frame: f = R^T F, m = R^T M + p x f.
+        planar rows' n_k x d). In a side's joint frame: f = R^T F, m = R^T M + p x f. Each (joint, row) pair gets
+        one side's wrench (the two sides of a cut are on different links), so they are placed, not summed.
         """
         kept = self.kept
         force, moment_b = unit[0][:, kept], unit[1][:, kept]  # (b, rows, 3)
-        moment_a = unit[2][:, kept] - moment_b
-        b = len(force)
-        out = np.zeros((b, len(self.assembly.wrench_joints), 6, len(kept)))
-        for (joints, skew_local, onehot), sign, moment in zip(self._sides, (1.0, -1.0), (moment_b, moment_a),
-                                                              strict=True):
-            rotation = joint_rotation[:, joints]  # (b, rows, 3, 3)
-            f_local = sign * (force[:, :, None, :] @ rotation)[:, :, 0, :]  # rows of R^T F
-            m_local = (moment[:, :, None, :] @ rotation)[:, :, 0, :] + (skew_local @ f_local[..., None])[..., 0]
-            out[:, :, :3] += onehot[None, :, None, :] * f_local.swapaxes(1, 2)[:, None]
-            out[:, :, 3:] += onehot[None, :, None, :] * m_local.swapaxes(1, 2)[:, None]
+        on_body = self._on_body
+        forces = np.concatenate([force, -force], axis=1)[:, on_body]  # (b, sides, 3)
+        moments = np.concatenate([moment_b, unit[2][:, kept] - moment_b], axis=1)[:, on_body]
+        rotation = joint_rotation[:, self._side_joints]  # (b, sides, 3, 3)
+        local = rotation.swapaxes(-1, -2) @ np.stack([forces, moments], axis=-1)  # R^T [F, M], (b, sides, 3, 2)
+        f_local = local[..., 0]
+        m_local = local[..., 1] + (self._side_skew @ f_local[..., None])[..., 0]
+        out = np.zeros((len(force), len(self.assembly.wrench_joints), 6, len(kept)))
+        out[:, self._side_slot, :, self._side_row] = np.concatenate([f_local, m_local], axis=-1).swapaxes(0, 1)
         return out
 
     def _cut_reaction_matrix(self, axes: np.ndarray, loop: int,
