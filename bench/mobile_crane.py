@@ -1,13 +1,13 @@
 """Benchmark of the loader crane of seed 000, per load model: the whole 20 s cycle, RTF and errors side by side.
 
 For each load model (point mass: mobile-crane, rigid body on one rope: mobile-crane-rigid, box on four slings from a
-hook: mobile-crane-slings) the scenario's default solver (what `crane-pin simulate NAME` runs: bdf at rtol 1e-6),
-the same as a whole `crane-pin simulate` process, and the other candidate settings run the whole cycle against a
-tight reference, radau at rtol 1e-10 (atol 1e-12). The reference is checked against radau at rtol 1e-11 (atol
-1e-13; at rtol 1e-9 if that fails, or with --check-rtol 1e-9, which is cheaper): the "ref check" row is the
-difference, the reference's own error (with the looser check: the check's error, which bounds the reference's).
-The references are slow (minutes each), so `--cache DIR` keeps them (reused as they are: delete them after changing
-the model or the code).
+hook: mobile-crane-slings) the scenario's default solver (what `crane-pin simulate NAME` runs: radau at rtol 1e-4,
+3e-5 for the slings), the same as a whole `crane-pin simulate` process, and the other candidate settings (bdf at
+1e-6 was the default before radau batched its stages) run the whole cycle against a tight reference, radau at
+rtol 1e-10 (atol 1e-12). The reference is checked against radau at rtol 1e-11 (atol 1e-13; at rtol 1e-9 if that
+fails, or with --check-rtol 1e-9, which is cheaper): the "ref check" row is the difference, the reference's own
+error (with the looser check: the check's error, which bounds the reference's). The references are slow (minutes
+each), so `--cache DIR` keeps them (reused as they are: delete them after changing the model or the code).
 
 Columns: wall time [s], steps, f evaluations, real-time factor, speed-up over the reference, the maximum loop
 residual max |r_B - r_A| [m] over every loops/<name>/residual and sample, the lift-off and touch-down events
@@ -58,10 +58,11 @@ CANDIDATES = (
 )
 CYCLE_CANDIDATES = (
     Candidate("default (scenario solver)", None, ()),
-    Candidate("bdf rtol=1e-5", "bdf", ("solver.rtol=1e-5", "solver.atol=1e-7")),
+    Candidate("bdf rtol=1e-6", "bdf", ("solver.rtol=1e-6", "solver.atol=1e-8")),
+    Candidate("radau rtol=1e-4", "radau", ("solver.rtol=1e-4", "solver.atol=1e-8")),
+    Candidate("radau rtol=3e-5", "radau", ("solver.rtol=3e-5", "solver.atol=1e-8")),
     Candidate("radau rtol=1e-6", "radau", ("solver.rtol=1e-6", "solver.atol=1e-8")),
     Candidate("bdf rtol=1e-8", "bdf", ("solver.rtol=1e-8", "solver.atol=1e-10")),
-    Candidate("radau rtol=1e-8", "radau", ("solver.rtol=1e-8", "solver.atol=1e-10")),
 )
 REFERENCE = Candidate("radau rtol=1e-10", "radau", ("solver.rtol=1e-10", "solver.atol=1e-12"))
 

@@ -10,7 +10,8 @@ knows the right-hand side f(t, x) and, optionally, its Jacobian and a stiff diag
   classical method where L = 0, and is exact for z' = c - lambda z, so that the bristles stay stable at any step.
 - ``dopri`` (Dormand-Prince 5(4), scipy RK45), ``dop853``: adaptive explicit.
 - ``radau`` (Radau IIA, order 5), ``bdf`` (variable order BDF), ``lsoda``: adaptive, stiff, with the Jacobian the
-  system supplies.
+  system supplies. Given a batched right-hand side, radau evaluates the three stages of each Newton iteration as
+  one batch (radau.py).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from scipy import integrate as sp_integrate
 
 from .errors import ScenarioError, SolverError
+from .radau import BatchRhs, StageBatchedRadau
 
 __all__ = ["Stepper", "RK4Stepper", "ScipyStepper", "EventStepper", "make_stepper", "METHODS", "phi_functions"]
 
@@ -208,6 +210,7 @@ class ScipyStepper:
         jac: Callable[[float, np.ndarray], np.ndarray] | None = None,
         first_step: float | None = None,
         names: list[str] | None = None,
+        fun_batch: BatchRhs | None = None,
     ) -> None:
         """Start the integration.
 
@@ -223,6 +226,8 @@ class ScipyStepper:
             jac: Jacobian df/dx (implicit methods), or None for scipy's finite differences.
             first_step: First step [s], or None for scipy's choice.
             names: Names of the state components (the failure message names the fastest one).
+            fun_batch: f of a batch of states (times (k,), states (k, n)) -> (k, n): radau then evaluates the
+                three stages of each Newton iteration as one batch (:class:`~crane_pin.radau.StageBatchedRadau`).
         """
         self.method = method
         self.names = names
@@ -247,8 +252,17 @@ class ScipyStepper:
                 return jac(t, x)
 
             options["jac"] = counted_jac
-        cls = getattr(sp_integrate, SCIPY_METHODS[method])
-        self.solver = cls(counted, t0, np.array(x0, dtype=float), t_bound, **options)
+        if method == "radau" and fun_batch is not None:
+
+            def counted_batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:
+                self.evaluations += len(times)
+                return fun_batch(times, states)
+
+            self.solver = StageBatchedRadau(counted, t0, np.array(x0, dtype=float), t_bound,
+                                            fun_batch=counted_batch, **options)
+        else:
+            cls = getattr(sp_integrate, SCIPY_METHODS[method])
+            self.solver = cls(counted, t0, np.array(x0, dtype=float), t_bound, **options)
         self._dense: Any = None
 
     @property
@@ -314,6 +328,8 @@ class ScipyStepper:
         }
         if hasattr(self.solver, "nlu"):
             stats["lu_decompositions"] = int(self.solver.nlu)
+        if isinstance(self.solver, StageBatchedRadau):  # the evaluations of its stages, 3 states a call
+            stats["stage_batches"] = self.solver.batched_calls
         return stats
 
 
@@ -333,6 +349,7 @@ def make_stepper(
     events: Callable[[float, np.ndarray], np.ndarray] | None = None,
     on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
     names: list[str] | None = None,
+    fun_batch: BatchRhs | None = None,
 ) -> Stepper:
     """Create the stepper of a method by name.
 
@@ -353,6 +370,8 @@ def make_stepper(
         on_event: Called at each event with (t, x, indices of the switched functions); returns the state to
             restart from (a jump, e.g. a new chart), or raises to stop the run.
         names: Names of the state components, for the message of a failed step (the fastest component).
+        fun_batch: f of a batch of states, (times (k,), states (k, n)) -> (k, n): radau evaluates its three
+            stages per Newton iteration as one batch.
 
     Returns:
         The stepper, positioned at (t0, x0).
@@ -364,7 +383,7 @@ def make_stepper(
         if method == "rk4":
             return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
         return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
-                            names=names)
+                            names=names, fun_batch=fun_batch)
 
     stepper = start(t0, x0)
     if events is None:

@@ -514,7 +514,7 @@ def simulate(
         chosen, system.evaluate, float(t_start), x0, float(scenario.duration), dt=solver.dt, rtol=solver.rtol,
         atol=tolerances(system, solver.atol), max_step=solver.max_step, jac=jac, linear=linear,
         events=system.switching_functions if system.has_events else None,  # contacts, limits, charts
-        on_event=system.on_event, names=system.state_names(),
+        on_event=system.on_event, names=system.state_names(), fun_batch=system.evaluate_batch,
     )
     point = comfort_point(scenario, system.crane)
     writer = ResultsWriter(output) if output is not None else None

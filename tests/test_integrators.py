@@ -140,3 +140,42 @@ def test_unknown_method_is_a_scenario_error() -> None:
     """The message names the key and the value, and lists the methods."""
     with pytest.raises(ScenarioError, match=r"^\[solver\] method='euler': unknown method \(methods: rk4, dopri"):
         make_stepper("euler", lambda t, x: x, 0.0, np.zeros(1), 1.0)
+
+
+def _stiff_oscillator() -> tuple[np.ndarray, Rhs]:
+    """x'' + 2 zeta omega x' + omega^2 x = 0 (omega = 2 pi 7 Hz, zeta = 1.3 %) beside a stiff decay (1e5 1/s)."""
+    omega, zeta = 2.0 * math.pi * 7.0, 0.013
+    a = np.array([[0.0, 1.0, 0.0], [-(omega**2), -2.0 * zeta * omega, 1e3], [0.0, 0.0, -1e5]])
+    return a, lambda t, x: a @ x
+
+
+def test_stage_batched_radau_steps_like_scipy_radau() -> None:
+    """The three stages evaluated as one batch give scipy's Radau iterates: the same steps, the same solution to
+    the bit; and the solution of a linear stiff system matches exp(A t) x0 to the tolerance's order."""
+    from scipy.linalg import expm
+
+    a, fun = _stiff_oscillator()
+    x0, t_end, rtol = np.array([0.01, 0.0, 1.0]), 2.0, 1e-6
+    batched_calls = []
+
+    def batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:  # the same numbers as fun, row by row
+        batched_calls.append(len(times))
+        return np.array([fun(t, x) for t, x in zip(times, states, strict=True)])
+
+    jac = lambda t, x: a  # noqa: E731
+    one_by_one = make_stepper("radau", fun, 0.0, x0, t_end, rtol=rtol, atol=1e-12, jac=jac)
+    stages = make_stepper("radau", fun, 0.0, x0, t_end, rtol=rtol, atol=1e-12, jac=jac, fun_batch=batch)
+    assert type(stages.solver).__name__ == "StageBatchedRadau"  # type: ignore[attr-defined]
+    times_a, times_b = [], []
+    while one_by_one.t < t_end:
+        one_by_one.step()
+        times_a.append(one_by_one.t)
+    while stages.t < t_end:
+        stages.step()
+        times_b.append(stages.t)
+    assert times_a == times_b
+    assert np.array_equal(one_by_one.x, stages.x)
+    assert set(batched_calls) == {3}
+    assert stages.stats()["evaluations"] == one_by_one.stats()["evaluations"]  # each stage counts as one
+    exact = expm(a * t_end) @ x0
+    assert np.max(np.abs(stages.x[:2] - exact[:2])) < 100 * rtol * np.max(np.abs(x0[:2]))
