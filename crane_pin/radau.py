@@ -10,8 +10,10 @@ step-size and Jacobian-reuse rules and dense output) solves, per step, for the s
 Each Newton iteration evaluates f at the three stage states (t + c_i h, y + Z_i), which do not depend on each
 other: they are independent given the iterate. A batched right-hand side evaluates them together, and for a crane
 that costs about 1.5 single evaluations instead of 3 (the pinocchio passes run per state, the numpy glue once for
-the batch). That is the only difference from scipy's Radau: the iterates, and so the solution, are the same up to
-the rounding of the batched evaluation.
+the batch). With a Jacobian function, f at an accepted step's end point (the next step's start, which the error
+estimate needs) joins the next step's first batch (4 states) instead of being a call of its own. Those are the only
+differences from scipy's Radau: the iterates, and so the solution, are the same up to the rounding of the batched
+evaluation.
 """
 
 from __future__ import annotations
@@ -60,14 +62,18 @@ class StageBatchedRadau(Radau):
         super().__init__(fun, t0, y0, t_bound, **options)
         self._fun_batch = fun_batch
         self.batched_calls = 0
+        self.jac_provided = callable(options.get("jac"))
 
     def _solve_collocation(self, t: float, y: np.ndarray, h: float, z0: np.ndarray, scale: np.ndarray,
                            lu_real: Any, lu_complex: Any) -> tuple[bool, int, np.ndarray, float | None]:
         """Simplified Newton iteration on the collocation equations (scipy's solve_collocation_system).
 
+        Without f(t, y) yet (the step's start: see :meth:`_step_impl`), the first batch evaluates it too.
+
         Returns:
             (converged, iterations, Z (3, n), the convergence rate or None).
         """
+        state: Any = self
         m_real, m_complex = _MU_REAL / h, _MU_COMPLEX / h
         w = _TI.dot(z0)
         z = z0
@@ -76,8 +82,12 @@ class StageBatchedRadau(Radau):
         dw_norm_old = None
         rate = None
         for k in range(_NEWTON_MAXITER):
-            f = np.asarray(self._fun_batch(times, y + z), dtype=float)  # the three stages at once
             self.batched_calls += 1
+            if state.f is None:  # f at the step's start with the first stages: one batch of 4
+                both = np.asarray(self._fun_batch(np.concatenate([[t], times]), np.vstack([y, y + z])), dtype=float)
+                state.f, f = both[0], both[1:]
+            else:
+                f = np.asarray(self._fun_batch(times, y + z), dtype=float)  # the three stages at once
             if not np.all(np.isfinite(f)):
                 break
             dw_real = self.solve_lu(lu_real, f.T.dot(_TI_REAL) - m_real * w[0])
@@ -99,7 +109,7 @@ class StageBatchedRadau(Radau):
     def _step_impl(self) -> tuple[bool, str | None]:
         """One step: scipy's Radau._step_impl with the batched collocation solve."""
         state: Any = self  # scipy's solver attributes (untyped)
-        t, y, f = state.t, state.y, state.f
+        t, y = state.t, state.y
         atol, rtol = state.atol, state.rtol
         min_step = 10 * np.abs(np.nextafter(t, state.direction * np.inf) - t)
         if state.h_abs > state.max_step:
@@ -130,7 +140,7 @@ class StageBatchedRadau(Radau):
                 if not converged:
                     if current_jac:
                         break
-                    jacobian = state.jac(t, y, f)
+                    jacobian = state.jac(t, y, state.f)
                     current_jac = True
                     lu_real = lu_complex = None
             if not converged:
@@ -138,6 +148,7 @@ class StageBatchedRadau(Radau):
                 lu_real = lu_complex = None
                 continue
             y_new = y + z[-1]
+            f = state.f  # (evaluated with the first batch of the step if it was not known)
             ze = z.T.dot(_E) / h
             error = state.solve_lu(lu_real, f + ze)
             scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
@@ -159,7 +170,8 @@ class StageBatchedRadau(Radau):
             factor = 1
         else:
             lu_real = lu_complex = None
-        f_new = state.fun(t_new, y_new)
+        # f at the new point: with a Jacobian function (which ignores it) it joins the next step's first batch
+        f_new = None if state.jac_provided else state.fun(t_new, y_new)
         if recompute_jac:
             jacobian = jac(t_new, y_new, f_new)
             current_jac = True

@@ -150,8 +150,9 @@ def _stiff_oscillator() -> tuple[np.ndarray, Rhs]:
 
 
 def test_stage_batched_radau_steps_like_scipy_radau() -> None:
-    """The three stages evaluated as one batch give scipy's Radau iterates: the same steps, the same solution to
-    the bit; and the solution of a linear stiff system matches exp(A t) x0 to the tolerance's order."""
+    """The three stages evaluated as one batch (with f at the step's start, the previous step's end) give scipy's
+    Radau iterates: the same steps, the same solution to the bit; and the solution of a linear stiff system
+    matches exp(A t) x0 to the tolerance's order."""
     from scipy.linalg import expm
 
     a, fun = _stiff_oscillator()
@@ -175,7 +176,8 @@ def test_stage_batched_radau_steps_like_scipy_radau() -> None:
         times_b.append(stages.t)
     assert times_a == times_b
     assert np.array_equal(one_by_one.x, stages.x)
-    assert set(batched_calls) == {3}
-    assert stages.stats()["evaluations"] == one_by_one.stats()["evaluations"]  # each stage counts as one
+    # f at each step's end joins the next step's first batch (4 states); scipy evaluates it after the last step too
+    assert batched_calls.count(4) == len(times_b) - 1 and set(batched_calls) == {3, 4}
+    assert stages.stats()["evaluations"] == one_by_one.stats()["evaluations"] - 1  # each state counts as one
     exact = expm(a * t_end) @ x0
     assert np.max(np.abs(stages.x[:2] - exact[:2])) < 100 * rtol * np.max(np.abs(x0[:2]))
