@@ -37,11 +37,17 @@ a_v = sqrt((k_x a_wx)^2 + (k_y a_wy)^2 + (k_z a_wz)^2) with k = (1.4, 1.4, 1) fo
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.linalg import lapack
+
+from .scenario import DEFAULT_COMFORT_POINT
+
+if TYPE_CHECKING:
+    from .results import Results
 
 __all__ = [
     "Weighting",
@@ -52,6 +58,11 @@ __all__ = [
     "weighted_rms",
     "seat_comfort",
     "SeatComfort",
+    "SEAT_COMFORT_ATTR",
+    "COMFORT_KEYS",
+    "comfort_dataset",
+    "uniform_samples",
+    "seat_comfort_values",
 ]
 
 WeightingName = Literal["k", "d"]
@@ -363,3 +374,51 @@ class SeatComfort:
             out[f"vdv_{axis}"] = float(vdv[i])
         out["duration"] = self.count / self.fs
         return out
+
+
+# ------------------------------------------------------------------------------------------------ results files
+SEAT_COMFORT_ATTR = "seat_comfort"  # the results attribute with the run's ISO 2631-1 values
+COMFORT_KEYS = ("a_wx", "a_wy", "a_wz", "a_v")
+
+
+def comfort_dataset(results: Results) -> str:
+    """The comfort point's acceleration dataset: in the point's own axes if the run wrote them, else in world axes.
+
+    The point is the attribute ``comfort_point`` (the scenario's ``[outputs] comfort_point``), default ``seat``.
+    """
+    point = str(results.attrs.get("comfort_point", DEFAULT_COMFORT_POINT))
+    local = f"points/{point}/acceleration_local"
+    return local if local in results else f"points/{point}/acceleration"
+
+
+def uniform_samples(time: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, float]:
+    """Values on a uniform time grid and its rate [Hz] (linear interpolation if the samples are not uniform)."""
+    rate = (len(time) - 1) / float(time[-1] - time[0])
+    steps = np.diff(time)
+    if np.max(np.abs(steps * rate - 1.0)) < 1e-6:
+        return values, rate
+    grid = np.linspace(time[0], time[-1], len(time))
+    return np.column_stack([np.interp(grid, time, values[:, i]) for i in range(values.shape[1])]), rate
+
+
+def seat_comfort_values(results: Results) -> dict[str, float] | None:
+    """ISO 2631-1 values of the comfort point: the attribute ``seat_comfort`` if the run stored them, else computed.
+
+    Computed by :func:`seat_comfort` from :func:`comfort_dataset` at fs = 1/dt of ``time`` (resampled linearly onto
+    a uniform grid when the samples are not uniform).
+
+    Args:
+        results: The results.
+
+    Returns:
+        The dict of :func:`seat_comfort` (at least a_wx, a_wy, a_wz, a_v [m/s^2]), or ``None`` when there is no
+        comfort point acceleration or fewer than two samples.
+    """
+    stored = results.attrs.get(SEAT_COMFORT_ATTR)
+    if isinstance(stored, Mapping) and all(isinstance(stored.get(key), (int, float)) for key in COMFORT_KEYS):
+        return {key: float(value) for key, value in stored.items() if isinstance(value, (int, float))}
+    name = comfort_dataset(results)
+    if name not in results or len(results.time) < 2:
+        return None
+    values, rate = uniform_samples(results.time, results[name])
+    return seat_comfort(values, rate)

@@ -19,30 +19,30 @@ y lateral, z vertical) when the run wrote them, else in world axes (``points/sea
 | ``dissipated_energy`` | ``dissipated_energy`` = energy/dissipated at the end minus at the start | [J] |
 
 The ISO 2631-1 values are the run's attribute ``seat_comfort`` when present, else computed
-(:func:`crane_pin.plots.seat_comfort_values`); the rope sway is :func:`crane_pin.plots.peak_sway`.
+(:func:`crane_pin.comfort.seat_comfort_values`); the rope sway is :func:`peak_sway`. The seat is the run's comfort point
+(attribute ``comfort_point``, the scenario's ``[outputs] comfort_point``, default ``seat``). No plotting library
+is imported: a Dask worker that evaluates metrics does not load matplotlib.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from crane_pin.comfort import comfort_dataset, seat_comfort_values
 from crane_pin.results import Results
 
 __all__ = ["METRICS", "DEFAULT_METRICS", "case_metrics", "unknown_metrics"]
 
-SEAT_LOCAL = "points/seat/acceleration_local"
-SEAT_WORLD = "points/seat/acceleration"
 _ISO_KEYS = ("a_wx", "a_wy", "a_wz", "a_v", "vdv_x", "vdv_y", "vdv_z")
 
 
 def _seat(results: Results) -> np.ndarray | None:
-    """The seat acceleration (n, 3) [m/s^2], seat axes preferred; None without one."""
-    for name in (SEAT_LOCAL, SEAT_WORLD):
-        if name in results and len(results[name]):
-            return results[name]
-    return None
+    """The comfort point's acceleration (n, 3) [m/s^2], its own axes preferred; None without one."""
+    name = comfort_dataset(results)
+    return results[name] if name in results and len(results[name]) else None
 
 
 def seat_acceleration_peak(results: Results) -> dict[str, float]:
@@ -68,8 +68,6 @@ def seat_acceleration_rms(results: Results) -> dict[str, float]:
 
 def iso2631(results: Results) -> dict[str, float]:
     """ISO 2631-1 weighted r.m.s. values a_wx, a_wy, a_wz, a_v [m/s^2] and VDVs [m/s^1.75] of the seat."""
-    from crane_pin.plots import seat_comfort_values
-
     values = seat_comfort_values(results)
     if values is None:
         return {}
@@ -104,14 +102,30 @@ def rope_tension_peak(results: Results) -> dict[str, float]:
 
 def rope_sway_peak(results: Results) -> dict[str, float]:
     """Peak angle of each rope to the vertical [deg]."""
-    from crane_pin.plots import peak_sway
-
     out = {}
     for rope in results.group("ropes"):
         name = f"ropes/{rope}/sway"
         if name in results and len(results[name]):
             out[f"rope_sway_peak.{rope}"] = peak_sway(results[name])
     return out
+
+
+def peak_sway(sway: np.ndarray) -> float:
+    """Peak angle of a rope to the vertical [deg] from its sway angles.
+
+    With theta_xz = atan2(u_x, -u_z) and theta_yz = atan2(u_y, -u_z) of the rope direction u (a hanging rope has
+    -u_z > 0), the angle to the vertical is theta = arctan(sqrt(tan^2 theta_xz + tan^2 theta_yz)).
+
+    Args:
+        sway: Sway angles [rad], shape (n, 2).
+
+    Returns:
+        max over the samples of theta [deg] (0 for no samples).
+    """
+    if len(sway) == 0:
+        return 0.0
+    tangent = np.hypot(np.tan(sway[:, 0]), np.tan(sway[:, 1]))
+    return math.degrees(float(np.max(np.arctan(tangent))))
 
 
 def dissipated_energy(results: Results) -> dict[str, float]:

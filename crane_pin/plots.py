@@ -31,7 +31,6 @@ attribute ``model`` (prismatic: [N], revolute: [N m]). Figures are drawn on matp
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -42,10 +41,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import LogFormatter
 
-from crane_pin.comfort import seat_comfort
+from crane_pin.comfort import comfort_dataset, seat_comfort_values
 from crane_pin.errors import ResultsError
+from crane_pin.metrics import peak_sway
 from crane_pin.results import Results, atomic_output
-from crane_pin.scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY
+from crane_pin.scenario import DEFAULT_PAYLOAD_BODY
 
 __all__ = [
     "plot",
@@ -72,25 +72,13 @@ SEAT = "points/seat/acceleration"
 SEAT_LOCAL = "points/seat/acceleration_local"  # in the seat's own axes (the column turns): preferred when present
 
 
-def _seat(results: Results) -> str:
-    """The comfort point's acceleration dataset: in the point's own axes if the run wrote them, else in world axes.
-
-    The point is the attribute ``comfort_point`` (the scenario's ``[outputs] comfort_point``), default ``seat``.
-    """
-    point = str(results.attrs.get("comfort_point", DEFAULT_COMFORT_POINT))
-    local = f"points/{point}/acceleration_local"
-    return local if local in results else f"points/{point}/acceleration"
-
-
 def _payload_body(results: Results) -> str:
     """The payload figure's body (attribute ``payload_body``: ``[outputs] payload_body``, default ``trunk``)."""
     return str(results.attrs.get("payload_body", DEFAULT_PAYLOAD_BODY))
 
 
 TRUNK = "bodies/trunk"
-SEAT_COMFORT_ATTR = "seat_comfort"
 _LINESTYLES = ("-", "--", ":", "-.")
-_COMFORT_KEYS = ("a_wx", "a_wy", "a_wz", "a_v")
 _LEGEND_INSIDE = 5  # [-] more legend entries than this go outside the axes, on the right
 LOAD_KINETIC = "energy/load_kinetic"
 
@@ -109,38 +97,6 @@ def figure_size(rows: int) -> tuple[float, float]:
     return FIGURE_WIDTH, max(rows, 1) * ROW_HEIGHT + TITLE_HEIGHT
 
 
-def _uniform_samples(time: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, float]:
-    """Values on a uniform time grid and its rate [Hz] (linear interpolation if the samples are not uniform)."""
-    rate = (len(time) - 1) / float(time[-1] - time[0])
-    steps = np.diff(time)
-    if np.max(np.abs(steps * rate - 1.0)) < 1e-6:
-        return values, rate
-    grid = np.linspace(time[0], time[-1], len(time))
-    return np.column_stack([np.interp(grid, time, values[:, i]) for i in range(values.shape[1])]), rate
-
-
-def seat_comfort_values(results: Results) -> dict[str, float] | None:
-    """ISO 2631-1 values of the seat: the attribute ``seat_comfort`` if the run stored them, else computed.
-
-    Computed by :func:`crane_pin.comfort.seat_comfort` from ``points/seat/acceleration`` at fs = 1/dt of ``time``
-    (resampled linearly onto a uniform grid when the samples are not uniform).
-
-    Args:
-        results: The results.
-
-    Returns:
-        The dict of :func:`~crane_pin.comfort.seat_comfort` (at least a_wx, a_wy, a_wz, a_v [m/s^2]), or ``None``
-        when there is no seat acceleration or fewer than two samples.
-    """
-    stored = results.attrs.get(SEAT_COMFORT_ATTR)
-    if isinstance(stored, Mapping) and all(isinstance(stored.get(key), (int, float)) for key in _COMFORT_KEYS):
-        return {key: float(value) for key, value in stored.items() if isinstance(value, (int, float))}
-    if _seat(results) not in results or len(results.time) < 2:
-        return None
-    values, rate = _uniform_samples(results.time, results[_seat(results)])
-    return seat_comfort(values, rate)
-
-
 def seat_title(results: Results) -> str:
     """The title of the seat figure: the weighted r.m.s. accelerations and their vector sum, 3 significant digits.
 
@@ -150,7 +106,7 @@ def seat_title(results: Results) -> str:
     values = seat_comfort_values(results)
     if values is None:
         raise ResultsError(
-            f"{results.source}: dataset {_seat(results)!r}: needs at least two samples for ISO 2631-1 values"
+            f"{results.source}: dataset {comfort_dataset(results)!r}: needs at least two samples for ISO 2631-1 values"
         )
     return (
         "Seat acceleration, ISO 2631-1 weighted r.m.s.: "
@@ -278,7 +234,7 @@ def _seat_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure
             number = f"a_w{axis} = {values['a_w' + axis]:.3g} m/s$^2$" if values else "a_w n/a"
             return f"{run.label}: {number}" if len(runs) > 1 else number
 
-        _draw(ax, runs, _seat(main), _component(i), label=label)
+        _draw(ax, runs, comfort_dataset(main), _component(i), label=label)
         ax.set_ylabel(f"$a_{axis}$ [m/s$^2$]")
     _label_time(axes)
     return _finish(fig, list(axes.ravel()), seat_title(main))
@@ -589,24 +545,6 @@ def _loops_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figur
 def _sway_degrees(index: int) -> Callable[[np.ndarray], np.ndarray]:
     """Angle ``index`` (0: x-z plane, 1: y-z plane) of a ``(n, 2)`` sway series [rad], in [deg]."""
     return lambda sway: np.degrees(sway[:, index])
-
-
-def peak_sway(sway: np.ndarray) -> float:
-    """Peak angle of a rope to the vertical [deg] from its sway angles.
-
-    With theta_xz = atan2(u_x, -u_z) and theta_yz = atan2(u_y, -u_z) of the rope direction u (a hanging rope has
-    -u_z > 0), the angle to the vertical is theta = arctan(sqrt(tan^2 theta_xz + tan^2 theta_yz)).
-
-    Args:
-        sway: Sway angles [rad], shape (n, 2).
-
-    Returns:
-        max over the samples of theta [deg] (0 for no samples).
-    """
-    if len(sway) == 0:
-        return 0.0
-    tangent = np.hypot(np.tan(sway[:, 0]), np.tan(sway[:, 1]))
-    return math.degrees(float(np.max(np.arctan(tangent))))
 
 
 def _peaks(runs: Sequence[_Run], name: str, peak: Callable[[np.ndarray], float], unit: str) -> str:
