@@ -17,7 +17,7 @@ from crane_pin.comfort import SeatComfort, seat_comfort
 from crane_pin.errors import ModelError, ScenarioError
 from crane_pin.model import load_model_text
 from crane_pin.scenario import load_scenario
-from crane_pin.simulate import build_system, simulate
+from crane_pin.simulate import build_system, initial_state, simulate
 from crane_pin.validation import PROFILE_SAMPLES, inertia_problem
 
 ISOTROPIC = 'ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"'
@@ -210,3 +210,32 @@ def test_unknown_output_names_are_one_line(write_case: CaseWriter, setting: str,
     with pytest.raises(ScenarioError) as error:
         build_system(scenario)
     assert problem in str(error.value) and "\n" not in str(error.value)
+
+
+def test_an_absurd_gravity_is_one_line_naming_it() -> None:
+    """g_x = 1.34e154 m/s^2 (found by the fuzz test) overflows the load's rope stretch: one ScenarioError naming the
+    gravity, not a NaN in the loops' QR."""
+    with pytest.raises(ScenarioError) as info:
+        build_system(load_scenario("mobile-crane-slings", ["gravity=[1.3407807929942597e154, 0.0, -9.81]"]))
+    assert "\n" not in str(info.value) and "gravity [1.3407807929942597e+154, 0.0, -9.81]" in str(info.value)
+
+
+def test_slings_carry_their_share_at_the_corners_drop() -> None:
+    """At rest each of the 4 slings carries T = m g / (4 cos alpha), cos alpha = sqrt(l^2 - r^2) / l of the stretched
+    sling l = L + T / k (L = 1.8 m, k = EA / L, EA = 5e6 N) to the box's top corner at r = |(0.6, 0.5)| m. The rest
+    position takes cos alpha from that drop, not from hang - corner height, which cancels for a tall box: a
+    3.6e16 m box (found by the fuzz test) used to divide by zero and now hangs at a finite position."""
+    system = build_system(load_scenario("mobile-crane-slings"))
+    x0, _ = initial_state(system)
+    sample = system.sample(0.0, x0)
+    radius, stiffness = math.hypot(0.6, 0.5), 5e6 / 1.8
+
+    def balance(tension: float) -> float:
+        length = 1.8 + tension / stiffness
+        return 4.0 * tension * math.sqrt(length**2 - radius**2) / length - 1500.0 * 9.81
+
+    expected = brentq(balance, 1e3, 1e4, xtol=1e-12)
+    for k in range(1, 5):
+        assert sample[f"ropes/hoist_sling{k}/tension"] == pytest.approx(expected, rel=1e-6)
+    tall = build_system(load_scenario("mobile-crane-slings", ["load.shape.box=[1.2, 1.0, 3.6e16]"]))
+    assert np.all(np.isfinite(tall.assembly.q_ref))

@@ -114,7 +114,14 @@ class Assembly:
         if len(self.loops):
             self._assemble(data, views)
         if self.load is not None:
-            self._hang_load(data)
+            with np.errstate(all="ignore"):  # an absurd gravity, mass or rope stiffness: the check below says so
+                self._hang_load(data)
+            if not np.all(np.isfinite(self.q_ref)):
+                raise ScenarioError(
+                    f"{self.source}: [load]: the load's rest position is not finite (gravity "
+                    f"{[float(g) for g in model.gravity.linear]} m/s^2, rope {self.load.rope.name!r} with EA "
+                    f"{self.load.rope.ea:.6g} N)"
+                )
 
         self.drives = self._build_drives()
         prescribed = {int(i) for i in self.drives.prescribed_v}
@@ -302,8 +309,8 @@ class Assembly:
         if load.hook_joint is not None:
             hook = joints[load.hook_joint]
             self.q_ref[hook.idx_q : hook.idx_q + 3] = end_body
-            sling = load.slings[0]
-            cos_alpha = (load.hang - sling.corner[2]) / sling.length
+            sling = load.slings[0]  # the drop from the corners (hang - corner_z cancels for a tall box)
+            cos_alpha = float(np.sqrt(sling.length**2 - sling.corner[0] ** 2 - sling.corner[1] ** 2)) / sling.length
             sling_stretch = spec.mass * g / (4.0 * cos_alpha) / sling.stiffness
             end_body = end_body + (load.hang + sling_stretch / cos_alpha) * down
         body = joints[load.load_joint]
