@@ -1,20 +1,21 @@
 """Benchmark of the loader crane of seed 000, per load model: the whole 20 s cycle, RTF and errors side by side.
 
 For each load model (point mass: mobile-crane, rigid body on one rope: mobile-crane-rigid, box on four slings from a
-hook: mobile-crane-slings) the scenario's default solver (what `crane-pin simulate NAME` runs: radau at rtol 1e-4,
-3e-5 for the slings), the same as a whole `crane-pin simulate` process, and the other candidate settings (bdf at
-1e-6 was the default before radau batched its stages) run the whole cycle against a tight reference, radau at
-rtol 1e-10 (atol 1e-12). The reference is checked against radau at rtol 1e-11 (atol 1e-13; at rtol 1e-9 if that
-fails, or with --check-rtol 1e-9, which is cheaper): the "ref check" row is the difference, the reference's own
-error (with the looser check: the check's error, which bounds the reference's). The references are slow (minutes
-each), so `--cache DIR` keeps them (reused as they are: delete them after changing the model or the code).
+hook: mobile-crane-slings) the scenario's default solver (what `crane-pin simulate NAME` runs: radau at rtol 3e-5),
+the same as a whole `crane-pin simulate` process, and the other candidate settings (bdf at 1e-6 was the default
+before radau batched its stages) run the whole cycle against a tight reference, radau at rtol 1e-10 (atol 1e-12).
+The reference is checked against radau at rtol 1e-11 (atol 1e-13; at rtol 1e-9 if that fails, or with
+--check-rtol 1e-9, which is cheaper): the "ref check" row is the difference, the reference's own error (with the
+looser check: the check's error, which bounds the reference's). The references are slow (minutes each), so
+`--cache DIR` keeps them (reused as they are: delete them after changing the model or the code).
 
 Columns: wall time [s], steps, f evaluations, real-time factor, speed-up over the reference, the maximum loop
 residual max |r_B - r_A| [m] over every loops/<name>/residual and sample, the lift-off and touch-down events
 (count, and the largest shift of their times against the reference's when both have the same sequence), then the
 error max |y - y_ref| / max |y_ref| over the cycle of the hoist rope tension, the sway angles, the lift cylinder
-force, the load's kinetic energy (the companion paper's indicator), the support forces (every support, all three
-components) and the static stability margin (while it is finite: the samples where the reference's margin is
+force, the load's kinetic energy (the companion paper's indicator), the telescope cylinder's force (its stick-slip
+friction: the most sensitive load), the support forces (every support, all three components) and the static
+stability margin (while it is finite: the samples where the reference's margin is
 infinite, no overturning moment, are left out).
 
 `--window` instead runs a window of the cycle against RK4 at dt = 1e-5 s (about 1 s of wall time per 1e-3 s
@@ -47,6 +48,7 @@ SIGNALS = (
     Signal("sway", "ropes/hoist/sway", 1.0),  # [rad], both angles together
     Signal("F_lift", "drives/lift_stroke/load", 1e5),  # [N]
     Signal("E_kin load", "energy/load_kinetic", 1e3),  # [J]
+    Signal("F_tele", "drives/z4/load", 1e4),  # [N]: the telescope's stick-slip friction, the most sensitive load
 )
 MARGIN = "stability/margin"
 
