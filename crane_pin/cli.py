@@ -7,6 +7,8 @@ exit code is 2. An interrupted or diverged run still writes what it computed.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -333,7 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments (default: sys.argv[1:]).
 
     Returns:
-        The exit code: 0 on success, 2 on bad input, 130 when interrupted.
+        The exit code: 0 on success, 2 on bad input, 130 when interrupted, 141 when stdout's reader went away.
     """
     parser = _parser()
     try:
@@ -357,6 +359,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM/SIGHUP (simulate.Terminated) outside a run's steps
         print("crane-pin: interrupted", file=sys.stderr)
         return 128 + int(getattr(stop, "signum", 2))
+    except BrokenPipeError:  # the reader of stdout went away (crane-pin ... | head): quiet, as a shell tool is
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # (no second error when Python flushes)
+        return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":

@@ -375,3 +375,19 @@ def test_no_carriage_returns_in_a_log(pendulum_scenario: Scenario, monkeypatch: 
     assert "\r" not in err
     assert len(err.splitlines()) == results.attrs["solver_stats"]["steps"] == 500
     assert err.splitlines()[-1] == "interrupt [rk4]: 0.500/0.500 s simulated, 500 steps"
+
+
+def test_a_closed_stdout_ends_quietly_with_sigpipe_status(tmp_path: Path) -> None:
+    """`crane-pin simulate ... | head` whose reader has gone: exit 128 + SIGPIPE = 141, nothing on stderr."""
+    import signal
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "crane_pin.cli", "simulate", "forest-crane", "--set", "duration=0.01",
+               "-o", str(tmp_path / "r.h5"), "--no-progress"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert process.stdout is not None and process.stderr is not None
+    process.stdout.close()  # the reader goes away before the summary is printed
+    stderr = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 128 + signal.SIGPIPE == 141
+    assert stderr == ""
