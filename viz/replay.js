@@ -221,6 +221,21 @@
     };
   }
 
+  function keepThePausedPose(viewer) {
+    // meshcat's static page applies its commands as data-URL fetches that resolve in any order: a still pose
+    // (set_transform) may land after the seek. Every command that lands while the replay is paused re-applies
+    // the paused pose, however late it comes.
+    const handle = viewer.handle_command.bind(viewer);
+    viewer.handle_command = function (command) {
+      handle(command);
+      const a = animator();
+      if (api.ready && a && !a.playing) {
+        a.mixer.update(0);
+        viewer.set_dirty();
+      }
+    };
+  }
+
   function start() {
     const a = animator();
     if (!a || a.actions.length < replay.n_tracks || a.actions.length === 0) {
@@ -228,6 +243,7 @@
       return;
     }
     stayAtTheEnd(a);
+    keepThePausedPose(window.viewer);
     applyHash();
     window.addEventListener("hashchange", applyHash);
     api.ready = true;
