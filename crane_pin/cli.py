@@ -351,8 +351,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    import numpy as np
+
+    # Trial states of the implicit solvers and bad input can overflow; every result is checked for finiteness and a
+    # non-finite one is reported as one error line, so numpy's floating-point warnings would only be noise here.
     try:
-        return COMMANDS[args.command](args)
+        with np.errstate(all="ignore"):
+            return COMMANDS[args.command](args)
     except CranePinError as exc:
         print(f"crane-pin: error: {exc}", file=sys.stderr)
         return 2

@@ -14,6 +14,7 @@ The bodies are named ``load`` and ``hook`` (links of the extended model); their 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import coal
@@ -48,6 +49,16 @@ class Sling:
     length: float
     stiffness: float
     damping: float
+
+    @property
+    def drop(self) -> float:
+        """Height of the hook above the corner when the sling hangs straight and unstretched [m].
+
+        sqrt(L^2 - x_c^2 - y_c^2), factored as sqrt(L - d) sqrt(L + d) with d = hypot(x_c, y_c) so that no square
+        overflows (NaN if the sling cannot reach the top's centre).
+        """
+        reach = math.hypot(self.corner[0], self.corner[1])
+        return math.sqrt(self.length - reach) * math.sqrt(self.length + reach) if self.length >= reach else math.nan
 
 
 @dataclass(frozen=True)
@@ -132,11 +143,11 @@ def attach_load(crane: CraneModel, scenario: Scenario) -> tuple[CraneModel, Load
             assert load.box is not None and load.sling_length is not None and load.sling_ea is not None
             assert load.hook_mass is not None
             half_x, half_y = 0.5 * load.box[0], 0.5 * load.box[1]
-            drop = load.sling_length**2 - half_x**2 - half_y**2
-            if drop <= 0.0:
+            diagonal = float(np.hypot(half_x, half_y))  # corner to the top's centre [m]
+            if load.sling_length <= diagonal:
                 raise ScenarioError(
                     f"{source}: [load] sling_length={load.sling_length!r}: shorter than half the diagonal of the box "
-                    f"top ({np.hypot(half_x, half_y):.6g} m)"
+                    f"top ({diagonal:.6g} m)"
                 )
             hook = model.addJoint(0, pin.JointModelTranslation(), pin.SE3.Identity(), "hook_joint")
             model.appendBodyToJoint(hook, pin.Inertia(load.hook_mass, np.zeros(3), np.zeros((3, 3))),
@@ -150,7 +161,7 @@ def attach_load(crane: CraneModel, scenario: Scenario) -> tuple[CraneModel, Load
                 for k, corner in enumerate(corners)
             )
             rope_end = ("hook", tuple(rope.xyz_b))
-            hang = float(np.sqrt(drop)) + top
+            hang = slings[0].drop + top
             visual.addGeometryObject(_shape("hook", hook, coal.Sphere(HOOK_RADIUS), (0.2, 0.2, 0.2, 1.0)))
     visual.addGeometryObject(_shape("load", joint, shape, (0.85, 0.55, 0.1, 1.0)))
     extended = CraneModel(

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from scipy.optimize import brentq
 
 from crane_pin.cli import main
 from crane_pin.comfort import SeatComfort, seat_comfort
-from crane_pin.errors import ModelError, ScenarioError
+from crane_pin.errors import CranePinError, ModelError, ScenarioError
 from crane_pin.model import load_model_text
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import build_system, initial_state, simulate
@@ -239,3 +240,36 @@ def test_slings_carry_their_share_at_the_corners_drop() -> None:
         assert sample[f"ropes/hoist_sling{k}/tension"] == pytest.approx(expected, rel=1e-6)
     tall = build_system(load_scenario("mobile-crane-slings", ["load.shape.box=[1.2, 1.0, 3.6e16]"]))
     assert np.all(np.isfinite(tall.assembly.q_ref))
+
+
+def test_a_sling_longer_than_a_square_can_hold_hangs_without_overflow() -> None:
+    """The sling's drop sqrt(L^2 - r^2) is sqrt(L - r) sqrt(L + r): the same number to rounding for a real sling,
+    finite for a 1e200 m one (found by the fuzz test), where L^2 raised OverflowError in the rigging and in the rest
+    position. Such a run then stops with one line that says why, instead of a traceback."""
+    from crane_pin.rigging import Sling
+
+    radius = math.hypot(0.6, 0.5)
+    assert Sling("s", (0.6, 0.5, 0.4), 1.8, 1.0, 0.0).drop == pytest.approx(math.sqrt(1.8**2 - radius**2), rel=1e-15)
+    assert Sling("s", (0.6, 0.5, 0.4), 1e200, 1.0, 0.0).drop == pytest.approx(1e200, rel=1e-15)
+    assert math.isnan(Sling("s", (0.6, 0.5, 0.4), 0.5, 1.0, 0.0).drop)
+    scenario = load_scenario("mobile-crane-slings", ["load.sling_length=1e200", "duration=0.01"])
+    with np.errstate(all="ignore"), pytest.raises(CranePinError) as info:
+        simulate(scenario)
+    assert "\n" not in str(info.value) and "not finite" in str(info.value)
+
+
+def test_the_cli_reports_an_overflowing_input_in_one_line_without_numpy_warnings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The same 1e200 m sling from the command line: exit 2, one error line, and none of numpy's RuntimeWarnings
+    (the CLI checks every result for finiteness itself), with numpy's error state restored afterwards."""
+    before = np.geterr()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = main(["simulate", "mobile-crane-slings", "--set", "load.sling_length=1e200", "--set", "duration=0.01",
+                     "-o", str(tmp_path / "huge.h5"), "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("crane-pin: error:") and "not finite" in err
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert np.geterr() == before

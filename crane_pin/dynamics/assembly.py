@@ -310,7 +310,7 @@ class Assembly:
             hook = joints[load.hook_joint]
             self.q_ref[hook.idx_q : hook.idx_q + 3] = end_body
             sling = load.slings[0]  # the drop from the corners (hang - corner_z cancels for a tall box)
-            cos_alpha = float(np.sqrt(sling.length**2 - sling.corner[0] ** 2 - sling.corner[1] ** 2)) / sling.length
+            cos_alpha = sling.drop / sling.length
             sling_stretch = spec.mass * g / (4.0 * cos_alpha) / sling.stiffness
             end_body = end_body + (load.hang + sling_stretch / cos_alpha) * down
         body = joints[load.load_joint]
