@@ -128,6 +128,7 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
     count = n * len(states)
     out = {f"part: {label}": value / count * 1e6 for label, value in spent.items()}
     out["part: everything else (kinematics, crba, numpy glue)"] = (total - sum(spent.values())) / count * 1e6
+    out.update(_pinocchio_share(system, states))
     model = system.model  # type: ignore[attr-defined]
     data = model.createData()
     q, v = pin.neutral(model), np.zeros(model.nv)
@@ -141,6 +142,44 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
         pin.rnea(model, data, q, v, v)
     out["pinocchio crba + rnea_us"] = (time.process_time() - start) / 1000 * 1e6
     return out
+
+
+def _pinocchio_share(system: object, states: list[tuple[float, np.ndarray]]) -> dict[str, float]:
+    """The pinocchio calls of one evaluation: how many, and their time (each pinocchio function timed where the
+    core calls it); the rest of an evaluation is Python and numpy between those calls."""
+    import pinocchio as pin
+
+    calls = [0]
+    spent = [0]
+    originals = {}
+    for name in dir(pin):
+        function = getattr(pin, name)
+        if name.startswith("_") or name[0].isupper() or type(function).__name__ != "function":
+            continue
+        if type(function).__module__ != "Boost.Python":
+            continue
+        originals[name] = function
+
+        def timed(*args: object, _function: object = function, **kwargs: object) -> object:
+            calls[0] += 1
+            start = time.perf_counter_ns()
+            try:
+                return _function(*args, **kwargs)  # type: ignore[operator]
+            finally:
+                spent[0] += time.perf_counter_ns() - start
+
+        setattr(pin, name, timed)
+    n = 100
+    try:
+        for _ in range(n):
+            for t, x in states:
+                system.evaluate(t, x)  # type: ignore[attr-defined]
+    finally:
+        for name, function in originals.items():
+            setattr(pin, name, function)
+    count = n * len(states)
+    return {"pinocchio calls per evaluation": calls[0] / count,
+            "pinocchio time per evaluation_us": spent[0] / count / 1e3}
 
 
 # ------------------------------------------------------------------------------------------------ parent side
@@ -179,6 +218,17 @@ def _cycle(name: str, tree: Path | None, out: Path) -> tuple[float, str]:
         env["PYTHONPATH"] = str(tree)
     done = simulate_process(name, out, env=env)
     return done.wall, done.message
+
+
+def _startup() -> float:
+    """Wall time [s] of a process that only imports what `crane-pin simulate` imports (min of 3)."""
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "import crane_pin.cli, crane_pin.simulate, h5py"], check=True,
+                       cwd=ROOT)
+        best = min(best, time.perf_counter() - start)
+    return best
 
 
 def main() -> None:
@@ -231,7 +281,11 @@ def main() -> None:
                 for key, value in after[name].items():
                     if key.startswith("part: ") or key.startswith("pinocchio"):
                         print(f"    {key.removeprefix('part: '):60s} {value:8.1f}")
+                share = after[name]["pinocchio time per evaluation_us"] / after[name]["evaluation_us"]
+                print(f"    -> pinocchio's calls are {100 * share:.0f} % of one evaluation; the rest is Python and "
+                      "numpy")
             if not args.no_cycles:
+                print(f"\nStart-up floor of a process (interpreter and imports, this checkout): {_startup():.2f} s")
                 print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up)\n")
                 print("| scenario | before wall [s] | before RTF | after wall [s] | after RTF | speed-up | before | "
                       "after |")

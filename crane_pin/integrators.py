@@ -18,13 +18,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-from scipy import integrate as sp_integrate
 
 from .errors import ScenarioError, SolverError
-from .radau import BatchRhs, StageBatchedRadau
+
+if TYPE_CHECKING:  # scipy.integrate costs 0.3 s to import: only a run that steps with it imports it
+    from .radau import BatchRhs
 
 __all__ = ["Stepper", "RK4Stepper", "ScipyStepper", "EventStepper", "make_stepper", "METHODS", "phi_functions"]
 
@@ -252,6 +253,10 @@ class ScipyStepper:
                 return jac(t, x)
 
             options["jac"] = counted_jac
+        from scipy import integrate as sp_integrate
+
+        from .radau import StageBatchedRadau
+
         if method == "radau" and fun_batch is not None:
 
             def counted_batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -328,7 +333,7 @@ class ScipyStepper:
         }
         if hasattr(self.solver, "nlu"):
             stats["lu_decompositions"] = int(self.solver.nlu)
-        if isinstance(self.solver, StageBatchedRadau):  # the evaluations of its stages, 3 states a call
+        if hasattr(self.solver, "batched_calls"):  # StageBatchedRadau: the evaluations of its stages, 3 states a call
             stats["stage_batches"] = self.solver.batched_calls
         return stats
 
