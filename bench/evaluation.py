@@ -3,8 +3,9 @@
 For the forest crane with friction off and with friction set 1, and for the loader crane (2 loops, 10 friction
 joints): the CPU time of one `System.evaluate` (the scalar call scipy makes) at states of a real run, the cost of the
 stiff solvers' Jacobian (batched forward differences, against pinocchio's analytical rigid-body derivatives for
-scale), a breakdown of where the time goes, and the whole-cycle wall time and real-time factor of
-`crane-pin simulate` for the shipped cranes.
+scale), a breakdown of where the time goes (with pinocchio's share: its calls per evaluation and their time, the
+rest being Python and numpy), the start-up floor of a process (the interpreter and the imports of a run), and the
+whole-cycle wall time and real-time factor of `crane-pin simulate` for the shipped cranes.
 
 "Before" is a git revision (default: the last commit before the dynamics core was split, 5ac59a5), checked out in a
 temporary worktree and imported from there in a child process; "after" is this checkout. Both measure the same
