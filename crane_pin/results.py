@@ -824,14 +824,13 @@ class Results:
 
         Raises:
             ResultsError: A name is not in the results, or the file cannot be written.
+            BrokenPipeError: Standard output's reader went away (``| head``); the command line ends quietly with
+                exit 141 then, as shell tools do.
         """
         datasets, columns = self.csv_columns(names)
         if check_output(path, stdout=True) is None:
-            try:
-                self._write_csv(sys.stdout, datasets, columns)
-                sys.stdout.flush()
-            except BrokenPipeError:  # the reader stopped early (| head): not an error; silence the final flush
-                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            self._write_csv(sys.stdout, datasets, columns)
+            sys.stdout.flush()
             return None
         with atomic_output(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as stream:
             self._write_csv(stream, datasets, columns)

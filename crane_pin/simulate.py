@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
+import inspect
 import math
 import shutil
 import signal
 import sys
 import threading
 import time
+import types
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -660,3 +662,20 @@ class _Progress:
         """End the bar (a log gets no closing line)."""
         if self.bar is not None:
             self.bar.close()
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable as its function :func:`simulate`.
+
+    The package exports the function ``crane_pin.simulate``, and this module has the same name. The first import of
+    the module binds the package attribute to the module (Python's import system does that for every submodule),
+    so ``crane_pin.simulate(...)`` would stop working after the first run. Calling the module runs the function, so
+    both meanings of the name do the same thing.
+    """
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Results:
+        return simulate(*args, **kwargs)
+
+
+__signature__ = inspect.signature(simulate)  # what inspect and help() show for crane_pin.simulate
+sys.modules[__name__].__class__ = _CallableModule

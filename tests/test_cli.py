@@ -377,17 +377,43 @@ def test_no_carriage_returns_in_a_log(pendulum_scenario: Scenario, monkeypatch: 
     assert err.splitlines()[-1] == "interrupt [rk4]: 0.500/0.500 s simulated, 500 steps"
 
 
-def test_a_closed_stdout_ends_quietly_with_sigpipe_status(tmp_path: Path) -> None:
-    """`crane-pin simulate ... | head` whose reader has gone: exit 128 + SIGPIPE = 141, nothing on stderr."""
+@pytest.mark.parametrize("verb", ["simulate", "export"])
+def test_a_closed_stdout_ends_quietly_with_sigpipe_status(verb: str, forest_file: Path, tmp_path: Path) -> None:
+    """`crane-pin simulate ... | head` or `crane-pin export RUN.h5 --csv - | head` whose reader has gone: exit 128 +
+    SIGPIPE = 141, nothing on stderr (the CSV export used to swallow the broken pipe and exit 0)."""
     import signal
     import subprocess
     import sys
 
-    command = [sys.executable, "-m", "crane_pin.cli", "simulate", "forest-crane", "--set", "duration=0.01",
-               "-o", str(tmp_path / "r.h5"), "--no-progress"]
+    arguments = {
+        "simulate": ["forest-crane", "--set", "duration=0.01", "-o", str(tmp_path / "r.h5"), "--no-progress"],
+        "export": [str(forest_file), "--csv", "-"],
+    }[verb]
+    command = [sys.executable, "-m", "crane_pin.cli", verb, *arguments]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert process.stdout is not None and process.stderr is not None
     process.stdout.close()  # the reader goes away before the summary is printed
     stderr = process.stderr.read().decode()
     assert process.wait(timeout=120) == 128 + signal.SIGPIPE == 141
     assert stderr == ""
+
+
+def test_crane_pin_simulate_can_be_called_twice_in_a_fresh_interpreter() -> None:
+    """The README's `crane_pin.simulate(...)` twice in one script: the first call imports the module
+    crane_pin.simulate, which rebinds the package attribute to the module (it used to raise "'module' object is not
+    callable" on the second call). Both calls, and `from crane_pin import simulate`, give the same run bit for bit
+    (a run is a function of its scenario)."""
+    import subprocess
+    import sys
+
+    script = (
+        "import crane_pin, numpy as np\n"
+        "a = crane_pin.simulate('forest-crane-nofriction', overrides=['duration=0.01'])\n"
+        "b = crane_pin.simulate('forest-crane-nofriction', overrides=['duration=0.01'])\n"
+        "from crane_pin import simulate\n"
+        "c = simulate('forest-crane-nofriction', overrides=['duration=0.01'])\n"
+        "print(len(a.time), int(np.array_equal(a['q'], b['q']) and np.array_equal(a['q'], c['q'])))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["11", "1"]  # 0.01 s at 1 kHz, and the three runs identical
