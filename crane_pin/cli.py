@@ -109,7 +109,8 @@ def _parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="write the seed's figures of a results file as PNG")
     p.add_argument("results", type=Path)
-    p.add_argument("--compare", type=Path, action="append", default=[], help="another results file on the same axes")
+    p.add_argument("--compare", type=Path, action="extend", nargs="+", default=[], metavar="OTHER",
+                   help="other results files on the same axes (one flag with several files, or the flag repeated)")
     p.add_argument("-o", "--output", type=Path, default=Path("plots"), help="output folder (default: plots)")
 
     p = sub.add_parser("info", help="what a model or scenario contains")

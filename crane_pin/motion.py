@@ -114,12 +114,12 @@ def _checked(source: str, times: np.ndarray, joints: list[str], positions: np.nd
         label = "time" if column == 0 else joints[column - 1]
         raise ScenarioError(f"{source}: {rows[row]}, column {label!r}: {float(values[row, column])!r} is not finite")
     if len(times) and times[0] < 0.0:
-        raise ScenarioError(f"{source}: {rows[0]}, column 'time': {times[0]!r}: must be >= 0 [s]")
+        raise ScenarioError(f"{source}: {rows[0]}, column 'time': {float(times[0])!r}: must be >= 0 [s]")
     steps = np.flatnonzero(np.diff(times) <= 0.0)
     if steps.size:
         i = int(steps[0]) + 1
-        raise ScenarioError(f"{source}: {rows[i]}, column 'time': {times[i]!r} does not increase "
-                            f"(previous {times[i - 1]!r})")
+        raise ScenarioError(f"{source}: {rows[i]}, column 'time': {float(times[i])!r} does not increase "
+                            f"(previous {float(times[i - 1])!r})")
     return Motion(source, times, tuple(joints), positions)
 
 

@@ -31,6 +31,7 @@ attribute ``model`` (prismatic: [N], revolute: [N m]). Figures are drawn on matp
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -78,8 +79,13 @@ def _payload_body(results: Results) -> str:
 
 
 TRUNK = "bodies/trunk"
-_LINESTYLES = ("-", "--", ":", "-.")
+# a run's line style where colours name the series: 8 that can be told apart (a sweep's cases), then they repeat
+_Style = str | tuple[int, tuple[int, ...]]  # a matplotlib line style: a name or (offset, dash pattern)
+_LINESTYLES: tuple[_Style, ...] = (
+    "-", "--", ":", "-.", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (8, 3, 2, 3)),
+)
 _LEGEND_INSIDE = 5  # [-] more legend entries than this go outside the axes, on the right
+_LEGEND_ROWS = 12  # [-] entries per legend column beside the axes (what a row of axes holds at the small font)
 LOAD_KINETIC = "energy/load_kinetic"
 
 
@@ -153,18 +159,28 @@ def _draw(
     """Draw one time series of every run that has it.
 
     A single series per axes takes the run's colour; several series (``series`` given) take the series' colour and
-    the run's line style.
+    the run's line style. The legend then names each series once (the main run's line) and each run once
+    (:func:`_run_styles`): series + runs entries instead of series x runs.
     """
     for run in runs:
         if name not in run.results:
             continue
+        style: _Style
         if series is None:
             color, style = f"C{run.index}", "-"
             text = label(run) if label else (run.label if len(runs) > 1 else None)
         else:
             color, style = f"C{series_index % 10}", _LINESTYLES[run.index % len(_LINESTYLES)]
-            text = series if len(runs) == 1 else f"{series} ({run.label})"
+            text = series if run.index == 0 else f"_{series} ({run.label})"
         ax.plot(run.results.time, values(run.results[name]), color=color, linestyle=style, linewidth=0.9, label=text)
+
+
+def _run_styles(ax: Axes, runs: Sequence[_Run]) -> None:
+    """Legend entries for the runs' line styles of a several-series axes (empty lines: no data, no limits)."""
+    if len(runs) > 1:
+        for run in runs:
+            ax.plot([], [], color="0.3", linestyle=_LINESTYLES[run.index % len(_LINESTYLES)], linewidth=0.9,
+                    label=run.label)
 
 
 def _readable_limits(ax: Axes) -> None:
@@ -191,8 +207,9 @@ def _finish(fig: Figure, axes: Iterable[Axes], title: str) -> Figure:
         ax.grid(True, linewidth=0.3)
         _readable_limits(ax)
         entries = sum(not str(line.get_label()).startswith("_") for line in ax.get_lines())
-        if entries > _LEGEND_INSIDE:
-            ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5))
+        if entries > _LEGEND_INSIDE:  # beside the axes, in columns of at most _LEGEND_ROWS entries
+            ax.legend(fontsize="small", loc="center left", bbox_to_anchor=(1.0, 0.5),
+                      ncols=math.ceil(entries / _LEGEND_ROWS))
         elif entries:
             ax.legend(fontsize="small", loc="best")
     fig.suptitle(title, fontsize="medium")
@@ -348,6 +365,7 @@ def _overlay_figure(
     fig, axes = _new_figure(1 + len(below))
     for i, (element, name) in enumerate(names):
         _draw(axes[0, 0], runs, name, values, series=element, series_index=i)
+    _run_styles(axes[0, 0], runs)
     for ax, name in zip(axes[1:, 0], below, strict=True):
         _draw(ax, runs, name, _identity)
     axes[0, 0].set_ylabel(ylabel)
@@ -566,6 +584,7 @@ def _loads_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figur
         name = f"ropes/{rope}/sway"
         for i, plane in enumerate(("x-z plane", "y-z plane")):
             _draw(ax, runs, name, _sway_degrees(i), series=plane, series_index=i)
+        _run_styles(ax, runs)
         ax.set_ylabel(f"{rope} sway [deg]")
         ax.set_title(f"{rope}: angle to the vertical, {_peaks(runs, name, peak_sway, 'deg')}", fontsize="small")
     if kinetic:

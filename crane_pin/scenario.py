@@ -273,6 +273,22 @@ class Scenario:
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
 
+    def source_of(self, *key: str) -> str:
+        """Who gave a key, for error messages.
+
+        ``--set initial.q.j4=3 (scenario forest-crane.toml)`` if an override of the key, of a table that holds it or
+        of a key inside it did (the last such override), else the scenario file.
+
+        Args:
+            *key: The key's dotted path, e.g. ``("initial", "q", "j4")`` or ``("drives", "j9")``.
+        """
+        for override in reversed(self.overrides):
+            parts = tuple(part.strip() for part in override.partition("=")[0].split("."))
+            depth = min(len(parts), len(key))
+            if parts[:depth] == key[:depth]:
+                return f"--set {override} (scenario {self.path.name if self.path else self.name})"
+        return str(self.path or self.name)
+
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``).
 
@@ -807,10 +823,18 @@ def _expand(data: dict[str, Any], label: str, base_dir: Path, chain: tuple[Path,
     return _deep_merge(base, data)
 
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"  # the first 8 bytes of an HDF5 file
+
+
 def _read(path: Path, label: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError:
+        with open(path, "rb") as stream:
+            hdf5 = stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE
+        what = "an HDF5 file (a results file goes to crane-pin view, plot or export)" if hdf5 else "not UTF-8 text"
+        raise ScenarioError(f"{label}: not a TOML scenario: {what}") from None
+    except OSError as exc:
         raise ScenarioError(f"{label}: cannot read: {exc}") from None
 
 

@@ -139,7 +139,7 @@ def payload_body(scenario: Scenario, crane: CraneModel) -> str | None:
 
 def _check_output_names(scenario: Scenario, crane: CraneModel) -> None:
     """``[outputs] comfort_point`` names a written <crane:point>, ``payload_body`` a link (or a load body)."""
-    source = scenario.path or scenario.name
+    source = scenario.source_of("outputs", "comfort_point")
     points = [p.name for p in crane.tags.points]
     name = scenario.comfort_point
     if name is not None:

@@ -67,10 +67,6 @@ def inertia_problem(inertia: Sequence[float]) -> str | None:
     return None
 
 
-def _source(scenario: Scenario) -> str:
-    return str(scenario.path or scenario.name)
-
-
 def joint_limits(crane: CraneModel, joint: str) -> tuple[float, float] | None:
     """The (lower, upper) position limits of a URDF joint, or None (no <limit>, continuous, or not a URDF joint).
 
@@ -100,8 +96,8 @@ def check_initial_limits(scenario: Scenario, crane: CraneModel) -> None:
             limits = joint_limits(crane, joint)
             if limits is not None and not limits[0] - LIMIT_TOLERANCE <= value <= limits[1] + LIMIT_TOLERANCE:
                 raise ScenarioError(
-                    f"{_source(scenario)}: [initial] {key}.{joint}={value!r}: outside the limits "
-                    f"[{limits[0]:g}, {limits[1]:g}] of joint {joint!r} ({crane.source})"
+                    f"{scenario.source_of('initial', key, joint)}: [initial] {key}.{joint}={value!r}: outside the "
+                    f"limits [{limits[0]:g}, {limits[1]:g}] of joint {joint!r} ({crane.source})"
                 )
 
 
@@ -147,7 +143,8 @@ def check_drive_limits(
         if bad.size:
             i = int(bad[0])
             raise ScenarioError(
-                f"{_source(scenario)}: [drives.{joint}] profile: reaches q={value[i]:.6g} at t={times[i]:.6g} s, "
+                f"{scenario.source_of('drives', joint)}: [drives.{joint}] profile: reaches q={value[i]:.6g} at "
+                f"t={times[i]:.6g} s, "
                 f"outside the limits [{low:g}, {high:g}] of joint {joint!r} (start value {starts[joint]:.6g}; "
                 f"{crane.source})"
             )

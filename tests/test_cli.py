@@ -365,6 +365,22 @@ def test_a_bad_set_value_is_blamed_on_the_option(driven_pendulum: Scenario, tmp_
     assert not err.startswith(f"crane-pin: error: {driven_pendulum.path}")
 
 
+@pytest.mark.parametrize(("override", "problem"), [
+    ("initial.q.j4=3", "[initial] q.j4=3.0: outside the limits [0, 2] of joint 'j4'"),
+    ("drives.j9.kind=prescribed", "[drives.j9]: unknown joint 'j9'"),
+    ("outputs.comfort_point=nosuch", "[outputs] comfort_point='nosuch': no such <crane:point>"),
+    ('drives.j4.profile=[{type="linear",t0=0,rate=5}]',
+     "[drives.j4] profile: reaches q=2.01 at t=0.102 s, outside the limits [0, 2]"),  # 1.5 m + 5 m/s t
+])
+def test_a_set_value_the_model_refuses_is_blamed_on_the_option(override: str, problem: str, tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """Checks against the URDF (joint limits [0, 2] m of the telescope j4, its joints, its points) name the --set
+    that gave the value, not the shipped scenario file."""
+    code, _, err = _run(["simulate", "forest-crane", "--set", override, "-o", str(tmp_path / "x.h5")], capsys)
+    _assert_one_line_error(code, err, f"--set {override} (scenario forest-crane.toml): {problem}")
+    assert not (tmp_path / "x.h5").exists()
+
+
 def test_no_carriage_returns_in_a_log(pendulum_scenario: Scenario, monkeypatch: pytest.MonkeyPatch,
                                       capsys: pytest.CaptureFixture[str]) -> None:
     """stderr is not a terminal: no tqdm bar and no ``\\r``; a plain line every EVERY seconds of wall time (0 here:

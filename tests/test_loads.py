@@ -470,7 +470,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, capsys: pytest.Capture
     _one_line(capsys, [*base, motion("nan.csv", "time,luff\n0,0\n0.1,nan\n0.2,0\n0.3,0\n0.4,0\n0.5,0\n")],
               "nan.csv", "line 3", "'luff'", "not finite")
     _one_line(capsys, [*base, motion("back.csv", "time,luff\n0,0\n0.2,0\n0.1,0\n0.3,0\n0.4,0\n0.5,0\n")],
-              "back.csv", "line 4", "does not increase")
+              "back.csv", "line 4", "column 'time': 0.1 does not increase (previous 0.2)")
     _one_line(capsys, [*base, motion("few.csv", "time,luff\n0,0\n0.1,0\n0.2,0\n")], "few.csv", "3 samples",
               "degree 5 needs at least 6")
     _one_line(capsys, [*base, motion("text.csv", "time,luff\n0,zero\n")], "text.csv", "line 2", "'zero'")

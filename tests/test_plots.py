@@ -161,8 +161,15 @@ def test_comparison_draws_every_run_with_its_label() -> None:
     lines = drawn["drive_loads.png"].axes[0].get_lines()
     assert [line.get_label() for line in lines] == ["set1", "set2"]
     assert np.array_equal(lines[1].get_ydata(), 2.0 * np.asarray(lines[0].get_ydata()))
-    supports = [line.get_label() for line in drawn["supports.png"].axes[0].get_lines()]
-    assert supports == ["s1 (set1)", "s1 (set2)", "s2 (set1)", "s2 (set2)"]
+    support_axes = drawn["supports.png"].axes[0]
+    supports = [line.get_label() for line in support_axes.get_lines()]
+    assert supports == ["s1", "_s1 (set2)", "s2", "_s2 (set2)", "set1", "set2"]  # colour: support; style: run
+    legend_s = support_axes.get_legend()
+    assert legend_s is not None and [text.get_text() for text in legend_s.get_texts()] == ["s1", "s2", "set1", "set2"]
+    s2_set1, s2_set2 = support_axes.get_lines()[2:4]
+    assert np.array_equal(s2_set2.get_ydata(), 2.0 * np.asarray(s2_set1.get_ydata()))
+    assert (s2_set1.get_color(), s2_set1.get_linestyle()) == ("C1", "-")
+    assert (s2_set2.get_color(), s2_set2.get_linestyle()) == ("C1", "--")
     with pytest.raises(ResultsError) as error:
         figures(first, compare=[second], labels=["only one"])
     assert str(error.value) == "<results>: plot labels=['only one']: need 2 (the results and each compare)"

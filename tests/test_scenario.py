@@ -348,6 +348,22 @@ def test_malformed_toml_names_file_and_line(workdir: Path) -> None:
     assert "line 3" in text
 
 
+def test_a_results_file_or_binary_given_as_the_scenario_says_what_it_is(workdir: Path) -> None:
+    """An HDF5 file (its 8-byte signature, \\x89HDF\\r\\n\\x1a\\n) or other bytes that are not UTF-8, instead of
+    "cannot read: 'utf-8' codec can't decode byte 0x89 in position 0"."""
+    import h5py
+
+    results = workdir / "run.h5"
+    with h5py.File(results, "w") as h5:
+        h5["time"] = np.zeros(1)
+    assert results.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n"
+    assert error(results) == (f"{results}: not a TOML scenario: an HDF5 file (a results file goes to crane-pin view, "
+                              "plot or export)")
+    binary = workdir / "run.bin"
+    binary.write_bytes(b"\xff\xfe\x00model")
+    assert error(binary) == f"{binary}: not a TOML scenario: not UTF-8 text"
+
+
 def test_missing_scenario_and_unknown_name() -> None:
     assert error("no/such/case.toml") == "no/such/case.toml: scenario file not found"
     text = error("forest-cran")

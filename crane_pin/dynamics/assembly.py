@@ -103,13 +103,13 @@ class Assembly:
         data = model.createData()
         views = DataViews(model, data)
         for name in scenario.initial.v:
-            self.joint_1dof(name, f"[initial.v] {name}")
+            self.joint_1dof(name, f"[initial.v] {name}", ("initial", "v", name))
 
         # Reference configuration: neutral, with the scenario's start values of 1-DOF joints; loops closed.
         self.q_ref = pin.neutral(model)
         for table, values in (("q", scenario.initial.q), ("guess", scenario.initial.guess)):
             for name, value in values.items():
-                ref = self.joint_1dof(name, f"[initial.{table}] {name}")
+                ref = self.joint_1dof(name, f"[initial.{table}] {name}", ("initial", table, name))
                 self.q_ref[ref.idx_q] = float(value)
         if len(self.loops):
             self._assemble(data, views)
@@ -192,18 +192,24 @@ class Assembly:
         self.upper = np.array(upper, dtype=float)
 
     # ------------------------------------------------------------------------------------------------ names
-    def joint_1dof(self, name: str, element: str) -> Any:
+    def joint_1dof(self, name: str, element: str, key: tuple[str, ...]) -> Any:
         """The JointRef of a revolute or prismatic joint named by the scenario.
+
+        Args:
+            name: The joint's name.
+            element: Where the scenario names it, for messages (``[drives.j4]``).
+            key: That key's path (``("drives", "j4")``): a ``--set`` that gave it is named instead of the file.
 
         Raises:
             ScenarioError: For an unknown joint or one of another type.
         """
         ref = self.crane.joints.get(name)
+        where = f"{self.scenario.source_of(*key)}: {element}"
         if ref is None:
             known = ", ".join(n for n, r in self.crane.joints.items() if r.kind in ("revolute", "prismatic"))
-            raise ScenarioError(f"{self.source}: {element}: unknown joint {name!r} (joints: {known})")
+            raise ScenarioError(f"{where}: unknown joint {name!r} (joints: {known})")
         if ref.kind not in ("revolute", "prismatic"):
-            raise ScenarioError(f"{self.source}: {element}: joint {name!r} is not a revolute or prismatic joint")
+            raise ScenarioError(f"{where}: joint {name!r} is not a revolute or prismatic joint")
         return ref
 
     def _check_configuration_space(self) -> None:
@@ -320,7 +326,7 @@ class Assembly:
     def _build_drives(self) -> Drives:
         drives = []
         for name, spec in self.scenario.drives.items():
-            ref = self.joint_1dof(name, f"[drives.{name}]")
+            ref = self.joint_1dof(name, f"[drives.{name}]", ("drives", name))
             start = 0.0 if spec.kind == "force" else float(self.q_ref[ref.idx_q])
             drives.append(
                 Drive(name, spec.kind, ref.idx_q, ref.idx_v, spec.profile(start), float(spec.stiffness or 0.0),
