@@ -433,3 +433,33 @@ def test_crane_pin_simulate_can_be_called_twice_in_a_fresh_interpreter() -> None
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["11", "1"]  # 0.01 s at 1 kHz, and the three runs identical
+
+
+def test_plot_compare_takes_several_files_after_one_flag(forest_file: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    """`crane-pin plot A.h5 --compare B.h5 C.h5` (as the README writes it) and the repeated flag draw the same three
+    runs: each drive-load axes holds one line per run with the run's samples, labelled by the file stems."""
+    import shutil
+
+    import matplotlib.image
+
+    others = [tmp_path / "b.h5", tmp_path / "c.h5"]
+    for other in others:
+        shutil.copy(forest_file, other)
+    one_flag, repeated = tmp_path / "one", tmp_path / "repeated"
+    assert main(["plot", str(forest_file), "--compare", *map(str, others), "-o", str(one_flag)]) == 0
+    assert main(["plot", str(forest_file), "--compare", str(others[0]), "--compare", str(others[1]),
+                 "-o", str(repeated)]) == 0
+    capsys.readouterr()
+    for name in ("drive_loads.png", "supports.png"):
+        assert np.array_equal(matplotlib.image.imread(one_flag / name), matplotlib.image.imread(repeated / name))
+    from crane_pin.plots import figures
+
+    runs = [Results.read(path) for path in (forest_file, *others)]
+    drawn = figures(runs[0], compare=runs[1:], labels=["forest", "b", "c"])
+    axes = drawn["drive_loads.png"].axes[1]  # j2, the lift cylinder's joint: it holds the boom (tens of kN m)
+    assert axes.get_ylabel() == "j2 load [N m]"
+    lines = axes.get_lines()
+    assert [line.get_label() for line in lines] == ["forest", "b", "c"]
+    assert all(np.array_equal(line.get_ydata(), runs[0]["drives/j2/load"]) for line in lines)
+    assert np.min(np.abs(runs[0]["drives/j2/load"])) > 1e3
