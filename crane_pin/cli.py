@@ -12,7 +12,7 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import NoReturn
 
 from .errors import CranePinError
 
@@ -113,8 +113,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="other results files on the same axes (one flag with several files, or the flag repeated)")
     p.add_argument("-o", "--output", type=Path, default=Path("plots"), help="output folder (default: plots)")
 
-    p = sub.add_parser("info", help="what a model or scenario contains")
-    p.add_argument("target", help="URDF file, shipped model name, scenario file or shipped scenario name")
+    p = sub.add_parser("info", help="what a model, a scenario or a results file contains")
+    p.add_argument("target", help="URDF file, shipped model name, scenario file, shipped scenario name, or a results "
+                                  "file (HDF5: the run, its statistics and events, every dataset with its unit)")
 
     p = sub.add_parser("export", help="export a results file to CSV")
     p.add_argument("results", type=Path)
@@ -165,32 +166,11 @@ def _simulate(args: argparse.Namespace) -> int:
         f"(real-time factor {stats['real_time_factor']:.2f}, {stats['steps']} steps, "
         f"{stats['evaluations']} evaluations, method {results.attrs['method']}) -> {path}"
     )
-    for line in contact_summary(results.attrs.get("support_events", [])):
+    from .info import contact_summary, stability_summary
+
+    for line in [*contact_summary(results.attrs.get("support_events", [])), *stability_summary(results)]:
         print(line)
-    if "stability/margin" in results:
-        margin = results["stability/margin"]
-        worst = int(margin.argmin())
-        print(f"stability: smallest margin {float(margin[worst]):.3g} at t = {float(results.time[worst]):.3f} s "
-              f"(restoring / overturning moment about the critical tipping line; < 1 tips)")
     return 0
-
-
-def contact_summary(events: list[dict[str, Any]]) -> list[str]:
-    """One line per support that lifted off, the run's first lift-off flagged as a warning.
-
-    For example "o3 lifted off at t = 7.628 s, landed at t = 8.932 s".
-    """
-    by_support: dict[str, list[str]] = {}
-    for event in events:
-        words = "lifted off" if event["event"] == "lift-off" else "landed"
-        by_support.setdefault(str(event["support"]), []).append(f"{words} at t = {float(event['time']):.3f} s")
-    lines = [f"{name} {', '.join(parts)}" for name, parts in by_support.items()]
-    lift = [e for e in events if e["event"] == "lift-off"]
-    if lift:
-        first = min(lift, key=lambda e: float(e["time"]))
-        lines.insert(0, f"warning: support {first['support']} lifted off first at t = {float(first['time']):.3f} s "
-                        f"({len(lift)} lift-offs in all)")
-    return lines
 
 
 def _loads(args: argparse.Namespace) -> int:

@@ -1,15 +1,24 @@
-"""``crane-pin info``: what a model or a scenario contains (bodies, joints, DOFs, elements, drives)."""
+"""``crane-pin info``: what a model, a scenario or a results file contains.
+
+A model: bodies, joints, DOFs, crane elements. A scenario: its drives, load, solver and its model. A results file
+(``simulate`` or ``loads``): the run (scenario, model, complete or where it stopped), the solver statistics, the
+contact events, the ISO 2631-1 values, and every dataset with its shape and unit.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .model import CraneModel, load_model, shipped_model_path
+from .results import HDF5_SIGNATURE, Results
 from .scenario import Scenario, load_scenario
 
-__all__ = ["describe", "describe_model", "describe_scenario", "load_dofs"]
+__all__ = ["contact_summary", "describe", "describe_model", "describe_results", "describe_scenario", "load_dofs",
+           "stability_summary"]
 
 
 def _vec(values: object) -> str:
@@ -163,8 +172,97 @@ def _segment_text(segment: object) -> str:
     return f"({', '.join(fields)})" if fields else ""
 
 
+def contact_summary(events: Sequence[Mapping[str, Any]]) -> list[str]:
+    """One line per support that lifted off, the run's first lift-off flagged as a warning.
+
+    For example "o3 lifted off at t = 7.628 s, landed at t = 8.932 s".
+
+    Args:
+        events: The run's attribute ``support_events`` (time [s], support, event).
+    """
+    by_support: dict[str, list[str]] = {}
+    for event in events:
+        words = "lifted off" if event["event"] == "lift-off" else "landed"
+        by_support.setdefault(str(event["support"]), []).append(f"{words} at t = {float(event['time']):.3f} s")
+    lines = [f"{name} {', '.join(parts)}" for name, parts in by_support.items()]
+    lift = [e for e in events if e["event"] == "lift-off"]
+    if lift:
+        first = min(lift, key=lambda e: float(e["time"]))
+        lines.insert(0, f"warning: support {first['support']} lifted off first at t = {float(first['time']):.3f} s "
+                        f"({len(lift)} lift-offs in all)")
+    return lines
+
+
+def stability_summary(results: Results) -> list[str]:
+    """The smallest static stability margin of a run and when (none without ``stability/margin``)."""
+    if "stability/margin" not in results:
+        return []
+    margin = results["stability/margin"]
+    worst = int(margin.argmin())
+    return [f"stability: smallest margin {float(margin[worst]):.3g} at t = {float(results.time[worst]):.3f} s "
+            "(restoring / overturning moment about the critical tipping line; < 1 tips)"]
+
+
+def describe_results(results: Results) -> str:
+    """A text summary of a results file.
+
+    Args:
+        results: The results (file-backed is enough: no dataset is read but ``time``).
+
+    Returns:
+        Several lines: the run, the solver statistics, the events, the comfort values, the datasets.
+    """
+    attrs = results.attrs
+    time = results.time
+    lines = [
+        f"results {results.source}: scenario {attrs.get('scenario_name', '?')!r}, model "
+        f"{attrs.get('model_source', '?')}, crane-pin {attrs.get('crane_pin_version', '?')}",
+    ]
+    span = f"{len(time)} samples, t = {float(time[0]):.6g} .. {float(time[-1]):.6g} s" if len(time) else "no samples"
+    if "loads_mode" in attrs:
+        lines.append(f"  inverse dynamics (crane-pin loads, mode {attrs['loads_mode']}): {span}")
+    elif attrs.get("complete", True):
+        lines.append(f"  complete: {span}")
+    else:
+        lines.append(f"  incomplete: {span}; stopped: {attrs.get('stopped', 'unknown')}")
+    stats: Any = attrs.get("solver_stats")
+    if isinstance(stats, dict):
+        lines.append(
+            f"  solver {stats.get('method', attrs.get('method', '?'))}: {stats.get('steps', 0)} steps, "
+            f"{stats.get('evaluations', 0)} evaluations, {stats.get('jacobians', 0)} Jacobians, "
+            f"{stats.get('events', 0)} events; wall {float(stats.get('wall_time', float('nan'))):.3g} s, real-time "
+            f"factor {float(stats.get('real_time_factor', float('nan'))):.3g}"
+        )
+        if stats.get("friction_iterations"):
+            lines.append(
+                f"  friction loop: {stats['friction_iterations']} iterations (at most "
+                f"{stats.get('friction_max_iterations', 0)} in one evaluation), "
+                f"{stats.get('friction_unconverged', 0)} trial states without a fixed point"
+            )
+    events: Any = attrs.get("support_events")
+    lines.extend(f"  {line}" for line in [*contact_summary(events if isinstance(events, list) else []),
+                                          *stability_summary(results)])
+    comfort: Any = attrs.get("seat_comfort")
+    if isinstance(comfort, dict) and "a_v" in comfort:
+        lines.append(
+            f"  ISO 2631-1 at {attrs.get('comfort_point', 'seat')!r}: a_wx {comfort['a_wx']:.3g}, a_wy "
+            f"{comfort['a_wy']:.3g}, a_wz {comfort['a_wz']:.3g}, a_v {comfort['a_v']:.3g} m/s^2"
+        )
+    names = results.names()
+    lines.append(f"  datasets ({len(names)}):")
+    for name in names:
+        units = results.dataset_attrs(name).get("units")
+        if isinstance(units, (list, tuple)):
+            distinct = sorted({str(u) for u in units if u})
+            unit = f" [{', '.join(distinct)}]" if distinct else ""
+        else:
+            unit = f" [{units}]" if units else ""
+        lines.append(f"    {name} {results.shape(name)}{unit}")
+    return "\n".join(lines)
+
+
 def describe(target: str) -> str:
-    """Describe a URDF (path or shipped model name) or a scenario (path or shipped name).
+    """Describe a URDF (path or shipped model name), a scenario (path or shipped name) or a results file (HDF5).
 
     Args:
         target: What to describe.
@@ -175,4 +273,8 @@ def describe(target: str) -> str:
     path = Path(target)
     if path.suffix.lower() == ".urdf" or (path.suffix == "" and shipped_model_path(target).exists()):
         return describe_model(load_model(target))
+    if path.is_file():
+        with open(path, "rb") as stream:
+            if stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE:
+                return describe_results(Results.open(path))
     return describe_scenario(load_scenario(target))

@@ -45,6 +45,9 @@ import numpy as np
 
 from crane_pin.errors import ResultsError, where
 
+HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+"""The first 8 bytes of an HDF5 file (a results file, as opposed to a scenario or a URDF)."""
+
 __all__ = ["Results", "ResultsWriter", "atomic_output", "check_output", "deferred_signals", "partial_path"]
 
 FORMAT_KEY = "crane_pin_format"

@@ -823,16 +823,16 @@ def _expand(data: dict[str, Any], label: str, base_dir: Path, chain: tuple[Path,
     return _deep_merge(base, data)
 
 
-HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"  # the first 8 bytes of an HDF5 file
-
-
 def _read(path: Path, label: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
+        from crane_pin.results import HDF5_SIGNATURE  # (h5py only for this message)
+
         with open(path, "rb") as stream:
             hdf5 = stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE
-        what = "an HDF5 file (a results file goes to crane-pin view, plot or export)" if hdf5 else "not UTF-8 text"
+        what = "an HDF5 file (a results file goes to crane-pin info, view, plot or export)" if hdf5 else (
+            "not UTF-8 text")
         raise ScenarioError(f"{label}: not a TOML scenario: {what}") from None
     except OSError as exc:
         raise ScenarioError(f"{label}: cannot read: {exc}") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import pytest
 
@@ -100,3 +101,33 @@ def test_info_of_a_scenario_shows_its_model_capacities() -> None:
     """`crane-pin info mobile-crane` (a scenario) includes its model's capacities."""
     urdf = shipped_model_path("mobile_crane").read_text(encoding="utf-8")
     _assert_same(_printed(describe("mobile-crane")), _expected(urdf))
+
+
+def test_info_of_a_results_file_describes_the_run_and_its_datasets(tmp_path: Path) -> None:
+    """`crane-pin info RUN.h5`: the run's sample count and span (0.05 s at 1 kHz: 51 samples), its solver statistics as
+    stored, every dataset with the shape and unit the file holds; an interrupted run says where it stopped. A results
+    file used to be read as a TOML scenario ("'utf-8' codec can't decode byte 0x89")."""
+    import numpy as np
+
+    from crane_pin.results import Results
+    from crane_pin.simulate import simulate
+
+    path = tmp_path / "run.h5"
+    results = simulate("forest-crane", overrides=["duration=0.05"], output=path)
+    text = describe(str(path))
+    lines = text.splitlines()
+    stats = results.attrs["solver_stats"]
+    assert lines[0].startswith(f"results {path}: scenario 'forest-crane', model ")
+    assert lines[1] == "  complete: 51 samples, t = 0 .. 0.05 s"
+    assert lines[2].startswith(f"  solver bdf: {stats['steps']} steps, {stats['evaluations']} evaluations, ")
+    assert f"  datasets ({len(results.names())}):" in lines
+    listed = {line.split()[0]: line for line in lines if line.startswith("    ")}
+    assert sorted(listed) == results.names()
+    assert listed["q"] == f"    q (51, {results['q'].shape[1]}) [-, m, rad]"  # base quaternion, position, joints
+    assert listed["drives/j4/load"] == "    drives/j4/load (51,) [N]"
+    assert listed["time"] == "    time (51,) [s]"
+    stopped = Results({"time": np.linspace(0.0, 0.01, 11), "q": np.zeros((11, 2))},
+                      {"complete": False, "stopped": "interrupted at t=0.01 s", "scenario_name": "x"})
+    stopped.write(tmp_path / "stopped.h5")
+    assert describe(str(tmp_path / "stopped.h5")).splitlines()[1] == (
+        "  incomplete: 11 samples, t = 0 .. 0.01 s; stopped: interrupted at t=0.01 s")

@@ -357,8 +357,8 @@ def test_a_results_file_or_binary_given_as_the_scenario_says_what_it_is(workdir:
     with h5py.File(results, "w") as h5:
         h5["time"] = np.zeros(1)
     assert results.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n"
-    assert error(results) == (f"{results}: not a TOML scenario: an HDF5 file (a results file goes to crane-pin view, "
-                              "plot or export)")
+    assert error(results) == (f"{results}: not a TOML scenario: an HDF5 file (a results file goes to crane-pin "
+                              "info, view, plot or export)")
     binary = workdir / "run.bin"
     binary.write_bytes(b"\xff\xfe\x00model")
     assert error(binary) == f"{binary}: not a TOML scenario: not UTF-8 text"
