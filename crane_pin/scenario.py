@@ -677,7 +677,7 @@ def _load(top: _Section) -> LoadSpec | None:
     elif "inertia" in section.data:
         inertia = _given_inertia(section)
     elif model == "rigid":
-        section.missing("shape")  # (or inertia)
+        section.fail("model", "a rigid load needs shape = { box = [...] } or inertia = [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]")
     slings = section.integer("slings", 1, _SLINGS)
     if model == "rigid" and slings == 4 and box is None:
         section.fail("slings", "4 slings need shape = { box = [...] } (the slings hold the top corners of the box)")

@@ -26,7 +26,7 @@ from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
 from .system import System
-from .validation import check_drive_limits, check_initial_limits
+from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits
 
 __all__ = [
     "simulate",
@@ -154,7 +154,8 @@ def _check_output_names(scenario: Scenario, crane: CraneModel) -> None:
     bodies = [*crane.description.links, *(("load", "hook") if scenario.load is not None else ())]
     if body is not None and body not in bodies:
         raise ScenarioError(
-            f"{source}: [outputs] payload_body={body!r}: no such link in {crane.source} (links: {', '.join(bodies)})"
+            f"{scenario.source_of('outputs', 'payload_body')}: [outputs] payload_body={body!r}: no such link in "
+            f"{crane.source} (links: {', '.join(bodies)})"
         )
 
 
@@ -165,14 +166,40 @@ def initial_state(system: System) -> tuple[np.ndarray, dict[str, Any]]:
         (x0, attributes describing how it was found, for the results file).
     """
     if system.scenario.initial.mode == "explicit":
-        return system.initial_state(), {"initial_mode": "explicit"}
+        x0 = system.initial_state()
+        _check_start_limits(system, x0)
+        return x0, {"initial_mode": "explicit"}
     equilibrium = static_equilibrium(system)
+    _check_start_limits(system, equilibrium.x)
     return equilibrium.x, {
         "initial_mode": "equilibrium",
         "equilibrium_residual": equilibrium.residual,
         "equilibrium_relative_residual": equilibrium.relative_residual,
         "equilibrium_iterations": equilibrium.iterations,
     }
+
+
+def _check_start_limits(system: System, x0: np.ndarray) -> None:
+    """The joints that move by themselves start within their limits (the limit events need a sign change).
+
+    Raises:
+        ScenarioError: Naming the joint, where the start state puts it, and its limits.
+    """
+    asm = system.assembly
+    if not len(asm.limited_q):
+        return
+    q = system.configuration(0.0, x0)[asm.limited_q]
+    outside = np.flatnonzero((q < asm.lower - LIMIT_TOLERANCE) | (q > asm.upper + LIMIT_TOLERANCE))
+    if outside.size:
+        j = int(outside[0])
+        scenario, name = system.scenario, asm.limited_names[j]
+        mode = scenario.initial.mode
+        how = "the static equilibrium puts" if mode == "equilibrium" else "the loops' closure puts"
+        raise ScenarioError(
+            f"{scenario.source_of('initial')}: [initial] mode = {mode!r}: {how} joint {name!r} at {float(q[j]):.6g}, "
+            f"outside its limits [{asm.lower[j]:g}, {asm.upper[j]:g}] ({system.crane.source}); nothing holds it "
+            "inside: a joint without a drive settles where gravity and the elements put it (give it a drive)"
+        )
 
 
 def tolerances(system: System, atol: float) -> np.ndarray:
@@ -495,16 +522,16 @@ def simulate(
     system = build_system(scenario, crane)
     solver = scenario.solver
     chosen = method or solver.method
+    if system.layout.lagged and chosen in ("bdf", "lsoda"):
+        raise ScenarioError(
+            f"{scenario.source_of('solver', 'friction_loop')}: [solver] friction_loop='lagged' with method={chosen!r}: "
+            "these methods predict from their history and would ignore the once-per-step updates (use rk4, dopri, "
+            "dop853 or radau)"
+        )
     attrs: dict[str, Any] = {}
     if x0 is None:
         x0, attrs = initial_state(system)
     if system.layout.lagged:  # the lagged normal forces of the start state
-        if chosen in ("bdf", "lsoda"):
-            raise ScenarioError(
-                f"{scenario.path or scenario.name}: [solver] friction_loop='lagged' with method={chosen!r}: these "
-                "methods predict from their history and would ignore the once-per-step updates (use rk4, dopri, "
-                "dop853 or radau)"
-            )
         x0 = x0.copy()
         x0[system.layout.normal] = system.lagged_normal_forces(float(t_start), x0)
     if not 0.0 <= t_start < scenario.duration:

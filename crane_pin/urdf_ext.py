@@ -857,6 +857,9 @@ def _parse_friction(ctx: _Context, el: ET.Element) -> FrictionSpec:
             torsion=sub.flag("torsion", False),
             preload=sub.number("preload", 0.0, minimum=0.0),
         )
+        if normal.torsion and rotary:
+            raise sub.error("torsion", normal_el.get("torsion"), "only for prismatic joints (a revolute joint's "
+                            "moment about its axis is what it transmits, not a contact load)")
         if normal.torsion and guide is not None and guide.width is None:
             raise sub.error("torsion", normal_el.get("torsion"), "needs a <crane:guide> width")
     return FrictionSpec(

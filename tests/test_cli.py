@@ -371,6 +371,8 @@ def test_a_bad_set_value_is_blamed_on_the_option(driven_pendulum: Scenario, tmp_
     ("outputs.comfort_point=nosuch", "[outputs] comfort_point='nosuch': no such <crane:point>"),
     ('drives.j4.profile=[{type="linear",t0=0,rate=5}]',
      "[drives.j4] profile: reaches q=2.01 at t=0.102 s, outside the limits [0, 2]"),  # 1.5 m + 5 m/s t
+    ("outputs.payload_body=load", "[outputs] payload_body='load': no such link"),
+    ("solver.friction_loop=lagged", "[solver] friction_loop='lagged' with method='bdf'"),
 ])
 def test_a_set_value_the_model_refuses_is_blamed_on_the_option(override: str, problem: str, tmp_path: Path,
                                                                capsys: pytest.CaptureFixture[str]) -> None:

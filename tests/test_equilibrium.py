@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import STANDARD_GRAVITY
+from conftest import STANDARD_GRAVITY, CaseWriter, pendulum_urdf
 
 from crane_pin.equilibrium import Equilibrium, static_equilibrium
 from crane_pin.scenario import load_scenario
@@ -127,3 +127,56 @@ def test_held_boom_carries_the_static_moment_beyond_it(static: Static) -> None:
         moment += inertia.mass * STANDARD_GRAVITY * float(np.cross(cog - placement.translation, [0.0, 0.0, 1.0]) @ axis)
     assert moment > 5e4  # the boom lifts about 4.7 t m of crane and trunk
     assert static.sample["drives/j2/load"] == pytest.approx(moment, rel=1e-9)
+
+
+def test_a_drive_that_moves_at_t0_is_held_at_rest_for_the_equilibrium() -> None:
+    """The equilibrium is at rest with the drives at their values at t = 0 (PHYSICS.md section 9), whatever their
+    rates there. The luff j2 ramping through 0.85 rad at 0.5 rad/s at t = 0 (started at 0.35 rad at t = -1 s; a
+    measured motion's noise also moves at t = 0) gives the equilibrium of the boom held at 0.85 rad; the rate used
+    to enter as the Coriolis and centrifugal terms of the prescribed motion (and a measured motion with noise
+    failed: "no convergence after 50 Newton iterations, residual 541 of the weight")."""
+    moving = build_system(load_scenario("forest-crane-nofriction", [
+        'drives.j2.profile=[{ type = "linear", t0 = -1.0, rate = 0.5 }]', "duration=0.1"]))
+    held = build_system(load_scenario("forest-crane-nofriction", ["initial.q.j2=0.85", "duration=0.1"]))
+    position, rate, _ = moving.assembly.drives.prescribed_motion(np.zeros(1))[:, 0, 1]
+    assert (position, rate) == pytest.approx((0.85, 0.5), abs=1e-15)
+    assert held.assembly.drives.prescribed_motion(np.zeros(1))[:, 0, 1] == pytest.approx((0.85, 0.0, 0.0), abs=1e-15)
+    assert np.allclose(static_equilibrium(moving).x, static_equilibrium(held).x, rtol=0.0, atol=1e-12)
+
+
+def test_a_flexible_drive_balances_gravity_by_its_spring_alone_at_rest(write_case: CaseWriter) -> None:
+    """A 2 kg bob whose CoG lies 1 m out along x at q = 0, on a servo k = 200 N m/rad, c = 50 N m s/rad whose
+    reference passes 0.5 rad at 2 rad/s at t = 0 (from 0 at t = -0.25 s): at rest the damper carries nothing, so
+    k (0.5 - q) = -m g c cos q (hand statics; the reference's rate used to add c 2 rad/s = 100 N m)."""
+    from scipy.optimize import brentq
+
+    mass, arm, k = 2.0, 1.0, 200.0
+    scenario = write_case(pendulum_urdf(mass=mass, com=arm, inertia=0.01, com_xyz="1.0 0 0"), """
+model = "model.urdf"
+duration = 0.1
+[drives.swing]
+kind = "flexible"
+stiffness = 200.0
+damping = 50.0
+profile = [{ type = "linear", t0 = -0.25, rate = 2.0 }]
+""", name="servo")
+    system = build_system(scenario)
+    q = system.configuration(0.0, static_equilibrium(system).x)[0]
+    gravity = mass * STANDARD_GRAVITY * arm  # [N m]
+    expected = brentq(lambda x: k * (0.5 - x) + gravity * np.cos(x), -1.5, 1.5, xtol=1e-14)
+    assert q == pytest.approx(expected, abs=1e-9)
+
+
+def test_an_equilibrium_outside_a_joint_limit_is_refused() -> None:
+    """The telescope j4 on a zero-force drive (passive) slides along the inclined boom until gravity has nothing left
+    to pull: the static solve puts it far below its lower limit 0 m. A limit is an event only when it is crossed, so a
+    run that started there went on outside [0, 2] m; it is refused now, naming the joint, its value and its limits."""
+    from crane_pin.errors import ScenarioError
+    from crane_pin.simulate import simulate
+
+    with pytest.raises(ScenarioError) as info:
+        simulate(load_scenario("forest-crane-nofriction", ["drives.j4.kind=force", "duration=0.1"]))
+    text = str(info.value)
+    assert "\n" not in text and "[initial] mode = 'equilibrium': the static equilibrium puts joint 'j4' at " in text
+    assert "outside its limits [0, 2]" in text
+    assert float(text.split("joint 'j4' at ")[1].split(",")[0]) < 0.0

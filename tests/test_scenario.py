@@ -317,7 +317,9 @@ def test_override_errors(workdir: Path, override: str, message: str) -> None:
         ("[solver]\nfriction_max_iter = 2.5\n", "[solver] friction_max_iter=2.5: must be an integer"),
         ("[solver]\natol = 0.0\n", "[solver] atol=0.0: must be > 0"),
         ('[solver]\nfriction_loop = "none"\n', "[solver] friction_loop='none': must be one of 'iterate', 'lagged'"),
-        ('[load]\nmodel = "rigid"\nrope = "hoist"\nmass = 1.0\n', "[load] shape: required key missing"),
+        ('[load]\nmodel = "rigid"\nrope = "hoist"\nmass = 1.0\n',
+         "[load] model='rigid': a rigid load needs shape = { box = [...] } or inertia = [Ixx, Iyy, Izz, Ixy, Ixz, "
+         "Iyz]"),
         (
             '[load]\nmodel = "rigid"\nrope = "hoist"\nmass = 1.0\nshape = { box = [1, 1, 1] }\nslings = 4\n',
             "[load] sling_length: required key missing",

@@ -272,6 +272,15 @@ def test_journal_on_prismatic_joint() -> None:
         "mini.urdf: <crane:friction joint=\"ext\"><crane:journal>: not allowed on prismatic joint 'ext'")
 
 
+def test_torsion_only_on_a_prismatic_joint() -> None:
+    """The torsion term spreads the moment about a guide's axis over its width; about a revolute joint's axis the
+    moment is what the joint transmits (its drive torque), not a contact load: refused instead of ignored."""
+    body = COEF + JOURNAL + '<crane:normal torsion="true"/>'
+    assert _error(_friction("swing", body)) == (
+        "mini.urdf: <crane:friction joint=\"swing\"><crane:normal> torsion='true': only for prismatic joints (a "
+        "revolute joint's moment about its axis is what it transmits, not a contact load)")
+
+
 def test_friction_on_fixed_joint() -> None:
     assert _error(_friction("weld")) == (
         "mini.urdf: <crane:friction joint=\"weld\"> joint='weld': is a fixed joint; friction needs a revolute or "

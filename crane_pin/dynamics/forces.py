@@ -71,7 +71,7 @@ class ElementForces:
                 record.wrench[:, asm.point_slots] = point_wrench[:, asm.point_on_body]
         else:
             record.wrench = np.zeros((b, self.n_wrench, 6))
-        record.drive = self.drives.loads(record.times, record.q, record.v)
+        record.drive = self.drives.loads(record.times, record.q, record.v, at_rest=record.at_rest)
         record.joint_tau = self.drives.joint_torques(record.drive, self.nv)
         if len(self.damped):  # URDF <dynamics damping>: tau = -c dq/dt
             record.joint_tau[:, self.damped] -= self.damping * record.v[:, self.damped]

@@ -162,16 +162,22 @@ class System:
         x[layout.dependent] = dq[asm.dependent]
         return x
 
-    def _record(self, times: np.ndarray, states: np.ndarray) -> Evaluation:
-        """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses)."""
+    def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False) -> Evaluation:
+        """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses).
+
+        at_rest: the prescribed drives held where their profiles are at ``times``, at zero rate (v_P = a_P = 0).
+        """
         asm, layout = self.assembly, self.assembly.layout
-        if len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
+        if at_rest:
+            motion = asm.drives.prescribed_motion(times)
+            motion[1:] = 0.0
+        elif len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
             motion = self._motion
         else:
             motion = asm.drives.prescribed_motion(times)
             if len(times) == 1:
                 self._motion_time, self._motion = float(times[0]), motion
-        record = self.workspace.record(times, states, motion)
+        record = self.workspace.record(times, states, motion, at_rest)
         if len(times) == 1:  # the rows of one state (numpy indexes 1-D arrays faster)
             dq, v, a, x, known = record.dq[0], record.v[0], record.a_known[0], states[0], motion[:, 0]
         else:
@@ -194,7 +200,7 @@ class System:
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def forward(self, times: np.ndarray, states: np.ndarray, *, iterate: bool = False,
-                shared: np.ndarray | None = None, derivative: bool = True) -> Evaluation:
+                shared: np.ndarray | None = None, derivative: bool = True, at_rest: bool = False) -> Evaluation:
         """One evaluation of a batch of states: the record with every intermediate result and x'.
 
         Args:
@@ -204,13 +210,14 @@ class System:
                 forces); the iterated loop always solves it.
             shared: Per state, what it shares with the first (:meth:`RigidBody.kinematics`): a Jacobian's columns.
             derivative: Compute x' (record.xdot); the output samples do not need it.
+            at_rest: Every drive held at its profile's value at ``times``, at zero rate (the static equilibrium).
 
         Returns:
             The evaluation record (valid until the next evaluation of the same batch size).
         """
         asm, rigid = self.assembly, self.rigid
         self.stats.evaluations += len(times)
-        record = self._record(times, states)
+        record = self._record(times, states, at_rest)
         rigid.kinematics(record, shared=shared)
         self.forces.apply(record)
         record.bias = rigid.rnea(record, record.a_known, record.wrench)
@@ -350,12 +357,13 @@ class System:
             dq_free: Configuration increments of the free coordinates, shape (b, nF) for b trial points.
 
         Returns:
-            tau_F - b_F at v = 0, z = 0 (friction carries nothing), shape (b, nF).
+            tau_F - b_F at v = 0, z = 0 (friction carries nothing), the drives at their values at t = 0 and at rest
+            (a profile that moves at t = 0, a measured motion's noise, does not enter), shape (b, nF).
         """
         dq_free = np.atleast_2d(dq_free)
         states = np.zeros((len(dq_free), self.layout.size))
         states[:, self.layout.dq] = dq_free
-        return self.forward(np.zeros(len(dq_free)), states).rhs_free.copy()
+        return self.forward(np.zeros(len(dq_free)), states, at_rest=True).rhs_free.copy()
 
     def contact_function(self, t: float, x: np.ndarray) -> np.ndarray:
         """Phi of every unilateral support at (t, x): > 0 in contact, its zeros are lift-offs and touch-downs [N].

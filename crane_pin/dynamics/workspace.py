@@ -58,6 +58,7 @@ class Evaluation:
         supports, lines: what the support and line elements computed.
         wrench: (b, nW, 6) element wrenches on the wrench joints, joint frames [f, m].
         drive: the flexible and force drives' loads; joint_tau (b, nv) their generalized forces.
+        at_rest: The drives' references held at their values, their rates zero (the static equilibrium).
         bias: (b, nv) rnea(q, v, a_known, f_ext) = M a_known + h - J^T f_ext.
         factor: the reduced mass matrix T^T M T, factored (Cholesky), per state.
         rhs_free: (b, nF) T^T (tau - bias).
@@ -114,11 +115,13 @@ class Evaluation:
     drive: DriveLoads | None
     bristles: Bristles | None
     factor: Any
+    at_rest: bool
 
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+    def __init__(self, arrays: dict[str, np.ndarray], at_rest: bool = False) -> None:
         """A record over the given arrays (the required fields); the computed ones start empty."""
         self.__dict__.update(_START)
         self.__dict__.update(arrays)
+        self.at_rest = at_rest
 
     @property
     def batch(self) -> int:
@@ -169,8 +172,8 @@ class Workspace:
             self._arrays[b] = arrays
         return arrays
 
-    def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray) -> Evaluation:
+    def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray, at_rest: bool = False) -> Evaluation:
         """A fresh record over the arrays of batch size len(times)."""
         arrays = self.arrays(len(times))
         arrays["times"], arrays["states"], arrays["motion"] = times, states, motion
-        return Evaluation(arrays)
+        return Evaluation(arrays, at_rest)

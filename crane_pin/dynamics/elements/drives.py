@@ -109,11 +109,16 @@ class Drives:
         """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP)."""
         return evaluate_profiles(self._prescribed_profiles, times)
 
-    def loads(self, times: np.ndarray, q: np.ndarray, v: np.ndarray) -> DriveLoads:
-        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv)."""
+    def loads(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, *, at_rest: bool = False) -> DriveLoads:
+        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv).
+
+        at_rest: the flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
+        """
         b = len(times)
         if self.flexible:
             reference = evaluate_profiles(self._flexible_profiles, times)
+            if at_rest:
+                reference[1:] = 0.0
             error = np.stack([reference[0] - q[:, self.flexible_q], reference[1] - v[:, self.flexible_v]])
             flexible = self.k * error[0] + self.c * error[1]
         else:
