@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .model import CraneModel, load_model, shipped_model_path
-from .results import HDF5_SIGNATURE, Results
+from .results import Results, is_hdf5
 from .scenario import Scenario, load_scenario
 
 __all__ = ["contact_summary", "describe", "describe_model", "describe_results", "describe_scenario", "load_dofs",
@@ -273,8 +273,6 @@ def describe(target: str) -> str:
     path = Path(target)
     if path.suffix.lower() == ".urdf" or (path.suffix == "" and shipped_model_path(target).exists()):
         return describe_model(load_model(target))
-    if path.is_file():
-        with open(path, "rb") as stream:
-            if stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE:
-                return describe_results(Results.open(path))
+    if is_hdf5(path):
+        return describe_results(Results.open(path))
     return describe_scenario(load_scenario(target))

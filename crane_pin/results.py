@@ -48,7 +48,16 @@ from crane_pin.errors import ResultsError, where
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 """The first 8 bytes of an HDF5 file (a results file, as opposed to a scenario or a URDF)."""
 
-__all__ = ["Results", "ResultsWriter", "atomic_output", "check_output", "deferred_signals", "partial_path"]
+
+def is_hdf5(path: str | Path) -> bool:
+    """Whether a file starts with the HDF5 signature (False for a directory or a file that cannot be read)."""
+    try:
+        with open(path, "rb") as stream:
+            return stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE
+    except OSError:
+        return False
+
+__all__ = ["Results", "ResultsWriter", "atomic_output", "check_output", "deferred_signals", "is_hdf5", "partial_path"]
 
 FORMAT_KEY = "crane_pin_format"
 FORMAT_VERSION_KEY = "crane_pin_format_version"

@@ -277,17 +277,15 @@ class Scenario:
         """Who gave a key, for error messages.
 
         ``--set initial.q.j4=3 (scenario forest-crane.toml)`` if an override of the key, of a table that holds it or
-        of a key inside it did (the last such override), else the scenario file.
+        of a key inside it did (the most specific such override), else the scenario file.
 
         Args:
             *key: The key's dotted path, e.g. ``("initial", "q", "j4")`` or ``("drives", "j9")``.
         """
-        for override in reversed(self.overrides):
-            parts = tuple(part.strip() for part in override.partition("=")[0].split("."))
-            depth = min(len(parts), len(key))
-            if parts[:depth] == key[:depth]:
-                return f"--set {override} (scenario {self.path.name if self.path else self.name})"
-        return str(self.path or self.name)
+        override = _override_of({_override_key(o): o for o in self.overrides}, key, inside=True)
+        if override is None:
+            return str(self.path or self.name)
+        return _set_label(override, self.path.name if self.path else self.name)
 
     def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed (``dataclasses.replace``).
@@ -442,6 +440,27 @@ def _check_keys(data: Mapping[str, Any], schema: dict[str, Any] | _Names, label:
 _REQUIRED: Any = object()
 
 
+def _override_key(override: str) -> tuple[str, ...]:
+    """The key path of a ``key=value`` override: ``("solver", "method")`` for ``solver.method=rk4``."""
+    return tuple(part.strip() for part in override.partition("=")[0].split("."))
+
+
+def _override_of(
+    overridden: Mapping[tuple[str, ...], str], key: tuple[str, ...], *, inside: bool = False
+) -> str | None:
+    """The override that gave a key, or None if the file gave it.
+
+    An override of the key or of a table that holds it (with ``inside``, also of a key inside it); the most specific.
+    """
+    hits = [(k, o) for k, o in overridden.items() if key[: len(k)] == k or (inside and k[: len(key)] == key)]
+    return max(hits, key=lambda hit: len(hit[0]))[1] if hits else None
+
+
+def _set_label(override: str, file: str) -> str:
+    """How messages name a value that an override gave."""
+    return f"--set {override} (scenario {file})"
+
+
 class _Section:
     """A table of the scenario being validated, with typed getters whose errors name file, section and key."""
 
@@ -457,12 +476,8 @@ class _Section:
 
     def label_of(self, key: tuple[str, ...] | str) -> str:
         """Who wrote a key of this table: ``--set a.b=v (scenario file)`` if an override did, else the file."""
-        full = (*self.path, *((key,) if isinstance(key, str) else key))
-        for depth in range(len(full), 0, -1):
-            override = self.overridden.get(full[:depth])
-            if override is not None:
-                return f"--set {override} (scenario {self.file})"
-        return self.file
+        override = _override_of(self.overridden, (*self.path, *((key,) if isinstance(key, str) else key)))
+        return self.file if override is None else _set_label(override, self.file)
 
     def where(self, key: str) -> str:
         """``file: [section] key=value`` for the key's present value (``--set ...`` if an override gave it)."""
@@ -735,7 +750,7 @@ def _build(
     data: dict[str, Any], *, label: str, base_dir: Path, name: str, path: Path | None, overrides: tuple[str, ...]
 ) -> Scenario:
     """Validate the effective scenario table and build the Scenario (errors in overridden keys name the --set)."""
-    overridden = {tuple(o.partition("=")[0].strip().split(".")): o for o in overrides}
+    overridden = {_override_key(o): o for o in overrides}
     top = _Section(data, label, (), overridden)
     model = Path(top.string("model"))
     if not model.is_file():
@@ -827,11 +842,9 @@ def _read(path: Path, label: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        from crane_pin.results import HDF5_SIGNATURE  # (h5py only for this message)
+        from crane_pin.results import is_hdf5  # (h5py only for this message)
 
-        with open(path, "rb") as stream:
-            hdf5 = stream.read(len(HDF5_SIGNATURE)) == HDF5_SIGNATURE
-        what = "an HDF5 file (a results file goes to crane-pin info, view, plot or export)" if hdf5 else (
+        what = "an HDF5 file (a results file goes to crane-pin info, view, plot or export)" if is_hdf5(path) else (
             "not UTF-8 text")
         raise ScenarioError(f"{label}: not a TOML scenario: {what}") from None
     except OSError as exc:
@@ -854,7 +867,7 @@ def _apply_override(data: dict[str, Any], override: str, label: str) -> None:
     """Apply one ``a.b.c=value`` override to the effective table, in place (the key path is checked first)."""
     key, sep, raw_value = override.partition("=")
     key = key.strip()
-    here = f"--set {override} (scenario {label})"
+    here = _set_label(override, label)
     parts = key.split(".")
     if not sep or not all(parts):
         raise ScenarioError(f"{here}: expected key=value with a dotted key such as solver.method=rk4")

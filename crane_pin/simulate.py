@@ -194,11 +194,14 @@ def _check_start_limits(system: System, x0: np.ndarray) -> None:
         j = int(outside[0])
         scenario, name = system.scenario, asm.limited_names[j]
         mode = scenario.initial.mode
-        how = "the static equilibrium puts" if mode == "equilibrium" else "the loops' closure puts"
+        if mode == "equilibrium":
+            how, fix = "the static equilibrium puts", ("nothing holds it inside: a joint without a drive settles where "
+                                                       "gravity and the elements put it (give it a drive)")
+        else:  # a joint left at its zero, or a dependent joint where the loops close
+            how, fix = "the start state puts", "give it a start value within them (initial.q)"
         raise ScenarioError(
             f"{scenario.source_of('initial')}: [initial] mode = {mode!r}: {how} joint {name!r} at {float(q[j]):.6g}, "
-            f"outside its limits [{asm.lower[j]:g}, {asm.upper[j]:g}] ({system.crane.source}); nothing holds it "
-            "inside: a joint without a drive settles where gravity and the elements put it (give it a drive)"
+            f"outside its limits [{asm.lower[j]:g}, {asm.upper[j]:g}] ({system.crane.source}); {fix}"
         )
 
 

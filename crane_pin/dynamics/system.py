@@ -169,8 +169,7 @@ class System:
         """
         asm, layout = self.assembly, self.assembly.layout
         if at_rest:
-            motion = asm.drives.prescribed_motion(times)
-            motion[1:] = 0.0
+            motion = asm.drives.prescribed_motion(times, at_rest=True)
         elif len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
             motion = self._motion
         else:

@@ -39,12 +39,13 @@ class Drive:
     damping: float = 0.0
 
 
-def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray) -> np.ndarray:
+def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
     """Values, rates and second rates of several profiles at several times.
 
     Args:
         profiles: k profiles.
         times: b times [s].
+        at_rest: Held at their values: the rates zero (the static equilibrium).
 
     Returns:
         Shape (3, b, k): value, rate, second rate.
@@ -52,11 +53,13 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray) -> np.ndar
     if not profiles:
         return np.zeros((3, len(times), 0))
     if len(times) < _SCALAR_BATCH:  # scalar calls, one array at the end
-        values = [[profile(t) for profile in profiles] for t in times.tolist()]
-        return np.array(values).transpose(2, 0, 1)
-    out = np.empty((3, len(times), len(profiles)))
-    for k, profile in enumerate(profiles):
-        out[:, :, k] = profile.evaluate(times)
+        out = np.array([[profile(t) for profile in profiles] for t in times.tolist()]).transpose(2, 0, 1)
+    else:
+        out = np.empty((3, len(times), len(profiles)))
+        for k, profile in enumerate(profiles):
+            out[:, :, k] = profile.evaluate(times)
+    if at_rest:
+        out[1:] = 0.0
     return out
 
 
@@ -105,9 +108,9 @@ class Drives:
         self._flexible_profiles = [d.profile for d in self.flexible]
         self._force_profiles = [d.profile for d in self.force]
 
-    def prescribed_motion(self, times: np.ndarray) -> np.ndarray:
-        """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP)."""
-        return evaluate_profiles(self._prescribed_profiles, times)
+    def prescribed_motion(self, times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
+        """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP) (at_rest: v = a = 0)."""
+        return evaluate_profiles(self._prescribed_profiles, times, at_rest=at_rest)
 
     def loads(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, *, at_rest: bool = False) -> DriveLoads:
         """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv).
@@ -116,9 +119,7 @@ class Drives:
         """
         b = len(times)
         if self.flexible:
-            reference = evaluate_profiles(self._flexible_profiles, times)
-            if at_rest:
-                reference[1:] = 0.0
+            reference = evaluate_profiles(self._flexible_profiles, times, at_rest=at_rest)
             error = np.stack([reference[0] - q[:, self.flexible_q], reference[1] - v[:, self.flexible_v]])
             flexible = self.k * error[0] + self.c * error[1]
         else:
