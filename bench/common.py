@@ -191,11 +191,13 @@ def cached_run(
 
 
 class ProcessRun(NamedTuple):
-    """A timed `crane-pin simulate` process: wall time [s], CPU time [s] (user + system), how it ended."""
+    """A timed `crane-pin simulate` process: wall time [s], CPU time [s] (user + system), how it ended, and the
+    real-time factor of its solver as it printed it (simulated time over the solver's wall time; nan if none)."""
 
     wall: float
     cpu: float
     message: str
+    internal_rtf: float = float("nan")
 
 
 def simulate_process(
@@ -218,7 +220,8 @@ def simulate_process(
     wall, after = time.perf_counter() - begin, resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
     message = "complete" if done.returncode == 0 else " ".join(done.stderr.strip().splitlines()[-1:])[:90]
-    return ProcessRun(wall, cpu, message)
+    factor = re.search(r"real-time factor ([0-9.eE+-]+)", done.stdout)
+    return ProcessRun(wall, cpu, message, float(factor.group(1)) if factor else float("nan"))
 
 
 def bench_table(

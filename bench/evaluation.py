@@ -5,12 +5,14 @@ joints): the CPU time of one `System.evaluate` (the scalar call scipy makes) at 
 stiff solvers' Jacobian (batched forward differences, against pinocchio's analytical rigid-body derivatives for
 scale), a breakdown of where the time goes (with pinocchio's share: its calls per evaluation and their time, the
 rest being Python and numpy), the start-up floor of a process (the interpreter and the imports of a run), and the
-whole-cycle wall time and real-time factor of `crane-pin simulate` for the shipped cranes.
+whole-cycle wall time and real-time factor of `crane-pin simulate` for the shipped cranes (the process's, and the
+solver's as simulate prints it), the wall time of a process that runs 1 ms of the forest cycle (warm kernel cache),
+and the first compilation of the kernels from a cold cache (a fresh NUMBA_CACHE_DIR).
 
-"Before" is a git revision (default: the last commit before the dynamics core was split, 5ac59a5), checked out in a
-temporary worktree and imported from there in a child process; "after" is this checkout. Both measure the same
-states, interleaved, so that the machine's load falls on both alike. Times are CPU times of the measuring process
-(time.process_time), minimum over repetitions.
+"Before" is a git revision (default: 81c79b2, the numpy core, the last commit before its layers became numba
+kernels), checked out in a temporary worktree and imported from there in a child process; "after" is this checkout.
+Both measure the same states, interleaved, so that the machine's load falls on both alike. Times are CPU times of
+the measuring process (time.process_time), minimum over repetitions.
 
     python bench/evaluation.py                       # evaluations, breakdown, and the whole cycles
     python bench/evaluation.py --no-cycles           # evaluations and breakdown only
@@ -27,6 +29,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +100,9 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
     originals = []
 
     def wrap(owner: object, attribute: str, label: str) -> None:
-        function = getattr(owner, attribute)
+        function = getattr(owner, attribute, None)
+        if function is None:  # a pass that a later revision renamed or fused: not broken down
+            return
         originals.append((owner, attribute, function))
 
         def timed(*args: object, **kwargs: object) -> object:
@@ -116,7 +121,8 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
     wrap(rigid_body.RigidBody, "_velocity_pass", "forwardKinematics(q, v), crba, v_D, a_D (gamma included)")
     wrap(forces.ElementForces, "apply", "elements (supports, ropes, drives)")
     wrap(friction_loop.FrictionLoop, "_normal_forces", "friction loop: normal-force fixed point")
-    rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch  # the module imported it by name
+    if hasattr(rigid_body, "solve_closure_batch"):  # the module imported it by name
+        rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch
     n = 100
     total_start = time.process_time()
     for _ in range(n):
@@ -125,7 +131,8 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
     total = time.process_time() - total_start
     for owner, attribute, function in originals:
         setattr(owner, attribute, function)
-    rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch
+    if hasattr(rigid_body, "solve_closure_batch"):
+        rigid_body.solve_closure_batch = cuts.loops.solve_closure_batch
     count = n * len(states)
     out = {f"part: {label}": value / count * 1e6 for label, value in spent.items()}
     out["part: everything else (kinematics, crba, numpy glue)"] = (total - sum(spent.values())) / count * 1e6
@@ -210,15 +217,29 @@ def _child(args: list[str], tree: Path | None) -> str:
                           env=env, cwd=tree or ROOT).stdout
 
 
-def _cycle(name: str, tree: Path | None, out: Path) -> tuple[float, str]:
-    """Wall time [s] of `crane-pin simulate NAME` as a process, and how it ended."""
+def _cycle(name: str, tree: Path | None, out: Path, args: tuple[str, ...] = (),
+           env: dict[str, str] | None = None) -> Any:
+    """`crane-pin simulate NAME` as a process: its common.ProcessRun (wall, CPU, how it ended, the solver's RTF)."""
     from common import simulate_process  # here, not at the top: the probe children import crane_pin themselves
 
-    env = dict(os.environ)
+    env = dict(os.environ if env is None else env)
     if tree is not None:
         env["PYTHONPATH"] = str(tree)
-    done = simulate_process(name, out, env=env)
-    return done.wall, done.message
+    return simulate_process(name, out, args, env=env)
+
+
+def _short_run(tree: Path | None, out: Path) -> float:
+    """Wall time [s] of a process that simulates 1 ms of forest-crane, warm (min of 3 after one run)."""
+    runs = [_cycle("forest-crane", tree, out, ("--set", "duration=0.001")) for _ in range(4)]
+    return min(run.wall for run in runs[1:])
+
+
+def _cold_compile(where: Path) -> Any:
+    """The 1 ms process with an empty kernel cache (a fresh NUMBA_CACHE_DIR): the first run after an install."""
+    cache = where / "numba-cache"
+    cache.mkdir(exist_ok=True)
+    return _cycle("forest-crane", None, where / "cold.h5", ("--set", "duration=0.001"),
+                  env=dict(os.environ, NUMBA_CACHE_DIR=str(cache)))
 
 
 def _startup() -> float:
@@ -235,7 +256,7 @@ def _startup() -> float:
 def main() -> None:
     """Measure and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--before", default="5ac59a5", help="git revision to compare with (default: 5ac59a5)")
+    parser.add_argument("--before", default="81c79b2", help="git revision to compare with (default: 81c79b2)")
     parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
     parser.add_argument("--rounds", type=int, default=3, help="alternated before/after rounds (minimum taken)")
     parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
@@ -287,16 +308,24 @@ def main() -> None:
                       "numpy")
             if not args.no_cycles:
                 print(f"\nStart-up floor of a process (interpreter and imports, this checkout): {_startup():.2f} s")
-                print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up)\n")
-                print("| scenario | before wall [s] | before RTF | after wall [s] | after RTF | speed-up | before | "
-                      "after |")
-                print("|---|---|---|---|---|---|---|---|")
+                short_before, short_after = _short_run(tree, where / "short.h5"), _short_run(None, where / "short.h5")
+                print(f"A process that simulates 1 ms of forest-crane, warm cache (wall, min of 3): before "
+                      f"{short_before:.2f} s, after {short_after:.2f} s")
+                cold = _cold_compile(where)
+                print(f"The same with a cold kernel cache (the first run after an install): wall {cold.wall:.1f} s, "
+                      f"CPU {cold.cpu:.1f} s ({cold.message})")
+                print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up; "
+                      "internal RTF: simulated time over the solver's wall, as simulate prints it)\n")
+                print("| scenario | before wall [s] | before RTF | before internal RTF | after wall [s] | after RTF | "
+                      "after internal RTF | speed-up (internal) | before | after |")
+                print("|---|---|---|---|---|---|---|---|---|---|")
+                duration = 20.0
                 for name in CYCLES:
-                    wb, mb = _cycle(name, tree, where / f"{name}-before.h5")
-                    wa, ma = _cycle(name, None, where / f"{name}-after.h5")
-                    duration = 20.0
-                    print(f"| {name} | {wb:.1f} | {duration / wb:.2f} | {wa:.1f} | {duration / wa:.2f} | "
-                          f"{wb / wa:.1f} | {mb} | {ma} |")
+                    rb = _cycle(name, tree, where / f"{name}-before.h5")
+                    ra = _cycle(name, None, where / f"{name}-after.h5")
+                    print(f"| {name} | {rb.wall:.1f} | {duration / rb.wall:.2f} | {rb.internal_rtf:.2f} | "
+                          f"{ra.wall:.1f} | {duration / ra.wall:.2f} | {ra.internal_rtf:.2f} | "
+                          f"{ra.internal_rtf / rb.internal_rtf:.1f} | {rb.message} | {ra.message} |")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
 

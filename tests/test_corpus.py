@@ -48,8 +48,9 @@ def _assert_blocks(corpus: dict[str, np.ndarray], got: np.ndarray, want: np.ndar
         peaks[(start, stop)] = max(float(np.abs(r).max()) for r in ref)
     for (start, stop), peak in peaks.items():
         error = float(np.abs(got[:, start:stop] - want[:, start:stop]).max())
-        assert error <= RELATIVE * max(peak, 1e-300), (
-            f"{what}: x'[{start}:{stop}] differs by {error:.3g}, {error / max(peak, 1e-300):.3g} of its peak {peak:.3g}")
+        scale = max(peak, 1e-300)
+        assert error <= RELATIVE * scale, (
+            f"{what}: x'[{start}:{stop}] differs by {error:.3g}, {error / scale:.3g} of its peak {peak:.3g}")
 
 
 def _singles(system, times: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

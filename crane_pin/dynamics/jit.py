@@ -89,5 +89,6 @@ def compile_notice() -> Iterator[None]:
     spent = _CLOCK.seconds - before
     if spent > 0.0 and not _NOTIFIED:
         _NOTIFIED = True
-        print(f"crane-pin: compiling the dynamics kernels (first run after install): {spent:.{0 if spent >= 10 else 1}f} s", file=sys.stderr,
+        shown = f"{spent:.0f}" if spent >= 10 else f"{spent:.1f}"
+        print(f"crane-pin: compiling the dynamics kernels (first run after install): {shown} s", file=sys.stderr,
               flush=True)
