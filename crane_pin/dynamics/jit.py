@@ -24,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from numba import njit
 from numba.core import event
@@ -36,7 +36,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def kernel(function: F) -> F:
     """A dynamics kernel: ``numba.njit(cache=True, error_model="numpy")``."""
-    return njit(cache=True, error_model="numpy")(function)  # type: ignore[no-any-return]
+    return cast(F, njit(cache=True, error_model="numpy")(function))
 
 
 class _CompileClock(event.Listener):
