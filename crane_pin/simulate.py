@@ -19,6 +19,7 @@ import numpy as np
 
 from . import __version__
 from .comfort import SeatComfort
+from .dynamics.jit import compile_notice
 from .equilibrium import static_equilibrium
 from .errors import CranePinError, ResultsError, ScenarioError, SolverError
 from .integrators import make_stepper
@@ -101,6 +102,9 @@ def termination_as_interrupt() -> Iterator[None]:
 def build_system(scenario: Scenario, crane: CraneModel | None = None) -> System:
     """Load the scenario's model (unless given), check the scenario against it, and build the system.
 
+    The first build in a process after an install compiles the dynamics kernels and says so on stderr, with the
+    time it took (crane_pin/dynamics/jit.py).
+
     Checks before the System is built (one-line errors naming the file, the key and the value): the ``[initial]``
     values within the joint limits, and the ``[outputs]`` point and body names. After it is built (the drives' start
     values are those of the assembled configuration): every drive reference within its joint's limits over the run.
@@ -112,7 +116,9 @@ def build_system(scenario: Scenario, crane: CraneModel | None = None) -> System:
     crane = crane if crane is not None else load_model(scenario.model)
     check_initial_limits(scenario, crane)
     _check_output_names(scenario, crane)
-    system = System(crane, scenario)
+    with compile_notice():  # the first run after an install compiles the kernels: say so, with the time
+        system = System(crane, scenario)
+        system.sample(0.0, system.initial_state())  # the output kernels too
     starts = {
         name: float(system.q_ref[crane.joints[name].idx_q])
         for name, spec in scenario.drives.items()
