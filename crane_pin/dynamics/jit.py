@@ -15,19 +15,28 @@ the kernels, through the zero-copy views of data_views.py; a kernel never calls 
 
 The first compilation costs tens of seconds of CPU time; :func:`compile_notice` says so on stderr, once per process,
 with the time it took.
+
+numba keys a cached kernel on its own source file only, not on the kernels it calls in other modules (a kernel of
+forces.py inlines those of supports.py): an edit of supports.py alone would load the old compiled physics. So the
+kernels of this package are keyed on one stamp, the hash of every module of crane_pin/dynamics, through cache
+locators that wrap numba's own (in-tree, NUMBA_CACHE_DIR, user-wide): any change of the core recompiles all of
+its kernels, once.
 """
 
 from __future__ import annotations
 
+import hashlib
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from functools import cache
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 from numba import njit
-from numba.core import event
+from numba.core import caching, event
 
 __all__ = ["compile_notice", "compiled_seconds", "kernel"]
 
@@ -37,6 +46,42 @@ F = TypeVar("F", bound=Callable[..., Any])
 def kernel(function: F) -> F:
     """A dynamics kernel: ``numba.njit(cache=True, error_model="numpy")``."""
     return cast(F, njit(cache=True, error_model="numpy")(function))
+
+
+_CORE = Path(__file__).resolve().parent  # crane_pin/dynamics: every kernel lives in one of its modules
+
+
+@cache
+def _core_stamp() -> str:
+    """The hash of every module of the core (paths and contents): the source stamp of all its kernels."""
+    digest = hashlib.sha256()
+    for path in sorted(_CORE.rglob("*.py")):
+        digest.update(str(path.relative_to(_CORE)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _core_locator(base: Any) -> Any:
+    """Numba's locator ``base``, for the core's kernels only, with the core's stamp as their source stamp."""
+
+    class CoreLocator(base):
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if not Path(py_file).resolve().is_relative_to(_CORE):
+                return None
+            return super().from_function(py_func, py_file)
+
+        def get_source_stamp(self) -> str:
+            return _core_stamp()
+
+    CoreLocator.__name__ = CoreLocator.__qualname__ = f"Core{base.__name__}"
+    return CoreLocator
+
+
+caching.CacheImpl._locator_classes[:0] = [  # before numba's own, in numba's order of preference
+    _core_locator(base) for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                                     caching.UserWideCacheLocator)
+]
 
 
 class _CompileClock(event.Listener):
