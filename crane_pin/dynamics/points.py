@@ -1,9 +1,19 @@
-"""Points on bodies: vectorized world kinematics, and the external wrenches of forces applied at them.
+"""Points on bodies: world kinematics, and the external wrenches of forces applied at them.
 
 Force elements (supports, springs, ropes) and output points all reduce to a set of points fixed in the frames of
-pinocchio joints. A PointSet computes all of them for a batch of b states from the joint placements, velocities and
-accelerations (read through :class:`~crane_pin.dynamics.data_views.DataViews`): one numpy expression over
-(batch, point).
+pinocchio joints. For a point p (joint frame) on joint j with placement (R, t), spatial velocity (v, w) and spatial
+acceleration (a_o, alpha) in the joint frame (pinocchio's data.oMi[j], data.v[j], data.a[j]):
+
+    r = R p + t                                                         [m]
+    dr/dt = R (v + w x p)                                               [m/s]
+    d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p))                 [m/s^2]
+
+A world force F at p is the joint-frame wrench (R^T F, p x R^T F) on joint j; the wrenches of all points on one joint
+add up.
+
+The one-point kernels (:func:`point_position`, :func:`point_velocity`, :func:`point_acceleration`,
+:func:`add_point_wrench`) are the equations; the force elements' kernel (forces.py) calls them per point, and
+:class:`PointSet`'s batch kernels loop them over the states of a batch and the points of the set.
 """
 
 from __future__ import annotations
@@ -13,7 +23,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["PointSet", "cross_rows", "skew", "axis_frame"]
+from .jit import kernel
+
+__all__ = ["PointSet", "cross_rows", "skew", "axis_frame", "point_position", "point_velocity", "point_acceleration",
+           "add_point_wrench"]
 
 
 def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -62,23 +75,148 @@ def skew(p: np.ndarray) -> np.ndarray:
     return out
 
 
+# ------------------------------------------------------------------------------------------------ one point
+@kernel
+def point_position(rotation: np.ndarray, translation: np.ndarray, local: np.ndarray, out: np.ndarray) -> None:
+    """World position r = R p + t [m] of one point.
+
+    Args:
+        rotation: R of the point's joint, shape (3, 3).
+        translation: t of the point's joint [m], shape (3,).
+        local: p in the joint frame [m], shape (3,).
+        out: r, shape (3,) (written).
+    """
+    p0, p1, p2 = local[0], local[1], local[2]
+    for r in range(3):
+        out[r] = rotation[r, 0] * p0 + rotation[r, 1] * p1 + rotation[r, 2] * p2 + translation[r]
+
+
+@kernel
+def point_velocity(rotation: np.ndarray, velocity: np.ndarray, local: np.ndarray, out: np.ndarray) -> None:
+    """World velocity dr/dt = R (v + w x p) [m/s] of one point.
+
+    Args:
+        rotation: R of the point's joint, shape (3, 3).
+        velocity: The joint's spatial velocity [v, w] in its frame [m/s, rad/s], shape (6,).
+        local: p in the joint frame [m], shape (3,).
+        out: dr/dt, shape (3,) (written).
+    """
+    p0, p1, p2 = local[0], local[1], local[2]
+    w0, w1, w2 = velocity[3], velocity[4], velocity[5]
+    u0 = velocity[0] + (w1 * p2 - w2 * p1)
+    u1 = velocity[1] + (w2 * p0 - w0 * p2)
+    u2 = velocity[2] + (w0 * p1 - w1 * p0)
+    for r in range(3):
+        out[r] = rotation[r, 0] * u0 + rotation[r, 1] * u1 + rotation[r, 2] * u2
+
+
+@kernel
+def point_acceleration(rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, local: np.ndarray,
+                       out: np.ndarray) -> None:
+    """Classical world acceleration d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p)) [m/s^2] of one point.
+
+    Args:
+        rotation: R of the point's joint, shape (3, 3).
+        velocity: The joint's spatial velocity [v, w] in its frame, shape (6,).
+        acceleration: The joint's spatial acceleration [a_o, alpha] in its frame [m/s^2, rad/s^2], shape (6,).
+        local: p in the joint frame [m], shape (3,).
+        out: d2r/dt2, shape (3,) (written).
+    """
+    p0, p1, p2 = local[0], local[1], local[2]
+    v0, v1, v2 = velocity[0], velocity[1], velocity[2]
+    w0, w1, w2 = velocity[3], velocity[4], velocity[5]
+    b0, b1, b2 = acceleration[3], acceleration[4], acceleration[5]
+    c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0  # w x p
+    u0 = acceleration[0] + (w1 * v2 - w2 * v1) + (b1 * p2 - b2 * p1) + (w1 * c2 - w2 * c1)
+    u1 = acceleration[1] + (w2 * v0 - w0 * v2) + (b2 * p0 - b0 * p2) + (w2 * c0 - w0 * c2)
+    u2 = acceleration[2] + (w0 * v1 - w1 * v0) + (b0 * p1 - b1 * p0) + (w0 * c1 - w1 * c0)
+    for r in range(3):
+        out[r] = rotation[r, 0] * u0 + rotation[r, 1] * u1 + rotation[r, 2] * u2
+
+
+@kernel
+def add_point_wrench(rotation: np.ndarray, local: np.ndarray, force: np.ndarray, wrench: np.ndarray) -> None:
+    """Add the joint-frame wrench (f, p x f), f = R^T F, of a world force F at one point.
+
+    Args:
+        rotation: R of the point's joint, shape (3, 3).
+        local: p in the joint frame [m], shape (3,).
+        force: F in world axes [N], shape (3,).
+        wrench: The joint's wrench [f, m] [N, N m], shape (6,) (added to).
+    """
+    f0 = rotation[0, 0] * force[0] + rotation[1, 0] * force[1] + rotation[2, 0] * force[2]
+    f1 = rotation[0, 1] * force[0] + rotation[1, 1] * force[1] + rotation[2, 1] * force[2]
+    f2 = rotation[0, 2] * force[0] + rotation[1, 2] * force[1] + rotation[2, 2] * force[2]
+    p0, p1, p2 = local[0], local[1], local[2]
+    wrench[0] += f0
+    wrench[1] += f1
+    wrench[2] += f2
+    wrench[3] += p1 * f2 - p2 * f1
+    wrench[4] += p2 * f0 - p0 * f2
+    wrench[5] += p0 * f1 - p1 * f0
+
+
+# ------------------------------------------------------------------------------------------------ a set of points
+@kernel
+def point_positions(rotation: np.ndarray, translation: np.ndarray, slot: np.ndarray, local: np.ndarray,
+                    out: np.ndarray) -> None:
+    """World positions of every point of every state: out[i, k] = R_ij p_k + t_ij, j = slot[k] [m].
+
+    Args:
+        rotation: Joint rotations, shape (b, m, 3, 3).
+        translation: Joint positions [m], shape (b, m, 3).
+        slot: The joint (of the m) of each point, shape (n,).
+        local: Points in their joint frames [m], shape (n, 3).
+        out: Shape (b, n, 3) (written).
+    """
+    for i in range(out.shape[0]):
+        for k in range(slot.shape[0]):
+            point_position(rotation[i, slot[k]], translation[i, slot[k]], local[k], out[i, k])
+
+
+@kernel
+def point_velocities(rotation: np.ndarray, velocity: np.ndarray, slot: np.ndarray, local: np.ndarray,
+                     out: np.ndarray) -> None:
+    """World velocities of every point of every state [m/s]; velocity: joint velocities (b, m, 6), out (b, n, 3)."""
+    for i in range(out.shape[0]):
+        for k in range(slot.shape[0]):
+            point_velocity(rotation[i, slot[k]], velocity[i, slot[k]], local[k], out[i, k])
+
+
+@kernel
+def point_accelerations(rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, slot: np.ndarray,
+                        local: np.ndarray, out: np.ndarray) -> None:
+    """Classical world accelerations of every point of every state [m/s^2]; acceleration (b, m, 6), out (b, n, 3)."""
+    for i in range(out.shape[0]):
+        for k in range(slot.shape[0]):
+            j = slot[k]
+            point_acceleration(rotation[i, j], velocity[i, j], acceleration[i, j], local[k], out[i, k])
+
+
+@kernel
+def point_wrenches(rotation: np.ndarray, slot: np.ndarray, local: np.ndarray, forces: np.ndarray,
+                   out: np.ndarray) -> None:
+    """Joint-frame wrenches of world forces at the points, summed per joint [N, N m].
+
+    Args:
+        rotation: Joint rotations, shape (b, m, 3, 3).
+        slot: The joint (of the m) of each point, shape (n,).
+        local: Points in their joint frames [m], shape (n, 3).
+        forces: World forces at the points [N], shape (b, n, 3).
+        out: Wrenches [f, m] on the m joints, shape (b, m, 6) (written).
+    """
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+        for k in range(slot.shape[0]):
+            add_point_wrench(rotation[i, slot[k]], local[k], forces[i, k], out[i, slot[k]])
+
+
 class PointSet:
-    """Points fixed in pinocchio joint frames, evaluated together for a batch of states.
-
-    For a point p (joint frame) on joint j with placement (R, t), spatial velocity (v, w) and spatial acceleration
-    (a_o, alpha) in the joint frame (pinocchio's data.oMi[j], data.v[j], data.a[j]):
-
-        r = R p + t                                                         [m]
-        dr/dt = R (v + w x p)                                               [m/s]
-        d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p))                 [m/s^2]
-
-    A world force F at p is the joint-frame wrench (R^T F, p x R^T F) on joint j; the wrenches of all points on one
-    joint add up. Joint 0 is the world: its points are fixed and its wrench is ignored.
+    """Points fixed in pinocchio joint frames, evaluated together for a batch of states (module docstring).
 
     The joint arrays are gathered per joint of :attr:`unique`: rotation (b, m, 3, 3), translation (b, m, 3),
-    velocity and acceleration (b, m, 6) [linear, angular], m = len(unique). The point rotations
-    (:meth:`point_rotations`) are the rotations of the points' joints, (b, n, 3, 3): gathered once per evaluation
-    for the positions, velocities and wrenches.
+    velocity and acceleration (b, m, 6) [linear, angular], m = len(unique); :attr:`slot` is the joint of each point
+    among them. Joint 0 is the world: its points are fixed.
     """
 
     def __init__(self, joints: Sequence[int], local: np.ndarray) -> None:
@@ -88,53 +226,34 @@ class PointSet:
             joints: Pinocchio joint index of each point, length n.
             local: Point positions in their joint frames [m], shape (n, 3).
         """
-        self.joints = np.asarray(joints, dtype=int).reshape(-1)
-        self.local = np.array(local, dtype=float).reshape(-1, 3)
+        self.joints = np.asarray(joints, dtype=np.int64).reshape(-1)
+        self.local = np.ascontiguousarray(np.array(local, dtype=float).reshape(-1, 3))
         self.n = len(self.joints)
         self.unique = np.unique(self.joints)
-        self.slot = np.searchsorted(self.unique, self.joints)
-        self._local_column = self.local[..., None]
-        self._skew = skew(self.local)  # p x f = [p]x f, w x p = -[p]x w
-        # [f_local; p x f_local] = lift @ f_local: the wrench of a joint-frame force at p
-        self._lift = np.concatenate([np.broadcast_to(np.eye(3), (self.n, 3, 3)), self._skew], axis=1)
-        # membership[k, i] = 1 if point i is on joint unique[k]: sums wrenches per joint in one product
-        self._membership = (self.slot[None, :] == np.arange(len(self.unique))[:, None]).astype(float)
-        # one joint per point, in order: the joint rows need no gather
-        self._gather: slice | np.ndarray = slice(None) if np.array_equal(self.slot, np.arange(self.n)) else self.slot
+        self.slot = np.ascontiguousarray(np.searchsorted(self.unique, self.joints), dtype=np.int64)
 
     def world_positions(self, data: pin.Data) -> np.ndarray:
         """World positions of the points of one state, after forwardKinematics (through the accessors) [m], (n, 3)."""
         return np.array([data.oMi[int(j)].act(p) for j, p in zip(self.joints, self.local, strict=True)]).reshape(-1, 3)
 
-    def point_rotations(self, rotation: np.ndarray) -> np.ndarray:
-        """The rotations of the points' joints, (b, n, 3, 3), from the joint rotations (b, m, 3, 3)."""
-        return rotation[:, self._gather]
-
     def positions(self, rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-        """World positions [m], shape (b, n, 3)."""
-        return self.positions_at(rotation[:, self._gather], translation)
-
-    def positions_at(self, point_rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
-        """World positions [m] from the point rotations and the joint translations (b, m, 3), shape (b, n, 3)."""
-        return (point_rotation @ self._local_column)[..., 0] + translation[:, self._gather]
+        """World positions [m], shape (b, n, 3), from the joints' rotations (b, m, 3, 3) and positions (b, m, 3)."""
+        out = np.empty((len(rotation), self.n, 3))
+        point_positions(np.ascontiguousarray(rotation), np.ascontiguousarray(translation), self.slot, self.local, out)
+        return out
 
     def velocities(self, rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """World velocities [m/s], shape (b, n, 3)."""
-        return self.velocities_at(rotation[:, self._gather], velocity)
-
-    def velocities_at(self, point_rotation: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-        """World velocities [m/s] from the point rotations and the joint velocities (b, m, 6), shape (b, n, 3)."""
-        motion = velocity[:, self._gather, :, None]
-        local = motion[..., :3, :] - self._skew @ motion[..., 3:, :]
-        return (point_rotation @ local)[..., 0]
+        """World velocities [m/s], shape (b, n, 3), from the joints' rotations and spatial velocities (b, m, 6)."""
+        out = np.empty((len(rotation), self.n, 3))
+        point_velocities(np.ascontiguousarray(rotation), np.ascontiguousarray(velocity), self.slot, self.local, out)
+        return out
 
     def accelerations(self, rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
-        """Classical world accelerations [m/s^2], shape (b, n, 3)."""
-        motion, accel = velocity[:, self.slot], acceleration[:, self.slot]
-        w, p = motion[..., 3:], self.local
-        local = accel[..., :3] + cross_rows(w, motion[..., :3]) + cross_rows(accel[..., 3:], p)
-        local += cross_rows(w, cross_rows(w, p))
-        return (rotation[:, self.slot] @ local[..., None])[..., 0]
+        """Classical world accelerations [m/s^2], shape (b, n, 3), from the joints' spatial accelerations (b, m, 6)."""
+        out = np.empty((len(rotation), self.n, 3))
+        point_accelerations(np.ascontiguousarray(rotation), np.ascontiguousarray(velocity),
+                            np.ascontiguousarray(acceleration), self.slot, self.local, out)
+        return out
 
     def wrenches(self, rotation: np.ndarray, forces: np.ndarray) -> np.ndarray:
         """Joint-frame wrenches [f, m] of world forces at the points, summed per joint.
@@ -146,9 +265,7 @@ class PointSet:
         Returns:
             Wrenches on the joints of :attr:`unique`, shape (b, m, 6), [N] and [N m].
         """
-        return self.wrenches_at(rotation[:, self._gather], forces)
-
-    def wrenches_at(self, point_rotation: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        """:meth:`wrenches` from the point rotations (:meth:`point_rotations`), shape (b, m, 6)."""
-        local_force = (forces[..., None, :] @ point_rotation).transpose(0, 1, 3, 2)  # R^T F, (b, n, 3, 1)
-        return self._membership @ (self._lift @ local_force)[..., 0]
+        out = np.empty((len(rotation), len(self.unique), 6))
+        point_wrenches(np.ascontiguousarray(rotation), self.slot, self.local, np.ascontiguousarray(forces, dtype=float),
+                       out)
+        return out

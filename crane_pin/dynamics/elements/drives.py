@@ -1,4 +1,10 @@
-"""Drives on joint coordinates: prescribed, flexible and force drives (PHYSICS.md section 5)."""
+"""Drives on joint coordinates: prescribed, flexible and force drives (PHYSICS.md section 5).
+
+The drive functions are profiles (Python objects, crane_pin/profiles.py), evaluated once per time in Python
+(:func:`evaluate_profiles`); the flexible and force drive loads, the URDF joint damping and their generalized forces,
+energy and powers are one kernel (:func:`drive_loads`), and the power of all drives another
+(:func:`delivered_power`).
+"""
 
 from __future__ import annotations
 
@@ -9,8 +15,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ...profiles import Profile
+from ..jit import kernel
 
-__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles"]
+__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power"]
 
 _SCALAR_BATCH = 4  # below this many times, scalar profile calls beat the vectorized ones
 
@@ -39,44 +46,135 @@ class Drive:
     damping: float = 0.0
 
 
-def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
+def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest: bool = False,
+                      out: np.ndarray | None = None) -> np.ndarray:
     """Values, rates and second rates of several profiles at several times.
 
     Args:
         profiles: k profiles.
         times: b times [s].
         at_rest: Held at their values: the rates zero (the static equilibrium).
+        out: Where to write them, shape (3, b, k) (default: a new array).
 
     Returns:
-        Shape (3, b, k): value, rate, second rate.
+        Shape (3, b, k): value, rate, second rate (C-contiguous when new).
     """
-    if not profiles:
-        return np.zeros((3, len(times), 0))
-    if len(times) < _SCALAR_BATCH:  # scalar calls, one array at the end
-        out = np.array([[profile(t) for profile in profiles] for t in times.tolist()]).transpose(2, 0, 1)
+    b, k = len(times), len(profiles)
+    if not k:
+        return np.zeros((3, b, 0)) if out is None else out
+    if b < _SCALAR_BATCH:  # scalar calls, one array at the end
+        columns = np.array(tuple(zip(*[profile(t) for t in times.tolist() for profile in profiles], strict=True)))
+        if out is None:
+            out = columns.reshape(3, b, k)
+        else:
+            out[...] = columns.reshape(3, b, k)
     else:
-        out = np.empty((3, len(times), len(profiles)))
-        for k, profile in enumerate(profiles):
-            out[:, :, k] = profile.evaluate(times)
+        if out is None:
+            out = np.empty((3, b, k))
+        for j, profile in enumerate(profiles):
+            out[:, :, j] = profile.evaluate(times)
     if at_rest:
         out[1:] = 0.0
     return out
 
 
 class DriveLoads(NamedTuple):
-    """The flexible and force drives of one evaluation.
+    """The flexible and force drives of one evaluation, and the URDF joint damping's power.
 
     Attributes:
         reference: Position, velocity and acceleration of the flexible drives' references, shape (3, b, nFl).
         error: q_dr - q and dq_dr/dt - dq/dt of the flexible drives, shape (2, b, nFl).
         flexible: Flexible drive loads [N] or [N m], shape (b, nFl).
         force: Force drive loads [N] or [N m], shape (b, nFo).
+        profiles: The profiles of the flexible, then the force drives at the times, shape (3, b, nFl + nFo)
+            (reference and force are views of it).
+        dissipation: Power of the flexible drives' dampers and the joint damping [W], shape (b,).
+        elastic_energy: Energy in the flexible drives' springs [J], shape (b,).
+        power: Power the flexible and force drives deliver [W], shape (b,).
     """
 
     reference: np.ndarray
     error: np.ndarray
     flexible: np.ndarray
     force: np.ndarray
+    profiles: np.ndarray
+    dissipation: np.ndarray
+    elastic_energy: np.ndarray
+    power: np.ndarray
+
+
+@kernel
+def drive_loads(q: np.ndarray, v: np.ndarray, profiles: np.ndarray, index: np.ndarray, params: np.ndarray,
+                n_flexible: int, error: np.ndarray, flexible: np.ndarray, dissipation: np.ndarray,
+                elastic_energy: np.ndarray, power: np.ndarray, joint_tau: np.ndarray) -> None:
+    """The drive loads and the joint damping as generalized forces, with their powers and energy, per state.
+
+    flexible:  tau = k_d (q_dr - q) + c_d (dq_dr/dt - dq/dt), energy k_d (q_dr - q)^2 / 2, damper power
+               c_d (dq_dr/dt - dq/dt)^2, delivered power tau dq_dr/dt (the actuator moves the spring's reference end)
+    force:     tau = F(t), delivered power F dq/dt
+    damping:   tau = -c dq/dt (URDF <dynamics damping>), dissipated power c (dq/dt)^2
+
+    Args:
+        q: Configurations, shape (b, nq).
+        v: Velocities, shape (b, nv).
+        profiles: The flexible, then the force drives' profiles (value, rate, second rate), shape (3, b, nd).
+        index: [idx_q, idx_v] of each flexible drive, force drive (idx_q unused), then damped joint, shape (r, 2).
+        params: [k_d, c_d] of each flexible drive, [0, 0] of each force drive, [0, c] of each damped joint,
+            shape (r, 2).
+        n_flexible: How many of the nd drives are flexible (the first).
+        error: q_dr - q and dq_dr/dt - dq/dt, shape (2, b, nFl) (written).
+        flexible: Flexible drive loads [N] or [N m], shape (b, nFl) (written).
+        dissipation: [W], shape (b,) (written).
+        elastic_energy: [J], shape (b,) (written).
+        power: Delivered by the flexible and force drives [W], shape (b,) (written).
+        joint_tau: Generalized forces, shape (b, nv) (written).
+    """
+    n_drives = profiles.shape[2]
+    for i in range(q.shape[0]):
+        joint_tau[i] = 0.0
+        dissipated = 0.0
+        stored = 0.0
+        delivered = 0.0
+        for k in range(n_flexible):
+            j = index[k, 1]
+            position_error = profiles[0, i, k] - q[i, index[k, 0]]
+            rate_error = profiles[1, i, k] - v[i, j]
+            load = params[k, 0] * position_error + params[k, 1] * rate_error
+            error[0, i, k], error[1, i, k], flexible[i, k] = position_error, rate_error, load
+            joint_tau[i, j] += load
+            stored += params[k, 0] * (position_error * position_error)
+            dissipated += params[k, 1] * (rate_error * rate_error)
+            delivered += load * profiles[1, i, k]
+        for k in range(n_flexible, n_drives):
+            j = index[k, 1]
+            joint_tau[i, j] += profiles[0, i, k]
+            delivered += profiles[0, i, k] * v[i, j]
+        for k in range(n_drives, index.shape[0]):
+            j = index[k, 1]
+            joint_tau[i, j] -= params[k, 1] * v[i, j]
+            dissipated += v[i, j] * v[i, j] * params[k, 1]
+        dissipation[i] = dissipated
+        elastic_energy[i] = 0.5 * stored
+        power[i] = delivered
+
+
+@kernel
+def delivered_power(prescribed_load: np.ndarray, motion: np.ndarray, drive_power: np.ndarray,
+                    winch_power: np.ndarray, out: np.ndarray) -> None:
+    """Power the drives and winches deliver: sum_k tau_k dq_dr,k/dt (prescribed) + the others' [W], per state.
+
+    Args:
+        prescribed_load: Loads of the prescribed drives [N] or [N m], shape (b, nP).
+        motion: Position, velocity and acceleration of the prescribed drives, shape (3, b, nP).
+        drive_power: Power of the flexible and force drives [W], shape (b,).
+        winch_power: Power of the winches [W], shape (b,).
+        out: Shape (b,) (written).
+    """
+    for i in range(out.shape[0]):
+        total = 0.0
+        for k in range(prescribed_load.shape[1]):
+            total += prescribed_load[i, k] * motion[1, i, k]
+        out[i] = total + drive_power[i] + winch_power[i]
 
 
 class Drives:
@@ -105,58 +203,80 @@ class Drives:
         self.k = np.array([d.stiffness for d in self.flexible])
         self.c = np.array([d.damping for d in self.flexible])
         self._prescribed_profiles = [d.profile for d in self.prescribed]
-        self._flexible_profiles = [d.profile for d in self.flexible]
-        self._force_profiles = [d.profile for d in self.force]
+        self._loaded_profiles = [d.profile for d in self.flexible + self.force]  # the kernel's profiles, in order
 
     def prescribed_motion(self, times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
         """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP) (at_rest: v = a = 0)."""
         return evaluate_profiles(self._prescribed_profiles, times, at_rest=at_rest)
 
+    def kernel_arrays(self, damped: np.ndarray | None = None,
+                      damping: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The index and parameters of :func:`drive_loads`: the flexible drives, the force drives, the damped joints.
+
+        Args:
+            damped: Indices in v of the joints with URDF damping, shape (r,).
+            damping: Their damping c [N (m) s/(rad|m)], shape (r,).
+        """
+        damped = np.zeros(0, dtype=int) if damped is None else np.asarray(damped, dtype=int)
+        damping = np.zeros(0) if damping is None else np.asarray(damping, dtype=float)
+        index = [(d.idx_q, d.idx_v) for d in self.flexible] + [(-1, d.idx_v) for d in self.force]
+        index += [(-1, int(j)) for j in damped]
+        params = [(d.stiffness, d.damping) for d in self.flexible] + [(0.0, 0.0)] * len(self.force)
+        params += [(0.0, float(c)) for c in damping]
+        return (np.array(index, dtype=np.int64).reshape(-1, 2), np.array(params, dtype=float).reshape(-1, 2))
+
+    def outputs(self, b: int) -> DriveLoads:
+        """Fresh arrays for the loads of b states (:meth:`evaluate` writes them)."""
+        n_flexible = len(self.flexible)
+        profiles = np.zeros((3, b, len(self._loaded_profiles)))
+        return DriveLoads(profiles[:, :, :n_flexible], np.zeros((2, b, n_flexible)), np.zeros((b, n_flexible)),
+                          profiles[0, :, n_flexible:], profiles, np.zeros(b), np.zeros(b), np.zeros(b))
+
+    def evaluate(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, loads: DriveLoads, joint_tau: np.ndarray,
+                 index: np.ndarray, params: np.ndarray, *, at_rest: bool = False) -> None:
+        """Flexible and force drive loads (and the joint damping of :meth:`kernel_arrays`) into loads and joint_tau.
+
+        Args:
+            times: Times [s], shape (b,).
+            q: Configurations, shape (b, nq).
+            v: Velocities, shape (b, nv).
+            loads: The arrays to write (:meth:`outputs`).
+            joint_tau: The generalized forces [N] or [N m], shape (b, nv) (written).
+            index: The kernel's index (:meth:`kernel_arrays`).
+            params: The kernel's parameters.
+            at_rest: The flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
+        """
+        evaluate_profiles(self._loaded_profiles, times, at_rest=at_rest, out=loads.profiles)
+        drive_loads(q, v, loads.profiles, index, params, len(self.flexible), loads.error, loads.flexible,
+                    loads.dissipation, loads.elastic_energy, loads.power, joint_tau)
+
     def loads(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, *, at_rest: bool = False) -> DriveLoads:
-        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv).
+        """Flexible and force drive loads for the states (q, v), shapes (b, nq), (b, nv) (new arrays).
 
         at_rest: the flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
         """
-        b = len(times)
-        if self.flexible:
-            reference = evaluate_profiles(self._flexible_profiles, times, at_rest=at_rest)
-            error = np.stack([reference[0] - q[:, self.flexible_q], reference[1] - v[:, self.flexible_v]])
-            flexible = self.k * error[0] + self.c * error[1]
-        else:
-            reference, error, flexible = np.zeros((3, b, 0)), np.zeros((2, b, 0)), np.zeros((b, 0))
-        force = evaluate_profiles(self._force_profiles, times)[0] if self.force else np.zeros((b, 0))
-        return DriveLoads(reference, error, flexible, force)
-
-    def joint_torques(self, loads: DriveLoads, nv: int) -> np.ndarray:
-        """The flexible and force drive loads as generalized forces, shape (b, nv)."""
-        tau = np.zeros((loads.flexible.shape[0], nv))
-        if self.flexible:
-            tau[:, self.flexible_v] += loads.flexible
-        if self.force:
-            tau[:, self.force_v] += loads.force
-        return tau
+        loads = self.outputs(len(times))
+        index, params = self.kernel_arrays()
+        tau = np.zeros((len(times), v.shape[1]))
+        self.evaluate(times, np.ascontiguousarray(q), np.ascontiguousarray(v), loads, tau, index, params,
+                      at_rest=at_rest)
+        return loads
 
     def elastic_energy(self, loads: DriveLoads) -> np.ndarray:
         """Energy in the flexible drives' springs [J], shape (b,)."""
-        if not self.flexible:
-            return np.zeros(loads.flexible.shape[0])
-        return 0.5 * np.sum(self.k * loads.error[0] ** 2, axis=-1)
+        return loads.elastic_energy
 
     def dissipation(self, loads: DriveLoads) -> np.ndarray:
-        """Power dissipated in the flexible drives' dampers [W], shape (b,)."""
-        if not self.flexible:
-            return np.zeros(loads.flexible.shape[0])
-        return np.sum(self.c * loads.error[1] ** 2, axis=-1)
+        """Power dissipated in the flexible drives' dampers (and the joint damping, when given) [W], shape (b,)."""
+        return loads.dissipation
 
     def power(self, loads: DriveLoads, motion: np.ndarray, v: np.ndarray, prescribed_load: np.ndarray) -> np.ndarray:
         """Power the drives deliver [W], shape (b,).
 
         Prescribed: load * dq_dr/dt; flexible: tau * dq_dr/dt (the actuator moves the spring's reference end);
-        force: F * dq/dt.
+        force: F * dq/dt (in loads.power).
         """
-        power = np.einsum("bk,bk->b", prescribed_load, motion[1])
-        if self.flexible:
-            power = power + np.sum(loads.flexible * loads.reference[1], axis=-1)
-        if self.force:
-            power = power + np.sum(loads.force * v[:, self.force_v], axis=-1)
-        return power
+        out = np.empty(len(prescribed_load))
+        delivered_power(np.ascontiguousarray(prescribed_load), np.ascontiguousarray(motion), loads.power,
+                        np.zeros(len(out)), out)
+        return out

@@ -26,6 +26,9 @@ its zeros are the lift-off and touch-down events.
 
 Energy: the pad stores kz delta^2 / 2 (delta > 0) and k_xy e^2 / 2; it dissipates (f_n - kz delta) d(delta)/dt
 (the damper, and the spring energy lost while the total is clipped) and -f_t . v - k e . de/dt (the sliding).
+
+The law of all supports of one state is the kernel :func:`support_law`; the element forces' kernel (forces.py) calls
+it per state, and :meth:`Supports.forces` loops it over a batch (:func:`support_forces`).
 """
 
 from __future__ import annotations
@@ -35,16 +38,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Supports", "SupportForces", "SLIP_TIME"]
+from ..jit import kernel
+
+__all__ = ["Supports", "SupportForces", "SLIP_TIME", "SUPPORT_PARAMS", "support_law", "support_forces"]
 
 SLIP_TIME = 1e-3  # [s] the contact patch takes up the deflection beyond the friction limit in this time
+SUPPORT_PARAMS = 11  # per support: anchor g (3) [m], K (3) [N/m], D (3) [N s/m], mu [-], pad index (-1: bilateral)
 
 
 class SupportForces(NamedTuple):
     """The support forces of one evaluation (n supports; nu of them unilateral).
-
-    The energy in the springs is not needed by x' and is computed from these on demand
-    (:meth:`Supports.elastic_energy`).
 
     Attributes:
         force: World forces on the bodies [N], shape (b, n, 3).
@@ -55,6 +58,7 @@ class SupportForces(NamedTuple):
         slip_rate: ds/dt of the unilateral supports' contact patches [m/s], shape (b, nu, 2).
         patch_deflection: e = (r_xy - g_xy) - s of the unilateral supports [m], shape (b, nu, 2).
         dissipation: Power the supports dissipate [W], shape (b,).
+        elastic_energy: Energy in the supports' springs [J], shape (b,) (:meth:`Supports.elastic_energy`).
     """
 
     force: np.ndarray
@@ -65,13 +69,93 @@ class SupportForces(NamedTuple):
     slip_rate: np.ndarray
     patch_deflection: np.ndarray
     dissipation: np.ndarray
+    elastic_energy: np.ndarray
 
 
-def _rows(index: np.ndarray) -> slice | np.ndarray:
-    """A slice for contiguous indices (indexing with it gives a view), else the indices."""
-    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
-        return slice(int(index[0]), int(index[0]) + len(index))
-    return index
+@kernel
+def support_law(position: np.ndarray, velocity: np.ndarray, slip: np.ndarray, params: np.ndarray,
+                force: np.ndarray, deflection: np.ndarray, contact: np.ndarray, contact_function: np.ndarray,
+                slip_rate: np.ndarray, patch_deflection: np.ndarray, sums: np.ndarray) -> None:
+    """The forces of all supports of one state (the module docstring's law), with their power and energy.
+
+    Bilateral: f = -K d - D v (d = r_p - g, v = dr_p/dt). Unilateral (pad u): delta = -d_z, f_n = kz delta + cz
+    d(delta)/dt where phi = min(kz delta, f_n) > 0 (else 0), e = d_xy - s_u, f_t = -sat(k_xy e + c_xy v_xy, mu f_n),
+    ds_u/dt = e max(0, 1 - mu f_n / |k_xy e|) / SLIP_TIME.
+
+    Args:
+        position: World positions r_p of the support points [m], shape (n, 3).
+        velocity: Their world velocities [m/s], shape (n, 3).
+        slip: How far the pads' contact patches have slid, s [m], shape (nu, 2).
+        params: Per support (SUPPORT_PARAMS): g (3), K (3), D (3), mu, pad index u (-1: bilateral), shape (n, 11).
+        force: World forces on the bodies [N], shape (n, 3) (written).
+        deflection: d = r_p - g [m], shape (n, 3) (written).
+        contact: Whether each support carries load, shape (n,) (written).
+        contact_function: phi of each pad [N], shape (nu,) (written).
+        slip_rate: ds/dt of each pad [m/s], shape (nu, 2) (written).
+        patch_deflection: e of each pad [m], shape (nu, 2) (written).
+        sums: [dissipated power [W], elastic energy [J]] of all supports, shape (2,) (written).
+    """
+    dissipation = 0.0
+    elastic = 0.0
+    for s in range(position.shape[0]):
+        d0 = position[s, 0] - params[s, 0]
+        d1 = position[s, 1] - params[s, 1]
+        d2 = position[s, 2] - params[s, 2]
+        deflection[s, 0], deflection[s, 1], deflection[s, 2] = d0, d1, d2
+        v0, v1, v2 = velocity[s, 0], velocity[s, 1], velocity[s, 2]
+        kx, ky, kz = params[s, 3], params[s, 4], params[s, 5]
+        cx, cy, cz = params[s, 6], params[s, 7], params[s, 8]
+        u = int(params[s, 10])
+        if u < 0:  # bilateral: a spring-damper along each world axis
+            force[s, 0] = -(kx * d0 + cx * v0)
+            force[s, 1] = -(ky * d1 + cy * v1)
+            force[s, 2] = -(kz * d2 + cz * v2)
+            contact[s] = True
+            dissipation += v0 * v0 * cx + v1 * v1 * cy + v2 * v2 * cz
+            elastic += 0.5 * (d0 * d0 * kx + d1 * d1 * ky + d2 * d2 * kz)
+            continue
+        # normal: compression delta = -d_z and its rate -v_z (the signs folded into the constants, exactly)
+        spring = -kz * d2
+        total = spring + -cz * v2
+        phi = min(spring, total)
+        touching = phi > 0.0
+        normal = total if touching else 0.0
+        contact_function[u] = phi
+        contact[s] = touching
+        if d2 < 0.0:  # (f_n - k delta) d(delta)/dt while compressed
+            dissipation += (spring - normal) * v2
+            elastic += 0.5 * (-d2) * (-d2) * kz
+        # tangential: the spring to the slid anchor and the damper, saturated at mu f_n
+        e0 = d0 - slip[u, 0]
+        e1 = d1 - slip[u, 1]
+        patch_deflection[u, 0], patch_deflection[u, 1] = e0, e1
+        spring0, spring1 = kx * e0, ky * e1
+        raw0, raw1 = spring0 + cx * v0, spring1 + cy * v1
+        size = np.sqrt(raw0 * raw0 + raw1 * raw1 + 1e-300)
+        limit = params[s, 9] * normal
+        scale = min(1.0, limit / size)
+        tangential0, tangential1 = -raw0 * scale, -raw1 * scale
+        spring_size = np.sqrt(spring0 * spring0 + spring1 * spring1)
+        # the patch slides by the deflection beyond the friction limit, in SLIP_TIME (all of it when lifted)
+        excess = max(0.0, 1.0 - limit / max(spring_size, 1e-300))
+        rate = excess / SLIP_TIME
+        rate0, rate1 = e0 * rate, e1 * rate
+        slip_rate[u, 0], slip_rate[u, 1] = rate0, rate1
+        force[s, 0], force[s, 1], force[s, 2] = tangential0, tangential1, normal
+        dissipation += -(tangential0 * v0 + tangential1 * v1) - (spring0 * (v0 - rate0) + spring1 * (v1 - rate1))
+        elastic += 0.5 * (e0 * e0 * kx + e1 * e1 * ky)
+    sums[0] = dissipation
+    sums[1] = elastic
+
+
+@kernel
+def support_forces(position: np.ndarray, velocity: np.ndarray, slip: np.ndarray, params: np.ndarray,
+                   force: np.ndarray, deflection: np.ndarray, contact: np.ndarray, contact_function: np.ndarray,
+                   slip_rate: np.ndarray, patch_deflection: np.ndarray, sums: np.ndarray) -> None:
+    """:func:`support_law` for every state of a batch: the arguments with a first axis b (params: the same)."""
+    for i in range(position.shape[0]):
+        support_law(position[i], velocity[i], slip[i], params, force[i], deflection[i], contact[i],
+                    contact_function[i], slip_rate[i], patch_deflection[i], sums[i])
 
 
 class Supports:
@@ -107,16 +191,12 @@ class Supports:
         self.pads = np.flatnonzero(self.unilateral)  # indices of the unilateral supports
         self.legs = np.flatnonzero(~self.unilateral)
         self.n_pads = len(self.pads)
-        pads = self.pads
-        self._k_t, self._c_t = self.stiffness[pads, :2], self.damping[pads, :2]
-        self._k_n, self._c_n = self.stiffness[pads, 2], self.damping[pads, 2]
-        self._neg_k_n, self._neg_c_n = -self._k_n, -self._c_n  # k delta = -k d_z exactly
-        self._mu = self.mu[pads]
-        self._inv_k_t = np.where(self._k_t > 0.0, 1.0 / np.where(self._k_t > 0.0, self._k_t, 1.0), 0.0)
-        self._stiffness_legs, self._damping_legs = self.stiffness[self.legs], self.damping[self.legs]
-        # the rows of the legs and pads: a slice when they are contiguous (a view instead of a copy)
-        self._leg_rows, self._pad_rows = _rows(self.legs), _rows(self.pads)
-        self._only_pads = self.n_pads == n
+        pad_index = np.full(n, -1.0)
+        pad_index[self.pads] = np.arange(self.n_pads)
+        # the kernel's parameters (SUPPORT_PARAMS per support)
+        self.params = np.ascontiguousarray(
+            np.column_stack([self.anchors, self.stiffness, self.damping, self.mu, pad_index]).reshape(n, SUPPORT_PARAMS)
+        )
 
     def __len__(self) -> int:
         return len(self.names)
@@ -132,55 +212,14 @@ class Supports:
         Returns:
             The forces and what they were computed from.
         """
-        deflection = position - self.anchors
-        b = len(position)
-        if not self.any_unilateral:
-            force = -(self.stiffness * deflection + self.damping * velocity)
-            dissipation = np.einsum("bnk,bnk,nk->b", velocity, velocity, self.damping)
-            return SupportForces(force, deflection, velocity, np.ones((b, len(self)), dtype=bool), np.zeros((b, 0)),
-                                 np.zeros((b, 0, 2)), np.zeros((b, 0, 2)), dissipation)
-        force = np.empty_like(deflection)
-        legs, pads = self._leg_rows, self._pad_rows
-        leg_power = None
-        if len(self.legs):
-            d, v = deflection[:, legs], velocity[:, legs]
-            force[:, legs] = -(self._stiffness_legs * d + self._damping_legs * v)
-            leg_power = np.einsum("bnk,bnk,nk->b", v, v, self._damping_legs)
-        d, v = deflection[:, pads], velocity[:, pads]
-        # normal: compression delta = -d_z and its rate -v_z (the signs folded into the constants, exactly)
-        d_z, v_z = d[..., 2], v[..., 2]
-        spring = self._neg_k_n * d_z
-        total = spring + self._neg_c_n * v_z
-        phi = np.minimum(spring, total)
-        touching = phi > 0.0
-        normal = np.where(touching, total, 0.0)
-        dissipation = ((spring - normal) * v_z * (d_z < 0.0)).sum(axis=-1)  # (f_n - k delta) d(delta)/dt, delta > 0
-        if leg_power is not None:
-            dissipation = leg_power + dissipation
-        # tangential: the spring to the slid anchor and the damper, saturated at mu f_n
-        e = d[..., :2] if slip is None else d[..., :2] - slip
-        v_t = v[..., :2]
-        spring_t = self._k_t * e
-        raw = spring_t + self._c_t * v_t
-        size = np.sqrt((raw * raw).sum(axis=-1) + 1e-300)
-        limit = self._mu * normal
-        scale = np.minimum(1.0, limit / size)
-        tangential = -raw * scale[..., None]
-        spring_size = np.sqrt((spring_t * spring_t).sum(axis=-1))
-        # the patch slides by the deflection beyond the friction limit, in SLIP_TIME (all of it when lifted)
-        excess = np.maximum(0.0, 1.0 - limit / np.maximum(spring_size, 1e-300))
-        slip_rate = e * (excess / SLIP_TIME)[..., None]
-        dissipation += -(tangential * v_t).sum(axis=(-2, -1)) - (spring_t * (v_t - slip_rate)).sum(axis=(-2, -1))
-        if self._only_pads:
-            force[..., :2] = tangential
-            force[..., 2] = normal
-            contact = touching
-        else:
-            force[:, pads, :2] = tangential
-            force[:, pads, 2] = normal
-            contact = np.ones((b, len(self)), dtype=bool)
-            contact[:, pads] = touching
-        return SupportForces(force, deflection, velocity, contact, phi, slip_rate, e, dissipation)
+        b, n, nu = len(position), len(self), self.n_pads
+        position = np.ascontiguousarray(position, dtype=float)
+        velocity = np.ascontiguousarray(velocity, dtype=float)
+        slip = np.zeros((b, nu, 2)) if slip is None else np.ascontiguousarray(slip, dtype=float).reshape(b, nu, 2)
+        force, deflection, contact = np.empty((b, n, 3)), np.empty((b, n, 3)), np.empty((b, n), dtype=bool)
+        phi, slip_rate, patch, sums = np.empty((b, nu)), np.empty((b, nu, 2)), np.empty((b, nu, 2)), np.empty((b, 2))
+        support_forces(position, velocity, slip, self.params, force, deflection, contact, phi, slip_rate, patch, sums)
+        return SupportForces(force, deflection, velocity, contact, phi, slip_rate, patch, sums[:, 0], sums[:, 1])
 
     def elastic_energy(self, state: SupportForces) -> np.ndarray:
         """Energy in the supports' springs [J], shape (b,).
@@ -188,19 +227,9 @@ class Supports:
         kx dx^2 / 2 + ky dy^2 / 2 + kz dz^2 / 2 per bilateral support; kz delta^2 / 2 (delta > 0) and k_xy e^2 / 2
         per unilateral one.
         """
-        deflection = state.deflection
-        if not self.any_unilateral:
-            return 0.5 * np.einsum("bnk,bnk,nk->b", deflection, deflection, self.stiffness)
-        stored = np.zeros(len(deflection))
-        if len(self.legs):
-            d = deflection[:, self._leg_rows]
-            stored += 0.5 * np.einsum("bnk,bnk,nk->b", d, d, self._stiffness_legs)
-        delta = -deflection[:, self._pad_rows, 2]
-        stored += 0.5 * np.einsum("bn,bn,n->b", delta * (delta > 0.0), delta, self._k_n)
-        e = state.patch_deflection
-        stored += 0.5 * np.einsum("bnk,bnk,nk->b", e, e, self._k_t)
-        return stored
+        return state.elastic_energy
 
     def dissipation(self, state: SupportForces) -> np.ndarray:
         """Power the supports dissipate [W], shape (b,)."""
         return state.dissipation
+
