@@ -30,15 +30,16 @@ if TYPE_CHECKING:
 
 __all__ = ["ElementForces", "point_element_forces"]
 
-# Offsets of the output row of one state (_Layout.offsets), by name: where each array of the state starts.
+# The kernel's index (ElementForces.index): the offsets of the outputs in a state's row, by name (where each array
+# of the state starts), then the sizes, then per point its joint and wrench joint.
 POSITION, VELOCITY, FORCE, DEFLECTION, PHI, SLIP_RATE, PATCH, SUPPORT_SUMS = 0, 1, 2, 3, 4, 5, 6, 7
 REST, STIFFNESS, REEL_RATE, LENGTH, RATE, TENSION, DIRECTION, LINE_SUMS, END = 8, 9, 10, 11, 12, 13, 14, 15, 16
+SLIP_START, N_POINTS, N_SUPPORTS, N_LINES, N_PADS, POINTS = 17, 18, 19, 20, 21, 22
 
 
 @kernel
 def point_element_forces(rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray,
-                         states: np.ndarray, slip_start: int, points: np.ndarray, local: np.ndarray,
-                         support_params: np.ndarray, line_params: np.ndarray, offsets: np.ndarray, out: np.ndarray,
+                         states: np.ndarray, index: np.ndarray, params: np.ndarray, out: np.ndarray,
                          flags: np.ndarray, wrench: np.ndarray, supports_only: bool) -> None:
     """The point elements of every state of a batch: kinematics, supports, lines and the wrenches on the joints.
 
@@ -51,25 +52,26 @@ def point_element_forces(rotation: np.ndarray, translation: np.ndarray, joint_ve
         rotation: Rotations of the points' joints, shape (b, m, 3, 3).
         translation: Their world positions [m], shape (b, m, 3).
         joint_velocity: Their spatial velocities [v, w] in their frames, shape (b, m, 6).
-        states: The states, shape (b, size): the pads' slips s at slip_start, 2 per pad.
-        slip_start: Where the slips start in a state.
-        points: Per point [its joint among the m, its wrench joint or -1], shape (n, 2).
-        local: Per point p in its joint frame [m], shape (n, 3).
-        support_params: The supports' parameters (supports.py), shape (ns, 11).
-        line_params: The line elements' parameters (line_forces.py), shape (nl, 2).
-        offsets: Where each output starts in a state's row (the module's POSITION ... END), shape (17,).
-        out: The outputs of every state, shape (b, offsets[END]) (written; REST, STIFFNESS and REEL_RATE read).
+        states: The states, shape (b, size): the pads' slips s from index[SLIP_START], 2 per pad.
+        index: The offsets of the outputs in a row (POSITION ... END), SLIP_START, the numbers of points, supports,
+            line elements and pads, then per point [its joint among the m, its wrench joint or -1], shape (22 + 2n,).
+        params: Per point p in its joint frame [m] (n, 3), the supports' parameters (ns, 11) (supports.py), the line
+            elements' (nl, 2) (line_forces.py), flattened in this order.
+        out: The outputs of every state, shape (b, index[END]) (written; REST, STIFFNESS and REEL_RATE read).
         flags: contact of each support, then slack of each line element, shape (b, ns + nl) (written).
         wrench: The wrenches [f, m] of the wrench joints in their frames [N, N m], shape (b, nW, 6) (written).
         supports_only: The kinematics and the supports only (the switching functions).
     """
-    n, ns, nl = points.shape[0], support_params.shape[0], line_params.shape[0]
-    nu = (offsets[SLIP_RATE + 1] - offsets[SLIP_RATE]) // 2
+    n, ns, nl, nu, slip_start = index[N_POINTS], index[N_SUPPORTS], index[N_LINES], index[N_PADS], index[SLIP_START]
+    points = index[POINTS : POINTS + 2 * n].reshape((n, 2))
+    local = params[: 3 * n].reshape((n, 3))
+    support_params = params[3 * n : 3 * n + 11 * ns].reshape((ns, 11))
+    line_params = params[3 * n + 11 * ns : 3 * n + 11 * ns + 2 * nl].reshape((nl, 2))
     for i in range(out.shape[0]):
         row = out[i]
-        position = row[offsets[POSITION] : offsets[POSITION] + 3 * n].reshape((n, 3))
-        velocity = row[offsets[VELOCITY] : offsets[VELOCITY] + 3 * n].reshape((n, 3))
-        force = row[offsets[FORCE] : offsets[FORCE] + 3 * n].reshape((n, 3))
+        position = row[index[POSITION] : index[VELOCITY]].reshape((n, 3))
+        velocity = row[index[VELOCITY] : index[FORCE]].reshape((n, 3))
+        force = row[index[FORCE] : index[DEFLECTION]].reshape((n, 3))
         for p in range(n):
             j = points[p, 0]
             point_position(rotation[i, j], translation[i, j], local[p], position[p])
@@ -77,20 +79,19 @@ def point_element_forces(rotation: np.ndarray, translation: np.ndarray, joint_ve
         if ns:
             slip = states[i, slip_start : slip_start + 2 * nu].reshape((nu, 2))
             support_law(position[:ns], velocity[:ns], slip, support_params, force[:ns],
-                        row[offsets[DEFLECTION] : offsets[PHI]].reshape((ns, 3)), flags[i, :ns],
-                        row[offsets[PHI] : offsets[SLIP_RATE]],
-                        row[offsets[SLIP_RATE] : offsets[PATCH]].reshape((nu, 2)),
-                        row[offsets[PATCH] : offsets[SUPPORT_SUMS]].reshape((nu, 2)),
-                        row[offsets[SUPPORT_SUMS] : offsets[REST]])
+                        row[index[DEFLECTION] : index[PHI]].reshape((ns, 3)), flags[i, :ns],
+                        row[index[PHI] : index[SLIP_RATE]], row[index[SLIP_RATE] : index[PATCH]].reshape((nu, 2)),
+                        row[index[PATCH] : index[SUPPORT_SUMS]].reshape((nu, 2)),
+                        row[index[SUPPORT_SUMS] : index[REST]])
         if supports_only:
             continue
         if nl:
-            line_law(position[ns:], velocity[ns:], line_params, row[offsets[REST] : offsets[STIFFNESS]],
-                     row[offsets[STIFFNESS] : offsets[REEL_RATE]], row[offsets[REEL_RATE] : offsets[LENGTH]],
-                     row[offsets[LENGTH] : offsets[RATE]], row[offsets[RATE] : offsets[TENSION]],
-                     row[offsets[TENSION] : offsets[DIRECTION]], flags[i, ns:],
-                     row[offsets[DIRECTION] : offsets[LINE_SUMS]].reshape((nl, 3)), force[ns:],
-                     row[offsets[LINE_SUMS] : offsets[END]])
+            line_law(position[ns:], velocity[ns:], line_params, row[index[REST] : index[STIFFNESS]],
+                     row[index[STIFFNESS] : index[REEL_RATE]], row[index[REEL_RATE] : index[LENGTH]],
+                     row[index[LENGTH] : index[RATE]], row[index[RATE] : index[TENSION]],
+                     row[index[TENSION] : index[DIRECTION]], flags[i, ns:],
+                     row[index[DIRECTION] : index[LINE_SUMS]].reshape((nl, 3)), force[ns:],
+                     row[index[LINE_SUMS] : index[END]])
         wrench[i] = 0.0
         for p in range(n):
             if points[p, 1] >= 0:
@@ -101,7 +102,7 @@ class _Outputs:
     """The output arrays of one batch size, and the element records over them (what the record's fields view)."""
 
     def __init__(self, forces: ElementForces, b: int) -> None:
-        sizes = forces.offsets
+        sizes = forces.index
         self.out = np.zeros((b, int(sizes[END])))
         self.flags = np.zeros((b, len(forces.supports) + len(forces.lines)), dtype=bool)
         self.wrench = np.zeros((b, forces.n_wrench, 6))
@@ -148,32 +149,33 @@ class ElementForces:
         self.supports, self.lines, self.drives = assembly.supports, assembly.lines, assembly.drives
         self.n_wrench = len(assembly.wrench_joints)
         self.nv = assembly.model.nv
-        self.slip_start = int(assembly.layout.slip.start)
         assert (assembly.support_rows.start, assembly.support_rows.stop) == (0, len(self.supports))
         assert (assembly.line_rows.start, assembly.line_rows.stop) == (len(self.supports), points.n)
         wrench_slot = np.array([assembly.wrench_slot.get(int(j), -1) for j in points.joints], dtype=np.int64)
-        self.point_index = np.ascontiguousarray(np.column_stack([points.slot, wrench_slot]).reshape(-1, 2),
-                                                dtype=np.int64)
-        self.offsets = self._offsets()
+        n, ns, nl, nu = points.n, len(self.supports), len(self.lines), self.supports.n_pads
+        sizes = [3 * n, 3 * n, 3 * n, 3 * ns, nu, 2 * nu, 2 * nu, 2, nl, nl, nl, nl, nl, nl, 3 * nl, 3]
+        self.index = np.concatenate([
+            np.cumsum([0, *sizes]), [int(assembly.layout.slip.start), n, ns, nl, nu],
+            np.column_stack([points.slot, wrench_slot]).reshape(-1),
+        ]).astype(np.int64)
+        assert len(self.index) == POINTS + 2 * n
+        self.params = np.concatenate([points.local.reshape(-1), self.supports.params.reshape(-1),
+                                      self.lines.params.reshape(-1)])
         damped = assembly.damped
         self._drive_index, self._drive_params = self.drives.kernel_arrays(damped, assembly.joint_damping[damped])
         self._drive_loads = len(self._drive_index) > 0  # flexible or force drives, or damped joints
         self._hoisted = bool(self.lines.reeled)
-        self._outputs: dict[tuple[int, bool], _Outputs] = {}
-
-    def _offsets(self) -> np.ndarray:
-        """Where each output of a state starts in its row: the module's POSITION ... END."""
-        n, ns, nl, nu = self.points.n, len(self.supports), len(self.lines), self.supports.n_pads
-        sizes = [3 * n, 3 * n, 3 * n, 3 * ns, nu, 2 * nu, 2 * nu, 2, nl, nl, nl, nl, nl, nl, 3 * nl, 3]
-        return np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self._outputs: dict[int, _Outputs] = {}
+        self._events: dict[int, _Outputs] = {}
 
     def _arrays(self, b: int, events: bool = False) -> _Outputs:
         """The output arrays of batch size b (the switching functions' apart)."""
-        outputs = self._outputs.get((b, events))
+        kept = self._events if events else self._outputs
+        outputs = kept.get(b)
         if outputs is None:
-            if len(self._outputs) > 16:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
-                self._outputs.clear()
-            outputs = self._outputs[(b, events)] = _Outputs(self, b)
+            if len(kept) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
+                kept.clear()
+            outputs = kept[b] = _Outputs(self, b)
         return outputs
 
     def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool) -> None:
@@ -181,23 +183,22 @@ class ElementForces:
         if self._hoisted and not supports_only:
             times = record.times
             if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
-                assert outputs.lines is not None
                 lines = outputs.lines
+                assert lines is not None
                 self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
                 outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
         states = record.states
         if not states.flags.c_contiguous:
             states = np.ascontiguousarray(states)
-        point_element_forces(record.rotation, record.translation, record.joint_velocity, states, self.slip_start,
-                             self.point_index, self.points.local, self.supports.params, self.lines.params,
-                             self.offsets, outputs.out, outputs.flags, outputs.wrench, supports_only)
+        point_element_forces(record.rotation, record.translation, record.joint_velocity, states, self.index,
+                             self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
         record.point_velocity = outputs.point_velocity
         if outputs.supports is not None:
             record.supports = outputs.supports
 
     def apply(self, record: Evaluation) -> None:
         """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau."""
-        outputs = self._arrays(record.batch)
+        outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
         if self.points.n:
             self._point_elements(record, outputs, False)
             if outputs.lines is not None:
@@ -215,33 +216,40 @@ class ElementForces:
 
     def support_forces(self, record: Evaluation) -> None:
         """The support forces alone -> record.supports (the switching functions of the pads need no more)."""
-        self._point_elements(record, self._arrays(record.batch, events=True), True)
+        self._point_elements(record, self._events.get(record.batch) or self._arrays(record.batch, True), True)
 
     def elastic_energy(self, record: Evaluation) -> np.ndarray:
         """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,)."""
-        assert record.drive is not None
-        return self._total(record.drive.elastic_energy, record.supports, record.lines, "elastic_energy")
+        drive, supports, lines = record.drive, record.supports, record.lines
+        assert drive is not None
+        return self._sum(drive.elastic_energy, None if supports is None else supports.elastic_energy,
+                         None if lines is None else lines.elastic_energy)
 
     def dissipation(self, record: Evaluation) -> np.ndarray:
         """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
-        assert record.drive is not None
-        return self._total(record.drive.dissipation, record.supports, record.lines, "dissipation")
+        drive, supports, lines = record.drive, record.supports, record.lines
+        assert drive is not None
+        return self._sum(drive.dissipation, None if supports is None else supports.dissipation,
+                         None if lines is None else lines.dissipation)
 
-    def _total(self, drives: np.ndarray, supports: SupportForces | None, lines: LineState | None,
-               name: str) -> np.ndarray:
-        """A new array: the sum of the field ``name`` of the elements the record has (the drives' when they act)."""
-        parts = [getattr(part, name) for part in (supports, lines) if part is not None]
-        if self._drive_loads or not parts:
-            parts.append(drives)
-        total = parts[0] + parts[1] if len(parts) > 1 else parts[0].copy()
-        for part in parts[2:]:
-            total += part
+    def _sum(self, drives: np.ndarray, supports: np.ndarray | None, lines: np.ndarray | None) -> np.ndarray:
+        """A new array: the supports' and lines' parts that the record has, and the drives' when they act."""
+        if supports is not None:
+            total = supports + lines if lines is not None else supports.copy()
+        elif lines is not None:
+            total = lines.copy()
+        else:
+            return drives.copy()
+        if self._drive_loads:
+            total += drives
         return total
 
     def drive_power(self, record: Evaluation) -> np.ndarray:
         """Power the drives and winches deliver [W], shape (b,)."""
-        assert record.drive is not None
+        drive, lines = record.drive, record.lines
+        assert drive is not None
         out = np.empty(record.batch)
-        winch = record.lines.winch_power if record.lines is not None else self._arrays(record.batch).zeros
-        delivered_power(record.drive_load, record.motion, record.drive.power, winch, out)
+        winch = lines.winch_power if lines is not None else (self._outputs.get(record.batch)
+                                                             or self._arrays(record.batch)).zeros
+        delivered_power(record.drive_load, record.motion, drive.power, winch, out)
         return out
