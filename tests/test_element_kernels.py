@@ -158,7 +158,8 @@ def test_flexible_drive_delivers_the_energy_rate_the_dissipation_and_the_joint_p
 
     def loads(t: float, q: np.ndarray) -> tuple:
         out, tau = drives.outputs(1), np.zeros((1, 3))
-        drives.evaluate(np.array([t]), q, v, out, tau, index, params)
+        drives.reference(np.array([t]), out)
+        drives.evaluate(q, v, out, tau, index, params)
         return out, tau
 
     t = 0.7

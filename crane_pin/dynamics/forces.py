@@ -109,6 +109,7 @@ class _Outputs:
         self.joint_tau = np.zeros((b, forces.nv))
         self.zeros = np.zeros(b)
         self.last_time = np.nan  # of the hoisted lengths in the row (one state)
+        self.drive_time: tuple[float, bool] | None = None  # of the drives' profiles (one state), and at rest
         n, ns, nl, nu = forces.points.n, len(forces.supports), len(forces.lines), forces.supports.n_pads
 
         def view(name: int, *shape: int) -> np.ndarray:
@@ -207,8 +208,12 @@ class ElementForces:
             outputs.wrench[...] = 0.0
         record.wrench = outputs.wrench
         if self._drive_loads:
-            self.drives.evaluate(record.times, record.q, record.v, outputs.drive, outputs.joint_tau,
-                                 self._drive_index, self._drive_params, at_rest=record.at_rest)
+            times = record.times
+            if not (len(times) == 1 and (times[0], record.at_rest) == outputs.drive_time):  # Newton iterations share t
+                self.drives.reference(times, outputs.drive, at_rest=record.at_rest)
+                outputs.drive_time = (float(times[0]), record.at_rest) if len(times) == 1 else None
+            self.drives.evaluate(record.q, record.v, outputs.drive, outputs.joint_tau, self._drive_index,
+                                 self._drive_params)
         else:
             outputs.joint_tau[...] = 0.0
         record.drive = outputs.drive

@@ -48,7 +48,10 @@ class Drive:
 
 def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest: bool = False,
                       out: np.ndarray | None = None) -> np.ndarray:
-    """Values, rates and second rates of several profiles at several times.
+    """Values, rates and second rates of several profiles at several times, each time once.
+
+    A few times are scalar calls; a batch at one time (a Jacobian's columns) is one scalar call per profile, spread
+    over the batch; other batches are the profiles' vectorized evaluations.
 
     Args:
         profiles: k profiles.
@@ -62,12 +65,16 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest
     b, k = len(times), len(profiles)
     if not k:
         return np.zeros((3, b, 0)) if out is None else out
-    if b < _SCALAR_BATCH:  # scalar calls, one array at the end
-        columns = np.array(tuple(zip(*[profile(t) for t in times.tolist() for profile in profiles], strict=True)))
+    if b < _SCALAR_BATCH:
+        values = _scalar_values(profiles, times.tolist()).reshape(3, b, k)
         if out is None:
-            out = columns.reshape(3, b, k)
+            out = values
         else:
-            out[...] = columns.reshape(3, b, k)
+            out[...] = values
+    elif times[0] == times[-1] and bool((times == times[0]).all()):
+        if out is None:
+            out = np.empty((3, b, k))
+        out[...] = _scalar_values(profiles, [float(times[0])]).reshape(3, 1, k)
     else:
         if out is None:
             out = np.empty((3, b, k))
@@ -76,6 +83,12 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest
     if at_rest:
         out[1:] = 0.0
     return out
+
+
+def _scalar_values(profiles: Sequence[Profile], times: list[float]) -> np.ndarray:
+    """The profiles at the times by scalar calls: values, then rates, then second rates, shape (3 b k,)."""
+    values, rates, second_rates = zip(*[profile(t) for t in times for profile in profiles], strict=True)
+    return np.array(values + rates + second_rates)
 
 
 class DriveLoads(NamedTuple):
@@ -232,21 +245,30 @@ class Drives:
         return DriveLoads(profiles[:, :, :n_flexible], np.zeros((2, b, n_flexible)), np.zeros((b, n_flexible)),
                           profiles[0, :, n_flexible:], profiles, np.zeros(b), np.zeros(b), np.zeros(b))
 
-    def evaluate(self, times: np.ndarray, q: np.ndarray, v: np.ndarray, loads: DriveLoads, joint_tau: np.ndarray,
-                 index: np.ndarray, params: np.ndarray, *, at_rest: bool = False) -> None:
-        """Flexible and force drive loads (and the joint damping of :meth:`kernel_arrays`) into loads and joint_tau.
+    def reference(self, times: np.ndarray, loads: DriveLoads, *, at_rest: bool = False) -> None:
+        """The flexible and force drives' profiles at the times into loads.profiles (in Python, once per time).
 
         Args:
             times: Times [s], shape (b,).
+            loads: The arrays to write (:meth:`outputs`).
+            at_rest: The flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
+        """
+        evaluate_profiles(self._loaded_profiles, times, at_rest=at_rest, out=loads.profiles)
+
+    def evaluate(self, q: np.ndarray, v: np.ndarray, loads: DriveLoads, joint_tau: np.ndarray, index: np.ndarray,
+                 params: np.ndarray) -> None:
+        """Flexible and force drive loads (and the joint damping of :meth:`kernel_arrays`) into loads and joint_tau.
+
+        The profiles are those in loads.profiles (:meth:`reference`).
+
+        Args:
             q: Configurations, shape (b, nq).
             v: Velocities, shape (b, nv).
             loads: The arrays to write (:meth:`outputs`).
             joint_tau: The generalized forces [N] or [N m], shape (b, nv) (written).
             index: The kernel's index (:meth:`kernel_arrays`).
             params: The kernel's parameters.
-            at_rest: The flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
         """
-        evaluate_profiles(self._loaded_profiles, times, at_rest=at_rest, out=loads.profiles)
         drive_loads(q, v, loads.profiles, index, params, len(self.flexible), loads.error, loads.flexible,
                     loads.dissipation, loads.elastic_energy, loads.power, joint_tau)
 
@@ -257,9 +279,9 @@ class Drives:
         """
         loads = self.outputs(len(times))
         index, params = self.kernel_arrays()
-        tau = np.zeros((len(times), v.shape[1]))
-        self.evaluate(times, np.ascontiguousarray(q), np.ascontiguousarray(v), loads, tau, index, params,
-                      at_rest=at_rest)
+        self.reference(times, loads, at_rest=at_rest)
+        self.evaluate(np.ascontiguousarray(q), np.ascontiguousarray(v), loads, np.zeros((len(times), v.shape[1])),
+                      index, params)
         return loads
 
     def elastic_energy(self, loads: DriveLoads) -> np.ndarray:
