@@ -6,22 +6,24 @@ axes), the drift gamma (C a + gamma = 0, from the frames' accelerations at a = 0
 lambda on its rows applies: C^T lambda is a force on B at r_B (and its opposite on A at r_A) from the position rows,
 a moment on B (and its opposite on A) from the alignment rows.
 
-A cut type evaluates all the cuts of its type at once: every array has the cuts first (k cuts), so that a crane's
-loops cost a few numpy expressions per state, not a Python loop over cuts and rows.
+A cut type is data to the kernels of loops.py: its integer code (:data:`CUT_CODES`) and its number of rows, in one
+table row per cut, so that one kernel evaluates every cut of every loop of a batch of states. The class of a type
+documents its equations (the kernels follow them term by term) and checks its assembly.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
 from ...urdf_ext import LoopSpec
-from ..points import cross_rows
 
-__all__ = ["CutFrames", "CutGeometry", "CutMotion", "CutJoint", "dot_rows"]
+__all__ = ["CUT_CODES", "CutFrames", "CutGeometry", "CutJoint", "dot_rows"]
+
+# The cut types' codes in the kernels' tables (loops.py dispatches on them).
+CUT_CODES = {"spherical": 0, "revolute": 1, "planar": 2}
 
 
 def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -53,108 +55,83 @@ class CutFrames:
 
 
 class CutGeometry(NamedTuple):
-    """World geometry of k cut joints at one configuration, fields of shape (k, 3) but the normals (k, 2, 3).
+    """World placements of the cut frames of b states: what the kernels read, and the cuts' geometry from them.
 
     Attributes:
-        d: r_B - r_A [m].
-        normals: The normals n1, n2 of A's axis (A's x and y axes).
-        e_a: A's axis.
-        e_b: B's axis.
-        r_a: A's position [m].
-        r_b: B's position [m].
+        rotation: The frames' world rotations, (b, 2n, 3, 3), A and B of each loop in turn (C-contiguous).
+        translation: Their world positions [m], (b, 2n, 3).
+
+    The derived fields have the cuts of all states first, state-major: (b n, 3), the normals (b n, 2, 3).
     """
 
-    d: np.ndarray
-    normals: np.ndarray
-    e_a: np.ndarray
-    e_b: np.ndarray
-    r_a: np.ndarray
-    r_b: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @property
+    def r_a(self) -> np.ndarray:
+        """A's position [m]."""
+        return self.translation[:, 0::2].reshape(-1, 3)
+
+    @property
+    def r_b(self) -> np.ndarray:
+        """B's position [m]."""
+        return self.translation[:, 1::2].reshape(-1, 3)
+
+    @property
+    def d(self) -> np.ndarray:
+        """r_B - r_A [m]."""
+        return self.r_b - self.r_a
+
+    @property
+    def normals(self) -> np.ndarray:
+        """The normals n1, n2 of A's axis (A's x and y axes), (b n, 2, 3)."""
+        return self.rotation[:, 0::2, :, :2].swapaxes(-1, -2).reshape(-1, 2, 3)
 
     @property
     def n1(self) -> np.ndarray:
-        """First normal of A's axis, (k, 3)."""
-        return self.normals[:, 0]
+        """First normal of A's axis."""
+        return self.rotation[:, 0::2, :, 0].reshape(-1, 3)
 
     @property
     def n2(self) -> np.ndarray:
-        """Second normal of A's axis, (k, 3)."""
-        return self.normals[:, 1]
+        """Second normal of A's axis."""
+        return self.rotation[:, 0::2, :, 1].reshape(-1, 3)
 
-    def select(self, index: np.ndarray) -> CutGeometry:
-        """The geometry of some of the cuts."""
-        return CutGeometry(*(field[index] for field in self))
+    @property
+    def e_a(self) -> np.ndarray:
+        """A's axis."""
+        return self.rotation[:, 0::2, :, 2].reshape(-1, 3)
 
-
-class CutMotion(NamedTuple):
-    """Velocities and classical accelerations at a = 0 of the frames A and B of k cuts, world axes, (k, 3) each."""
-
-    v_a: np.ndarray
-    w_a: np.ndarray
-    acc_a: np.ndarray
-    alpha_a: np.ndarray
-    v_b: np.ndarray
-    w_b: np.ndarray
-    acc_b: np.ndarray
-    alpha_b: np.ndarray
-
-    def select(self, index: np.ndarray) -> CutMotion:
-        """The motion of some of the cuts."""
-        return CutMotion(*(field[index] for field in self))
+    @property
+    def e_b(self) -> np.ndarray:
+        """B's axis."""
+        return self.rotation[:, 1::2, :, 2].reshape(-1, 3)
 
 
-class CutJoint(ABC):
-    """Base of the cut types: the rows of k closures of one type. Each subclass gives the equations of its type."""
+class CutJoint:
+    """Base of the cut types: the rows of a closure of one type. Each subclass gives the equations of its type.
 
-    rows = 0
-    kind = ""
+    Attributes:
+        rows: Number of closure equations.
+        kind: The type's name in <crane:loop type=...>.
+    """
 
-    @staticmethod
-    def geometry(rotation_a: np.ndarray, translation_a: np.ndarray, rotation_b: np.ndarray,
-                 translation_b: np.ndarray) -> CutGeometry:
-        """The world geometry from the placements of A and B (oMf), shapes (k, 3, 3) and (k, 3)."""
-        return CutGeometry(translation_b - translation_a, rotation_a[:, :, :2].transpose(0, 2, 1), rotation_a[:, :, 2],
-                           rotation_b[:, :, 2], translation_a, translation_b)
+    rows: ClassVar[int] = 0
+    kind: ClassVar[str] = ""
 
-    @abstractmethod
-    def residual(self, g: CutGeometry) -> np.ndarray:
-        """Phi of the cuts, shape (k, rows)."""
+    @property
+    def code(self) -> int:
+        """The type's code in the kernels' tables."""
+        return CUT_CODES[self.kind]
 
-    @abstractmethod
-    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,
-                 ang_b: np.ndarray) -> np.ndarray:
-        """C of the cuts, shape (k, rows, nv), from the frame Jacobians of A and B, world-aligned.
-
-        Args:
-            g: The geometry.
-            lin_a: Linear rows of A's Jacobian, (k, nv, 3) (columns first).
-            ang_a: Angular rows of A's Jacobian, (k, nv, 3).
-            lin_b: Linear rows of B's Jacobian.
-            ang_b: Angular rows of B's Jacobian.
-        """
-
-    @abstractmethod
-    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:
-        """dC/dt v of the cuts, shape (k, rows), from the frames' velocities and classical accelerations at a = 0."""
-
-    @abstractmethod
-    def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World force and moment on B per unit multiplier of each row, and the extra moment on A.
-
-        Returns:
-            force on B (k, rows, 3) [N], moment on B (k, rows, 3) [N m], extra moment on A (k, rows, 3) (planar
-            rows: n_k x d, which vanishes at closure).
-        """
-
-    def assembly_error(self, g: CutGeometry) -> list[tuple[float, str]]:
+    def assembly_error(self, g: CutGeometry, phi: np.ndarray) -> list[tuple[float, str]]:
         """Per cut, the largest violation of what the cut's type constrains, and which direction it is.
 
         The default is the largest |Phi| row; a planar cut also checks what its in-plane rows leave out.
+
+        Args:
+            g: The geometry of the cuts of this type (one state).
+            phi: Their closure equations, (k, rows).
         """
-        phi = np.abs(self.residual(g))
-        return [(float(row.max()) if row.size else 0.0, "closure") for row in phi]
-
-
-def cross_normals(a: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """A x n for each cut's two normals, a (k, 3), normals (k, 2, 3): shape (k, 2, 3)."""
-    return cross_rows(a[:, None, :], normals)
+        size = np.abs(phi)
+        return [(float(row.max()) if row.size else 0.0, "closure") for row in size]

@@ -8,6 +8,13 @@ The loops of a crane are planar, so a revolute cut has redundant rows; the rows 
 configuration are kept (rank-revealing QR), and the coordinates that the loops fix (one per kept row) are chosen
 among the free 1-DOF joints by QR with column pivoting: coordinate partitioning. The independent coordinates are
 integrated; the dependent ones are solved by Newton's method in every evaluation, which keeps Phi at 1e-12.
+
+The kernels: every cut of every loop of a batch of states is evaluated by one kernel per quantity (residuals,
+Jacobians, drift, unit wrenches), which dispatches on the cut's type code in the table built once by :class:`Loops`
+(one row per cut: code, first row, rows). The Newton iteration of the closure runs pinocchio's placement pass per
+state in Python (integrate, computeJointJacobians, updateFramePlacements, and one kernel that copies the placements
+out of the data's views) and its steps, residuals and convergence tests in one kernel per iteration. The one-cut
+kernels that the batch kernels call are in this module too: numba's cache tracks the caller's file only.
 """
 
 from __future__ import annotations
@@ -22,8 +29,9 @@ import scipy.linalg
 from ...errors import SolverError
 from ...urdf_ext import LoopSpec
 from ..data_views import DataViews
-from ..points import axis_frame, cross_rows, skew
-from .base import CutFrames, CutGeometry, CutJoint, CutMotion, dot_rows
+from ..jit import kernel
+from ..points import axis_frame
+from .base import CUT_CODES, CutFrames, CutGeometry, CutJoint
 from .planar import PlanarCut
 from .revolute import RevoluteCut
 from .spherical import SphericalCut
@@ -36,13 +44,566 @@ CLOSURE_TOL = 1e-12  # [m] or [rad]: the dependent coordinates are solved to thi
 RANK_TOL = 1e-9  # relative: rows (columns) with smaller pivots are redundant (unusable)
 CUT_TYPES: dict[str, type[CutJoint]] = {"spherical": SphericalCut, "revolute": RevoluteCut, "planar": PlanarCut}
 
+# The kernels' type codes (base.CUT_CODES) and the columns of the cut table.
+SPHERICAL, REVOLUTE, PLANAR = CUT_CODES["spherical"], CUT_CODES["revolute"], CUT_CODES["planar"]
+CODE, FIRST_ROW, ROWS = 0, 1, 2
+# The rows of a cut's axes (_cut_axes): A's normals, A's axis, B's axis, d = r_B - r_A.
+N1, N2, E_A, E_B, GAP = 0, 1, 2, 3, 4
+# The rows of a frame's motion (_frame_motion): velocity, angular velocity, acceleration, angular acceleration.
+VEL, OMEGA, ACC, ALPHA = 0, 1, 2, 3
 
+
+# ------------------------------------------------------------------------------------------------ one cut
+@kernel
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    """The dot product a . b of two 3-vectors."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@kernel
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """The cross product a x b of 3-vectors into out (which may not be a or b)."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@kernel
+def _max_abs(largest: float, value: float) -> float:
+    """max(largest, |value|), nan if either is nan (as numpy's max)."""
+    size = abs(value)
+    if size > largest or size != size:
+        return size
+    return largest
+
+
+@kernel
+def _cut_axes(rotation_a: np.ndarray, translation_a: np.ndarray, rotation_b: np.ndarray,
+              translation_b: np.ndarray, axes: np.ndarray) -> None:
+    """The world geometry of one cut from its frames' placements: axes (5, 3) = n1, n2, e_A, e_B, d [m].
+
+    n1, n2, e_A are A's x, y and z axes (the columns of its rotation), e_B is B's z axis, d = r_B - r_A.
+    """
+    for c in range(3):
+        axes[N1, c] = rotation_a[c, 0]
+        axes[N2, c] = rotation_a[c, 1]
+        axes[E_A, c] = rotation_a[c, 2]
+        axes[E_B, c] = rotation_b[c, 2]
+        axes[GAP, c] = translation_b[c] - translation_a[c]
+
+
+@kernel
+def _cut_residual(code: int, axes: np.ndarray, out: np.ndarray) -> None:
+    """Phi of one cut (out: its rows).
+
+    spherical: d; revolute: d, e_B . n1, e_B . n2; planar: n1 . d, n2 . d [m] or [rad].
+    """
+    if code == PLANAR:
+        out[0] = _dot(axes[N1], axes[GAP])
+        out[1] = _dot(axes[N2], axes[GAP])
+        return
+    for c in range(3):
+        out[c] = axes[GAP, c]
+    if code == REVOLUTE:
+        out[3] = _dot(axes[E_B], axes[N1])
+        out[4] = _dot(axes[E_B], axes[N2])
+
+
+@kernel
+def _cut_jacobian(code: int, axes: np.ndarray, joint_jacobian: np.ndarray, translation_a: np.ndarray,
+                  translation_b: np.ndarray, support_a: np.ndarray, support_b: np.ndarray, out: np.ndarray,
+                  rotation_row: np.ndarray, work: np.ndarray) -> None:
+    """C of one cut (out: its rows, (rows, nv)) and its rotation row e_A . (w_B - w_A) (nv,).
+
+    The frames' world-aligned Jacobian columns from data.J (world axes, the velocity of the point at the world
+    origin), on the columns that move the frame's joint: J_lin = J_O,lin + J_ang x r_frame, J_ang.
+
+        spherical: J_B,lin - J_A,lin
+        revolute:  J_B,lin - J_A,lin;  (e_B x n_k) . (J_B,ang - J_A,ang)
+        planar:    n_k . (J_B,lin - J_A,lin) + (n_k x d) . J_A,ang
+
+    Args:
+        code: The cut's type code.
+        axes: Its geometry (:func:`_cut_axes`).
+        joint_jacobian: data.J, (6, nv).
+        translation_a: A's position [m].
+        translation_b: B's position [m].
+        support_a: 1 on the columns that move A's joint, (nv,).
+        support_b: The same for B.
+        out: C's rows of the cut, (rows, nv).
+        rotation_row: Out, (nv,).
+        work: Scratch, (8, 3).
+    """
+    turn = work[0:2]  # revolute: e_B x n_k; planar: n_k x d
+    for k in range(2):
+        if code == REVOLUTE:
+            _cross(axes[E_B], axes[N1 + k], turn[k])
+        elif code == PLANAR:
+            _cross(axes[N1 + k], axes[GAP], turn[k])
+    omega_o, lin_a, lin_b, ang_a, ang_b, d_lin = work[2], work[3], work[4], work[5], work[6], work[7]
+    for j in range(joint_jacobian.shape[1]):
+        for c in range(3):
+            omega_o[c] = joint_jacobian[3 + c, j]
+        for side in range(2):
+            on = support_a[j] if side == 0 else support_b[j]
+            point = translation_a if side == 0 else translation_b
+            lin = lin_a if side == 0 else lin_b
+            ang = ang_a if side == 0 else ang_b
+            if on:
+                _cross(omega_o, point, lin)
+                for c in range(3):
+                    lin[c] += joint_jacobian[c, j]
+                    ang[c] = omega_o[c]
+            else:
+                for c in range(3):
+                    lin[c] = 0.0
+                    ang[c] = 0.0
+        for c in range(3):
+            d_lin[c] = lin_b[c] - lin_a[c]
+            omega_o[c] = ang_b[c] - ang_a[c]  # (the columns' relative rotation, from here on)
+        rotation_row[j] = _dot(axes[E_A], omega_o)
+        if code == PLANAR:
+            for k in range(2):
+                out[k, j] = _dot(axes[N1 + k], d_lin) + _dot(turn[k], ang_a)
+            continue
+        for c in range(3):
+            out[c, j] = d_lin[c]
+        if code == REVOLUTE:
+            out[3, j] = _dot(turn[0], omega_o)
+            out[4, j] = _dot(turn[1], omega_o)
+
+
+@kernel
+def _frame_motion(velocity: np.ndarray, acceleration: np.ndarray, rotation: np.ndarray, local: np.ndarray,
+                  motion: np.ndarray, work: np.ndarray) -> None:
+    """World velocity, angular velocity, classical acceleration and angular acceleration of a frame, motion (4, 3).
+
+    From its joint's spatial velocity [v, w] and acceleration [a, alpha] at a = 0 (joint axes) and the frame's
+    position r in the joint frame: v_r = v + w x r, a_r = a + alpha x r + w x v_r, turned into world axes by the
+    joint's rotation R.
+
+    Args:
+        velocity: The joint's spatial velocity, (6,).
+        acceleration: Its spatial acceleration at a = 0, (6,).
+        rotation: Its world rotation, (3, 3).
+        local: The frame's position r in the joint frame [m].
+        motion: Out, (4, 3): v, w, a, alpha in world axes.
+        work: Scratch, (4, 3).
+    """
+    omega, alpha, v_r, a_r = work[0], work[1], work[2], work[3]
+    for c in range(3):
+        omega[c] = velocity[3 + c]
+        alpha[c] = acceleration[3 + c]
+    _cross(omega, local, v_r)
+    _cross(alpha, local, a_r)
+    for c in range(3):
+        v_r[c] += velocity[c]
+        a_r[c] += acceleration[c]
+    turn = motion[VEL]  # (scratch until the end): w x v_r
+    _cross(omega, v_r, turn)
+    for c in range(3):
+        a_r[c] += turn[c]
+    for r in range(3):
+        motion[VEL, r] = rotation[r, 0] * v_r[0] + rotation[r, 1] * v_r[1] + rotation[r, 2] * v_r[2]
+        motion[OMEGA, r] = rotation[r, 0] * omega[0] + rotation[r, 1] * omega[1] + rotation[r, 2] * omega[2]
+        motion[ACC, r] = rotation[r, 0] * a_r[0] + rotation[r, 1] * a_r[1] + rotation[r, 2] * a_r[2]
+        motion[ALPHA, r] = rotation[r, 0] * alpha[0] + rotation[r, 1] * alpha[1] + rotation[r, 2] * alpha[2]
+
+
+@kernel
+def _normal_drift(omega_a: np.ndarray, alpha_a: np.ndarray, normal: np.ndarray, w_n: np.ndarray,
+                  turn: np.ndarray, work: np.ndarray) -> None:
+    """The rotating normal's rate w_n = w_A x n and its drift turn = alpha_A x n + w_A x (w_A x n)."""
+    _cross(omega_a, normal, w_n)
+    _cross(alpha_a, normal, turn)
+    _cross(omega_a, w_n, work)
+    for c in range(3):
+        turn[c] += work[c]
+
+
+@kernel
+def _cut_gamma(code: int, axes: np.ndarray, motion_a: np.ndarray, motion_b: np.ndarray, out: np.ndarray,
+               work: np.ndarray) -> None:
+    """Gamma = dC/dt v of one cut (out: its rows) from its frames' motions (4, 3) at a = 0.
+
+        spherical:  a_B - a_A
+        revolute:   a_B - a_A;  (alpha_B x e_B + w_B x (w_B x e_B)) . n_k + 2 (w_B x e_B) . (w_A x n_k)
+                                + e_B . (alpha_A x n_k + w_A x (w_A x n_k))
+        planar:     n_k . (a_B - a_A) + 2 (w_A x n_k) . (v_B - v_A) + (alpha_A x n_k + w_A x (w_A x n_k)) . d
+
+    Args:
+        code: The cut's type code.
+        axes: Its geometry (:func:`_cut_axes`).
+        motion_a: A's motion (:func:`_frame_motion`).
+        motion_b: B's motion.
+        out: Gamma's rows of the cut.
+        work: Scratch, (6, 3).
+    """
+    d_acc, w_n, turn, w_e, turn_b, spare = work[0], work[1], work[2], work[3], work[4], work[5]
+    for c in range(3):
+        d_acc[c] = motion_b[ACC, c] - motion_a[ACC, c]
+    if code == PLANAR:
+        d_vel = turn_b
+        for c in range(3):
+            d_vel[c] = motion_b[VEL, c] - motion_a[VEL, c]
+        for k in range(2):
+            _normal_drift(motion_a[OMEGA], motion_a[ALPHA], axes[N1 + k], w_n, turn, spare)
+            out[k] = _dot(axes[N1 + k], d_acc) + 2.0 * _dot(w_n, d_vel) + _dot(turn, axes[GAP])
+        return
+    for c in range(3):
+        out[c] = d_acc[c]
+    if code == REVOLUTE:
+        _normal_drift(motion_b[OMEGA], motion_b[ALPHA], axes[E_B], w_e, turn_b, spare)  # B's axis turns too
+        for k in range(2):
+            _normal_drift(motion_a[OMEGA], motion_a[ALPHA], axes[N1 + k], w_n, turn, spare)
+            out[3 + k] = (_dot(turn_b, axes[N1 + k]) + 2.0 * _dot(w_e, w_n) + _dot(axes[E_B], turn))
+
+
+@kernel
+def _cut_unit_wrench(code: int, axes: np.ndarray, force: np.ndarray, moment_b: np.ndarray,
+                     moment_a: np.ndarray) -> None:
+    """World force and moment on B per unit multiplier of each row of one cut, and the extra moment on A.
+
+    (rows, 3) each: spherical rows a force along the world axes; revolute: those, then the moments e_B x n_k;
+    planar: the forces n_k, and on A the moments n_k x d of the normals that turn with A (zero at closure).
+    """
+    rows = force.shape[0]
+    for r in range(rows):
+        for c in range(3):
+            force[r, c] = 0.0
+            moment_b[r, c] = 0.0
+            moment_a[r, c] = 0.0
+    if code == PLANAR:
+        for k in range(2):
+            for c in range(3):
+                force[k, c] = axes[N1 + k, c]
+            _cross(axes[N1 + k], axes[GAP], moment_a[k])
+        return
+    for c in range(3):
+        force[c, c] = 1.0
+    if code == REVOLUTE:
+        _cross(axes[E_B], axes[N1], moment_b[3])
+        _cross(axes[E_B], axes[N2], moment_b[4])
+
+
+@kernel
+def _lu_solve(matrix: np.ndarray, rhs: np.ndarray) -> bool:
+    """Solve matrix x = rhs in place (rhs (m, r) becomes x; matrix is overwritten by its LU factors).
+
+    Gaussian elimination with partial pivoting (the largest |pivot| of the column, the first of equal ones), as
+    LAPACK's getrf/getrs. Returns False, with the arrays partly overwritten, if a pivot is exactly zero.
+    """
+    m, r = matrix.shape[0], rhs.shape[1]
+    for k in range(m):
+        pivot_row, largest = k, abs(matrix[k, k])
+        for i in range(k + 1, m):
+            if abs(matrix[i, k]) > largest:
+                pivot_row, largest = i, abs(matrix[i, k])
+        if largest == 0.0:
+            return False
+        if pivot_row != k:
+            for j in range(m):
+                matrix[k, j], matrix[pivot_row, j] = matrix[pivot_row, j], matrix[k, j]
+            for j in range(r):
+                rhs[k, j], rhs[pivot_row, j] = rhs[pivot_row, j], rhs[k, j]
+        for i in range(k + 1, m):
+            factor = matrix[i, k] / matrix[k, k]
+            for j in range(k + 1, m):
+                matrix[i, j] -= factor * matrix[k, j]
+            for j in range(r):
+                rhs[i, j] -= factor * rhs[k, j]
+    for k in range(m - 1, -1, -1):
+        for j in range(r):
+            value = rhs[k, j]
+            for i in range(k + 1, m):
+                value -= matrix[k, i] * rhs[i, j]
+            rhs[k, j] = value / matrix[k, k]
+    return True
+
+
+# ------------------------------------------------------------------------------------------------ batch kernels
+# Each loops over the states of a batch (first axis b) and the cuts of the table; the frames of cut k are 2k (A)
+# and 2k + 1 (B) of the placements.
+@kernel
+def cut_residuals(rotation: np.ndarray, translation: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """Phi of every cut of b states, out (b, n_rows) [m] or [rad], from the frames' placements (b, 2n, ...)."""
+    axes = np.empty((5, 3))
+    for i in range(rotation.shape[0]):
+        for k in range(table.shape[0]):
+            _cut_axes(rotation[i, 2 * k], translation[i, 2 * k], rotation[i, 2 * k + 1], translation[i, 2 * k + 1],
+                      axes)
+            start = table[k, FIRST_ROW]
+            _cut_residual(table[k, CODE], axes, out[i, start : start + table[k, ROWS]])
+
+
+@kernel
+def cut_jacobians(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray, table: np.ndarray,
+                  support: np.ndarray, out: np.ndarray, rotation_rows: np.ndarray) -> None:
+    """C of every cut of b states, out (b, n_rows, nv), and the cut joints' rotation rows (b, n_loops, nv).
+
+    Args:
+        rotation: The cut frames' world rotations, (b, 2n, 3, 3).
+        translation: Their positions [m], (b, 2n, 3).
+        joint_jacobian: data.J of each state, (b, 6, nv).
+        table: The cut table (n, 3).
+        support: Per frame, 1 on the columns of v that move its joint, (2n, nv).
+        out: C.
+        rotation_rows: e_A . (w_B - w_A) per unit v.
+    """
+    axes, work = np.empty((5, 3)), np.empty((8, 3))
+    for i in range(rotation.shape[0]):
+        for k in range(table.shape[0]):
+            a, b = 2 * k, 2 * k + 1
+            _cut_axes(rotation[i, a], translation[i, a], rotation[i, b], translation[i, b], axes)
+            start = table[k, FIRST_ROW]
+            _cut_jacobian(table[k, CODE], axes, joint_jacobian[i], translation[i, a], translation[i, b], support[a],
+                          support[b], out[i, start : start + table[k, ROWS]], rotation_rows[i, k], work)
+
+
+@kernel
+def cut_gammas(rotation: np.ndarray, translation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+               joint_rotation: np.ndarray, local: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """Gamma = dC/dt v of every cut of b states, out (b, n_rows), after forwardKinematics(q, v, 0).
+
+    Args:
+        rotation: The cut frames' world rotations, (b, 2n, 3, 3).
+        translation: Their positions [m], (b, 2n, 3).
+        velocity: Spatial velocities [v, w] of the frames' joints (joint axes), (b, 2n, 6).
+        acceleration: Their spatial accelerations at a = 0, (b, 2n, 6).
+        joint_rotation: Their world rotations, (b, 2n, 3, 3).
+        local: The frames' positions in their joints' frames [m], (2n, 3).
+        table: The cut table.
+        out: Gamma.
+    """
+    axes, motion, work = np.empty((5, 3)), np.empty((2, 4, 3)), np.empty((6, 3))
+    for i in range(rotation.shape[0]):
+        for k in range(table.shape[0]):
+            a, b = 2 * k, 2 * k + 1
+            _cut_axes(rotation[i, a], translation[i, a], rotation[i, b], translation[i, b], axes)
+            for side in range(2):
+                f = a + side
+                _frame_motion(velocity[i, f], acceleration[i, f], joint_rotation[i, f], local[f], motion[side], work)
+            start = table[k, FIRST_ROW]
+            _cut_gamma(table[k, CODE], axes, motion[0], motion[1], out[i, start : start + table[k, ROWS]], work)
+
+
+@kernel
+def cut_unit_wrenches(rotation: np.ndarray, translation: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """World force and moment on B per unit multiplier of every row and the extra moment on A, out (b, 3, n_rows, 3)."""
+    axes = np.empty((5, 3))
+    for i in range(rotation.shape[0]):
+        for k in range(table.shape[0]):
+            _cut_axes(rotation[i, 2 * k], translation[i, 2 * k], rotation[i, 2 * k + 1], translation[i, 2 * k + 1],
+                      axes)
+            start = table[k, FIRST_ROW]
+            stop = start + table[k, ROWS]
+            _cut_unit_wrench(table[k, CODE], axes, out[i, 0, start:stop], out[i, 1, start:stop], out[i, 2, start:stop])
+
+
+@kernel
+def cut_wrenches(rotation: np.ndarray, translation: np.ndarray, table: np.ndarray, kept: np.ndarray,
+                 multipliers: np.ndarray, force: np.ndarray, moment: np.ndarray) -> None:
+    """The cut joints' world force on B at r_B [N] and moment on B [N m] of b states, (b, n_loops, 3) each.
+
+    F = sum_r lambda_r F_r and M = sum_r lambda_r M_r over the cut's kept rows r (multipliers (b, len(kept)) on the
+    kept rows).
+    """
+    n_rows = table[table.shape[0] - 1, FIRST_ROW] + table[table.shape[0] - 1, ROWS] if table.shape[0] else 0
+    full = np.zeros(n_rows)
+    axes, unit = np.empty((5, 3)), np.empty((3, 5, 3))
+    for i in range(rotation.shape[0]):
+        full[:] = 0.0
+        for r in range(len(kept)):
+            full[kept[r]] = multipliers[i, r]
+        for k in range(table.shape[0]):
+            _cut_axes(rotation[i, 2 * k], translation[i, 2 * k], rotation[i, 2 * k + 1], translation[i, 2 * k + 1],
+                      axes)
+            start, rows = table[k, FIRST_ROW], table[k, ROWS]
+            _cut_unit_wrench(table[k, CODE], axes, unit[0, :rows], unit[1, :rows], unit[2, :rows])
+            for c in range(3):
+                f = 0.0
+                m = 0.0
+                for r in range(rows):
+                    f += full[start + r] * unit[0, r, c]
+                    m += full[start + r] * unit[1, r, c]
+                force[i, k, c] = f
+                moment[i, k, c] = m
+
+
+@kernel
+def cut_configuration_terms(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray,
+                            table: np.ndarray, support: np.ndarray, kept: np.ndarray, dependent: np.ndarray,
+                            states: np.ndarray, jacobian_out: np.ndarray, solve_out: np.ndarray,
+                            rotation_rows: np.ndarray, unit: np.ndarray, condition: np.ndarray) -> float:
+    """What a configuration fixes of the loops of b states: C (kept rows), C_D^-1, the rotation rows, unit wrenches.
+
+    C_D is C's block of the kept rows on the dependent columns; its inverse is the solve of the identity (inf if
+    C_D is exactly singular), and condition = max |C_D^-1| max |C_D|, an estimate of its condition number.
+
+    Args:
+        rotation: The cut frames' world rotations, (b, 2n, 3, 3).
+        translation: Their positions [m], (b, 2n, 3).
+        joint_jacobian: data.J of each state, (b, 6, nv).
+        table: The cut table (n, 3).
+        support: Per frame, 1 on the columns of v that move its joint, (2n, nv).
+        kept: The kept rows (m,).
+        dependent: The dependent columns (m,).
+        states: Where state i goes in jacobian_out and solve_out.
+        jacobian_out: C of the kept rows, (.., m, nv), written at states.
+        solve_out: C_D^-1, (.., m, m), written at states.
+        rotation_rows: The cut joints' rotation rows, (b, n_loops, nv).
+        unit: The unit wrenches of every row, (b, 3, n_rows, 3) (:func:`cut_unit_wrenches`).
+        condition: (b,).
+
+    Returns:
+        The largest condition estimate of the states (nan if one is nan).
+    """
+    b, nv, m = rotation.shape[0], joint_jacobian.shape[2], len(kept)
+    n_rows = table[table.shape[0] - 1, FIRST_ROW] + table[table.shape[0] - 1, ROWS] if table.shape[0] else 0
+    full = np.empty((1, n_rows, nv))
+    block, inverse = np.empty((m, m)), np.empty((m, m))
+    worst = 0.0
+    for i in range(b):
+        cut_jacobians(rotation[i : i + 1], translation[i : i + 1], joint_jacobian[i : i + 1], table, support, full,
+                      rotation_rows[i : i + 1])
+        s = states[i]
+        size = 0.0
+        for r in range(m):
+            for j in range(nv):
+                jacobian_out[s, r, j] = full[0, kept[r], j]
+            for c in range(m):
+                block[r, c] = full[0, kept[r], dependent[c]]
+                size = _max_abs(size, block[r, c])
+                inverse[r, c] = 1.0 if r == c else 0.0
+        if not _lu_solve(block, inverse):
+            inverse[:, :] = np.inf
+        largest = 0.0
+        for r in range(m):
+            for c in range(m):
+                solve_out[s, r, c] = inverse[r, c]
+                largest = _max_abs(largest, inverse[r, c])
+        condition[i] = largest * size
+        worst = _max_abs(worst, condition[i])
+    cut_unit_wrenches(rotation, translation, table, unit)
+    return worst
+
+
+@kernel
+def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray, table: np.ndarray,
+                 support: np.ndarray, active: np.ndarray, rows: np.ndarray, columns: np.ndarray, tol: float,
+                 last: bool, iteration: int, dq: np.ndarray, residual: np.ndarray, iterations: np.ndarray,
+                 going: np.ndarray) -> int:
+    """One Newton iteration of the closure of the active states: their residuals, then the steps of the open ones.
+
+    For each active state i (placements at i): |Phi_rows|_max into residual[i] and the iteration into
+    iterations[i]; if it is above tol (or not a number) and this is not the last iteration, the step
+    dq[i, columns] -= C_rows,columns^-1 Phi_rows (the minimum-norm least-squares step, pinv, if not square), and i
+    goes on. A state whose square C is exactly singular stops where it is.
+
+    Args:
+        rotation: The cut frames' world rotations of all states, (b, 2n, 3, 3).
+        translation: Their positions [m], (b, 2n, 3).
+        joint_jacobian: data.J of each state, (b, 6, nv).
+        table: The cut table (n, 3).
+        support: Per frame, 1 on the columns of v that move its joint, (2n, nv).
+        active: The states of this iteration.
+        rows: The equations.
+        columns: The unknowns (entries of dq).
+        tol: Residual tolerance [m] or [rad].
+        last: No steps (the iteration limit).
+        iteration: This iteration's number.
+        dq: Increments (b, nv), stepped in place.
+        residual: (b,).
+        iterations: (b,).
+        going: Out: the states that go on, in order (its first entries).
+
+    Returns:
+        How many states go on.
+    """
+    nv, n_loops = joint_jacobian.shape[2], table.shape[0]
+    n_rows = table[n_loops - 1, FIRST_ROW] + table[n_loops - 1, ROWS] if n_loops else 0
+    m, n = len(rows), len(columns)
+    phi_full, full = np.empty((1, n_rows)), np.empty((1, n_rows, nv))
+    rotation_rows = np.empty((1, n_loops, nv))
+    phi, sub = np.empty((m, 1)), np.empty((m, n))
+    count = 0
+    for a in range(len(active)):
+        i = active[a]
+        cut_residuals(rotation[i : i + 1], translation[i : i + 1], table, phi_full)
+        size = 0.0
+        for r in range(m):
+            phi[r, 0] = phi_full[0, rows[r]]
+            size = _max_abs(size, phi[r, 0])
+        residual[i] = size
+        iterations[i] = iteration
+        if size <= tol or last:
+            continue
+        cut_jacobians(rotation[i : i + 1], translation[i : i + 1], joint_jacobian[i : i + 1], table, support, full,
+                      rotation_rows)
+        for r in range(m):
+            for c in range(n):
+                sub[r, c] = full[0, rows[r], columns[c]]
+        if m == n:
+            if not _lu_solve(sub, phi):
+                continue
+            for c in range(n):
+                dq[i, columns[c]] -= phi[c, 0]
+        else:
+            pseudo = np.linalg.pinv(sub)
+            for c in range(n):
+                step = 0.0
+                for r in range(m):
+                    step += pseudo[c, r] * phi[r, 0]
+                dq[i, columns[c]] -= step
+        going[count] = i
+        count += 1
+    return count
+
+
+@kernel
+def gather_placements(frame_rotation: np.ndarray, frame_translation: np.ndarray, jacobian: np.ndarray,
+                      rotation: np.ndarray, translation: np.ndarray, ids: np.ndarray, i: int,
+                      out_frame_rotation: np.ndarray, out_frame_translation: np.ndarray, out_jacobian: np.ndarray,
+                      out_rotation: np.ndarray, out_translation: np.ndarray) -> None:
+    """Copy one placement pass out of a Data's views into row i of the Placements' arrays.
+
+    Args:
+        frame_rotation: View of data.oMf's rotations, (nframes, 3, 3).
+        frame_translation: View of data.oMf's translations [m], (nframes, 3).
+        jacobian: data.J, (6, nv).
+        rotation: View of data.oMi's rotations, (njoints, 3, 3).
+        translation: View of data.oMi's translations [m], (njoints, 3).
+        ids: The cut frames.
+        i: The row.
+        out_frame_rotation: Placements.frame_rotation.
+        out_frame_translation: Placements.frame_translation.
+        out_jacobian: Placements.jacobian.
+        out_rotation: Placements.joint_rotation.
+        out_translation: Placements.joint_translation.
+    """
+    for f in range(len(ids)):
+        for r in range(3):
+            out_frame_translation[i, f, r] = frame_translation[ids[f], r]
+            for c in range(3):
+                out_frame_rotation[i, f, r, c] = frame_rotation[ids[f], r, c]
+    for r in range(6):
+        for j in range(jacobian.shape[1]):
+            out_jacobian[i, r, j] = jacobian[r, j]
+    for joint in range(rotation.shape[0]):
+        for r in range(3):
+            out_translation[i, joint, r] = translation[joint, r]
+            for c in range(3):
+                out_rotation[i, joint, r, c] = rotation[joint, r, c]
+
+
+# ------------------------------------------------------------------------------------------------ the loops
 class Loops:
     """All loop closures of a model: residuals, Jacobians, gamma, and the cut-joint wrenches.
 
     Every method reads the frame placements of a Data through its :class:`DataViews` (after forwardKinematics and
     updateFramePlacements), the frame Jacobians from data.J after computeJointJacobians, and gamma from the joints'
-    velocities and accelerations after forwardKinematics(q, v, 0). The cuts of one type are evaluated together.
+    velocities and accelerations after forwardKinematics(q, v, 0). The kernels of this module evaluate them, from
+    the table of the cuts (type code, first row, rows), the frames' supports and their local positions.
     """
 
     def __init__(self, model: pin.Model, frames: Sequence[CutFrames]) -> None:
@@ -53,33 +614,32 @@ class Loops:
             frames: One entry per loop.
         """
         self.model = model
+        self.nv = model.nv
         self.loops = tuple(frames)
         self.cuts = tuple(CUT_TYPES[f.spec.type]() for f in self.loops)
         self.names = tuple(f.spec.name for f in self.loops)
-        self.offsets = np.cumsum([0] + [cut.rows for cut in self.cuts])
+        self.offsets = np.cumsum([0] + [cut.rows for cut in self.cuts]).astype(np.int64)
         self.n_rows = int(self.offsets[-1])
-        self.kept = np.arange(self.n_rows)  # independent rows (set by select_rows)
+        self.kept = np.arange(self.n_rows, dtype=np.int64)  # independent rows (set by select_rows)
         n = len(self.loops)
-        self._frame_ids = np.array([[f.frame_a, f.frame_b] for f in self.loops], dtype=int).reshape(-1)
-        self._joints = np.array([[f.joint_a, f.joint_b] for f in self.loops], dtype=int).reshape(-1)
-        self._local = np.array([[f.local_a, f.local_b] for f in self.loops], dtype=float).reshape(-1, 3)
-        self._local_skew = skew(-self._local)  # w x r = [-r]x w
+        self.table = np.array([[cut.code, self.offsets[k], cut.rows] for k, cut in enumerate(self.cuts)],
+                              dtype=np.int64).reshape(n, 3)
+        self._frame_ids = np.array([[f.frame_a, f.frame_b] for f in self.loops], dtype=np.int64).reshape(-1)
+        self._joints = np.array([[f.joint_a, f.joint_b] for f in self.loops], dtype=np.int64).reshape(-1)
+        self.local = np.array([[f.local_a, f.local_b] for f in self.loops], dtype=float).reshape(-1, 3)
         # the columns of v that move each frame (its joint's support): a frame's Jacobian is data.J on them
-        support = np.zeros((2 * n, model.nv))
+        self.support = np.zeros((2 * n, model.nv), dtype=np.int64)
         for k, joint in enumerate(self._joints):
             for j in model.supports[int(joint)][1:]:
                 ref = model.joints[j]
-                support[k, ref.idx_v : ref.idx_v + ref.nv] = 1.0
-        self._support = support[:, :, None]  # (2n, nv, 1): the Jacobian's columns first
-        # the cuts by type: (the type, its loops, the rows of each of its loops (k, rows))
+                self.support[k, ref.idx_v : ref.idx_v + ref.nv] = 1
+        # the cuts by type, for the assembly checks: (the type, its loops, the frames of its loops)
         self._groups = []
         for kind in dict.fromkeys(cut.kind for cut in self.cuts):
             index = np.array([k for k, cut in enumerate(self.cuts) if cut.kind == kind], dtype=int)
-            cut = self.cuts[int(index[0])]
-            rows = self.offsets[index][:, None] + np.arange(cut.rows)[None, :]
-            self._groups.append((cut, index, rows, len(index) == n))
-        self._row_loops = (np.repeat(np.arange(n), np.diff(self.offsets))[None, :] == np.arange(n)[:, None]).astype(
-            float)  # (n, n_rows): which loop each row belongs to
+            frames_of = np.stack([2 * index, 2 * index + 1], axis=1).reshape(-1)
+            self._groups.append((self.cuts[int(index[0])], index, frames_of))
+        self._scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # b -> configuration_terms' arrays
 
     def __len__(self) -> int:
         return len(self.loops)
@@ -116,28 +676,15 @@ class Loops:
     # ------------------------------------------------------------------------------------------- geometry
     # The batched methods take the cut frames' placements of b states, (b, 2n, 3, 3) and (b, 2n, 3) with A and B
     # of each loop in turn, and return arrays with the states first. The single-state methods read a Data.
-    def geometry_batch(self, frame_rotation: np.ndarray, frame_translation: np.ndarray) -> CutGeometry:
-        """The world geometry of every cut of b states: fields (b * n, ...), state-major."""
-        b, n = len(frame_rotation), len(self.loops)
-        rotation = frame_rotation.reshape(b, n, 2, 3, 3)
-        translation = frame_translation.reshape(b, n, 2, 3)
-        return CutJoint.geometry(rotation[:, :, 0].reshape(-1, 3, 3), translation[:, :, 0].reshape(-1, 3),
-                                 rotation[:, :, 1].reshape(-1, 3, 3), translation[:, :, 1].reshape(-1, 3))
-
-    def _part(self, geometries: CutGeometry, index: np.ndarray, every: bool) -> CutGeometry:
-        """The geometry of the cuts of one type (all of them as they are, when every cut is of that type)."""
-        if every:
-            return geometries
-        n = len(self.loops)
-        b = len(geometries.d) // n
-        return geometries.select((np.arange(b)[:, None] * n + index[None, :]).reshape(-1))
+    @staticmethod
+    def geometry_batch(frame_rotation: np.ndarray, frame_translation: np.ndarray) -> CutGeometry:
+        """The cuts' geometry of b states: their frames' placements (b, 2n, 3, 3) and (b, 2n, 3), C-contiguous."""
+        return CutGeometry(np.ascontiguousarray(frame_rotation), np.ascontiguousarray(frame_translation))
 
     def residual_batch(self, geometries: CutGeometry) -> np.ndarray:
         """All closure equations Phi of b states, shape (b, n_rows)."""
-        b = len(geometries.d) // max(len(self.loops), 1)
-        out = np.empty((b, self.n_rows))
-        for cut, index, rows, every in self._groups:
-            out[:, rows.reshape(-1)] = cut.residual(self._part(geometries, index, every)).reshape(b, -1)
+        out = np.empty((len(geometries.rotation), self.n_rows))
+        cut_residuals(geometries.rotation, geometries.translation, self.table, out)
         return out
 
     def jacobians_batch(self, geometries: CutGeometry, joint_jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,29 +693,15 @@ class Loops:
         The frames' world-aligned Jacobians from data.J (joint_jacobian, (b, 6, nv): world axes, the velocity of
         the point at the origin): J_lin = J_O,lin + J_ang x r_frame.
         """
-        n, nv = len(self.loops), self.model.nv
-        b = len(joint_jacobian)
-        columns = joint_jacobian.swapaxes(1, 2)[:, None] * self._support  # (b, 2n, nv, 6)
-        position = np.stack([geometries.r_a, geometries.r_b], axis=1).reshape(b, 2 * n, 1, 3)
-        linear = columns[..., :3] + cross_rows(columns[..., 3:], position)
-        angular = columns[..., 3:]
-        out = np.empty((b, self.n_rows, nv))
-        for cut, index, rows, every in self._groups:
-            k = len(index)
-            a, c = 2 * index, 2 * index + 1
-            part = cut.jacobian(self._part(geometries, index, every), linear[:, a].reshape(b * k, nv, 3),
-                                angular[:, a].reshape(b * k, nv, 3), linear[:, c].reshape(b * k, nv, 3),
-                                angular[:, c].reshape(b * k, nv, 3))
-            out[:, rows.reshape(-1)] = part.reshape(b, -1, nv)
-        rotation = dot_rows(geometries.e_a.reshape(b, n, 1, 3), angular[:, 1::2] - angular[:, 0::2])
+        b, nv = len(geometries.rotation), self.nv
+        out, rotation = np.empty((b, self.n_rows, nv)), np.empty((b, len(self.loops), nv))
+        cut_jacobians(geometries.rotation, geometries.translation, np.ascontiguousarray(joint_jacobian), self.table,
+                      self.support, out, rotation)
         return out, rotation
 
     def gamma_batch(self, geometries: CutGeometry, velocity: np.ndarray, acceleration: np.ndarray,
                     rotation: np.ndarray) -> np.ndarray:
         """Gamma = dC/dt v of b states, shape (b, n_rows), from the frames' joints after forwardKinematics(q, v, 0).
-
-        The frames' velocities and classical accelerations from their joints' (local axes, r the frame's position
-        in its joint frame): v_r = v + w x r, a_r = a + alpha x r + w x v_r, turned into world axes.
 
         Args:
             geometries: The cuts' geometry of the b states.
@@ -176,32 +709,16 @@ class Loops:
             acceleration: Their spatial accelerations at a = 0, (b, 2n, 6).
             rotation: Their world rotations, (b, 2n, 3, 3).
         """
-        b = len(velocity)
-        w = velocity[..., 3:]
-        turned = self._local_skew @ np.stack([w, acceleration[..., 3:]], axis=-1)  # (b, 2n, 3, 2): w x r, alpha x r
-        v_r = velocity[..., :3] + turned[..., 0]
-        a_r = acceleration[..., :3] + turned[..., 1] + cross_rows(w, v_r)
-        world = rotation @ np.stack([v_r, w, a_r, acceleration[..., 3:]], axis=-1)  # (b, 2n, 3, 4)
-        motion = world.transpose(3, 0, 1, 2)  # (4, b, 2n, 3)
-        out = np.empty((b, self.n_rows))
-        for cut, index, rows, every in self._groups:
-            a, c = 2 * index, 2 * index + 1
-            side_a = motion[:, :, a].reshape(4, -1, 3)
-            side_b = motion[:, :, c].reshape(4, -1, 3)
-            m = CutMotion(*side_a, *side_b)
-            out[:, rows.reshape(-1)] = cut.gamma(self._part(geometries, index, every), m).reshape(b, -1)
+        out = np.empty((len(velocity), self.n_rows))
+        cut_gammas(geometries.rotation, geometries.translation, velocity, acceleration, rotation, self.local,
+                   self.table, out)
         return out
 
     def unit_wrenches_batch(self, geometries: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World force and moment on B per unit multiplier of every row, and the extra moment on A, (b, n_rows, 3)."""
-        b = len(geometries.d) // max(len(self.loops), 1)
-        force, moment_b, moment_a = (np.empty((b, self.n_rows, 3)) for _ in range(3))
-        for cut, index, rows, every in self._groups:
-            flat = rows.reshape(-1)
-            parts = cut.unit_wrench(self._part(geometries, index, every))
-            for out, part in zip((force, moment_b, moment_a), parts, strict=True):
-                out[:, flat] = part.reshape(b, -1, 3)
-        return force, moment_b, moment_a
+        out = np.empty((len(geometries.rotation), 3, self.n_rows, 3))
+        cut_unit_wrenches(geometries.rotation, geometries.translation, self.table, out)
+        return out[:, 0], out[:, 1], out[:, 2]
 
     def wrenches_batch(self, geometries: CutGeometry, multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World force on B at r_B [N] and moment on B [N m] of every loop of b states, each (b, n_loops, 3).
@@ -211,10 +728,42 @@ class Loops:
             multipliers: lambda on the kept rows, shape (b, len(kept)). A takes the opposite (plus, for planar
                 rows, the moment (n x d) lambda of the rotating normals, which vanishes at closure).
         """
-        full = np.zeros((len(multipliers), self.n_rows))
-        full[:, self.kept] = multipliers
-        force, moment, _ = self.unit_wrenches_batch(geometries)
-        return self._row_loops @ (full[..., None] * force), self._row_loops @ (full[..., None] * moment)
+        b, n = len(geometries.rotation), len(self.loops)
+        force, moment = np.empty((b, n, 3)), np.empty((b, n, 3))
+        cut_wrenches(geometries.rotation, geometries.translation, self.table, self.kept,
+                     np.ascontiguousarray(multipliers, dtype=float), force, moment)
+        return force, moment
+
+    def configuration_terms(self, geometries: CutGeometry, joint_jacobian: np.ndarray, dependent: np.ndarray,
+                            states: np.ndarray, jacobian_out: np.ndarray, solve_out: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """C (kept rows) and C_D^-1 into the outputs at states; the rotation rows, unit wrenches and cond(C_D).
+
+        Args:
+            geometries: The cuts' geometry of b states.
+            joint_jacobian: Their data.J, (b, 6, nv).
+            dependent: The dependent columns (as many as kept rows).
+            states: Where each state's C and C_D^-1 go.
+            jacobian_out: (.., kept, nv).
+            solve_out: (.., kept, kept).
+
+        Returns:
+            The rotation rows (b, n_loops, nv), the unit wrenches (b, 3, n_rows, 3) (:meth:`unit_wrenches_batch`'s
+            three, stacked), the estimate max |C_D^-1| max |C_D| of cond(C_D) (b,) and its largest value. The
+            arrays are scratch of this object, valid until its next call.
+        """
+        b = len(geometries.rotation)
+        scratch = self._scratch.get(b)
+        if scratch is None:
+            if len(self._scratch) > 8:
+                self._scratch.clear()
+            scratch = self._scratch[b] = (np.empty((b, len(self.loops), self.nv)), np.empty((b, 3, self.n_rows, 3)),
+                                          np.empty(b))
+        rotation, unit, condition = scratch
+        worst = cut_configuration_terms(geometries.rotation, geometries.translation, joint_jacobian, self.table,
+                                        self.support, self.kept, dependent, states, jacobian_out, solve_out,
+                                        rotation, unit, condition)
+        return rotation, unit, condition, worst
 
     @property
     def frame_joints(self) -> np.ndarray:
@@ -238,7 +787,7 @@ class Loops:
     def position_error(self, views: DataViews) -> np.ndarray:
         """|r_B - r_A| of every loop [m], shape (n_loops,) (the closure error reported as loops/<name>/residual)."""
         d = self.geometries(views).d
-        return np.sqrt(dot_rows(d, d))
+        return np.sqrt((d * d).sum(axis=-1))
 
     def jacobians(self, data: pin.Data, geometries: CutGeometry) -> tuple[np.ndarray, np.ndarray]:
         """C ((n_rows, nv)) and the rotation rows ((n_loops, nv)) after computeJointJacobians, updateFramePlacements."""
@@ -254,9 +803,12 @@ class Loops:
     def assembly_errors(self, views: DataViews) -> list[tuple[float, str]]:
         """Per loop: the largest violation of what its type constrains and its direction (after the assembly)."""
         geometries = self.geometries(views)
+        phi = self.residual_batch(geometries)[0]
         out: list[tuple[float, str]] = [(0.0, "")] * len(self.loops)
-        for cut, index, _, every in self._groups:
-            for k, error in zip(index, cut.assembly_error(self._part(geometries, index, every)), strict=True):
+        for cut, index, frames_of in self._groups:
+            part = CutGeometry(geometries.rotation[:, frames_of], geometries.translation[:, frames_of])
+            rows = np.array([phi[self.offsets[k] : self.offsets[k + 1]] for k in index])
+            for k, error in zip(index, cut.assembly_error(part, rows), strict=True):
                 out[int(k)] = error
         return out
 
@@ -270,12 +822,12 @@ class Loops:
         """
         sub = jacobian[:, columns]
         if sub.size == 0:
-            self.kept = np.arange(0)
+            self.kept = np.arange(0, dtype=np.int64)
             return
         _, r, perm = scipy.linalg.qr(sub.T, pivoting=True, mode="economic")
         diag = np.abs(np.diag(r))
         rank = int(np.sum(diag > RANK_TOL * max(diag[0], 1e-300)))
-        self.kept = np.sort(perm[:rank])
+        self.kept = np.sort(perm[:rank]).astype(np.int64)
 
     def dependent_columns(self, jacobian: np.ndarray, candidates: np.ndarray) -> np.ndarray:
         """Coordinates the kept rows fix: QR with column pivoting of C_kept on the candidate columns.
@@ -292,7 +844,7 @@ class Loops:
                 f"loops {', '.join(self.names)}: the closure equations do not determine {n} of the joint coordinates "
                 "(a loop through prescribed joints only, or a singular configuration)"
             )
-        return np.sort(candidates[perm[:n]])
+        return np.sort(candidates[perm[:n]]).astype(np.int64)
 
 
 class Placements(NamedTuple):
@@ -320,6 +872,15 @@ class Placements(NamedTuple):
                           np.empty((b, nj, 3, 3)), np.empty((b, nj, 3)))
 
 
+def _placement(model: pin.Model, data: pin.Data, views: DataViews, ids: np.ndarray, q: np.ndarray,
+               jacobian: np.ndarray, out: Placements, i: int) -> None:
+    """computeJointJacobians(q) and updateFramePlacements, the results into out at row i (jacobian: data.J)."""
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    gather_placements(views.frame_rotation, views.frame_translation, jacobian, views.rotation, views.translation, ids,
+                      i, *out)
+
+
 def placement_pass(model: pin.Model, data: pin.Data, views: DataViews, loops: Loops, q: np.ndarray,
                    out: Placements, rows: np.ndarray) -> None:
     """Per state: computeJointJacobians(q) and updateFramePlacements, the results into out at rows.
@@ -333,15 +894,9 @@ def placement_pass(model: pin.Model, data: pin.Data, views: DataViews, loops: Lo
         out: Where to write.
         rows: Indices into out.
     """
-    ids = loops.frame_ids
+    ids, jacobian = loops.frame_ids, data.J
     for k, i in enumerate(rows):
-        pin.computeJointJacobians(model, data, q[k])
-        pin.updateFramePlacements(model, data)
-        out.frame_rotation[i] = views.frame_rotation[ids]
-        out.frame_translation[i] = views.frame_translation[ids]
-        out.jacobian[i] = data.J
-        out.joint_rotation[i] = views.rotation
-        out.joint_translation[i] = views.translation
+        _placement(model, data, views, ids, q[k], jacobian, out, int(i))
 
 
 def solve_closure_batch(
@@ -359,9 +914,9 @@ def solve_closure_batch(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, Placements]:
     """Newton's method on Phi(integrate(q_ref, dq)) = 0 for the entries dq[:, columns] of b states at once.
 
-    Each iteration makes one placement pass per state that has not closed, then the residuals, the Jacobians and
-    the steps of all of them as arrays (a least-squares step if the system is not square). A state whose Jacobian
-    is singular stops where it is.
+    Each iteration makes one placement pass per state that has not closed, then one kernel takes the residuals and
+    the steps of all of them (:func:`closure_step`; a least-squares step if the system is not square). A state
+    whose Jacobian is singular stops where it is.
 
     Args:
         model: The model.
@@ -379,47 +934,27 @@ def solve_closure_batch(
         q (b, nq); max |Phi| of the rows (b,) (above tol: not closed); iterations (b,); the placements of the
         returned q.
     """
-    rows = loops.kept if rows is None else rows
+    rows = loops.kept if rows is None else np.asarray(rows, dtype=np.int64)
+    columns = np.asarray(columns, dtype=np.int64)
     b = len(dq)
     q = np.empty((b, model.nq))
     residual = np.full(b, np.inf)
-    iterations = np.zeros(b, dtype=int)
+    iterations = np.zeros(b, dtype=np.int64)
     placements = Placements.empty(b, 2 * len(loops), model)
-    active = np.arange(b)
-    square = len(rows) == len(columns)
+    active = np.arange(b, dtype=np.int64)
+    going = np.empty(b, dtype=np.int64)
+    ids, jacobian, table, support = loops.frame_ids, data.J, loops.table, loops.support
     for iteration in range(max_iter + 1):
         for i in active:
             q[i] = pin.integrate(model, q_ref, dq[i])
-        placement_pass(model, data, views, loops, q[active], placements, active)
-        geometries = loops.geometry_batch(placements.frame_rotation[active], placements.frame_translation[active])
-        phi = loops.residual_batch(geometries)[:, rows]
-        size = np.abs(phi).max(axis=1) if phi.size else np.zeros(len(active))
-        residual[active], iterations[active] = size, iteration
-        going = ~(size <= tol)
-        if iteration == max_iter or not going.any():
+            _placement(model, data, views, ids, q[i], jacobian, placements, int(i))
+        count = closure_step(placements.frame_rotation, placements.frame_translation, placements.jacobian, table,
+                             support, active, rows, columns, tol, iteration == max_iter, iteration, dq, residual,
+                             iterations, going)
+        if count == 0:
             break
-        jac = loops.jacobians_batch(geometries, placements.jacobian[active])[0][going][:, rows][:, :, columns]
-        step, solved = _newton_steps(jac, phi[going], square)
-        active = active[going][solved]
-        dq[active[:, None], columns[None, :]] -= step[solved]
+        active = going[:count].copy()
     return q, residual, iterations, placements
-
-
-def _newton_steps(jac: np.ndarray, phi: np.ndarray, square: bool) -> tuple[np.ndarray, np.ndarray]:
-    """J^-1 phi (least squares if J is not square) of a stack, and which of them could be solved."""
-    solved = np.ones(len(jac), dtype=bool)
-    if not square:
-        return (np.linalg.pinv(jac) @ phi[..., None])[..., 0], solved
-    try:
-        return np.linalg.solve(jac, phi[..., None])[..., 0], solved
-    except np.linalg.LinAlgError:  # one of them is singular: solve one by one, the singular ones stop
-        step = np.zeros_like(phi)
-        for k in range(len(jac)):
-            try:
-                step[k] = np.linalg.solve(jac[k], phi[k])
-            except np.linalg.LinAlgError:
-                solved[k] = False
-        return step, solved
 
 
 def solve_closure(

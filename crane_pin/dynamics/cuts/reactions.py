@@ -6,6 +6,10 @@ B at r_B, the opposite on A at r_A, plus, for planar rows, the moment (n_k x d) 
 A. In the joint frame of a side: f = R^T F, m = R^T M + p x f.
 
     lambda = C_D^-T r_D,     drive loads tau_P = r_P - C_P^T lambda
+
+The kernels of this module loop over the states of a batch: the joint wrenches per unit multiplier and the cut
+reaction matrices of the friction elements on cut joints (from the unit wrenches of loops.py's kernels), the
+multipliers, the wrenches they add and their generalized forces.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...errors import SolverError
-from ..points import skew
+from ..jit import kernel
 from .base import CutGeometry
 from .loops import Placements
 
@@ -26,6 +30,114 @@ if TYPE_CHECKING:
 __all__ = ["LoopReactions", "SINGULAR_CONDITION"]
 
 SINGULAR_CONDITION = 1e10  # estimate of cond(C_D) above which the dependent joints are not determined
+# The columns of the sides table (one row per side of a kept row that is on a body, B sides first, then A sides)
+# and of the cut-friction table (one row per friction element on a cut joint).
+SIDE_JOINT, SIDE_SLOT, SIDE_ROW, SIDE_IS_A = 0, 1, 2, 3
+FRICTION_ELEMENT, FRICTION_LOOP, FRICTION_FIRST_ROW, FRICTION_STOP_ROW = 0, 1, 2, 3
+
+
+@kernel
+def loop_reaction_matrices(unit: np.ndarray, rotation_rows: np.ndarray, joint_rotation: np.ndarray,
+                           frame_rotation: np.ndarray, kept: np.ndarray, sides: np.ndarray, side_local: np.ndarray,
+                           cut_friction: np.ndarray, states: np.ndarray, wrench_matrix: np.ndarray,
+                           friction_rows: np.ndarray, cut_reaction_matrix: np.ndarray) -> None:
+    """Per state: the joint wrenches per unit multiplier, the cut friction rows and their cut reaction matrices.
+
+    A side takes the unit force F of its row and the moment M (B: M_B; A: -F and M_A - M_B, M_A the planar rows'
+    n_k x d), in its joint's frame: f = R^T F, m = R^T M + p x f (p the frame's position in the joint frame) into
+    wrench_matrix[state, slot, :, row]; each (joint, row) pair takes one side (the two sides of a cut are on
+    different links). A friction element on a cut joint acts on its rotation row e_A . (w_B - w_A) and reads its
+    reaction, the wrench on B in the axes of A: [A^T F, A^T M_B] per unit multiplier of its loop's rows.
+
+    Args:
+        unit: The unit wrenches of every row (force on B, moment on B, extra moment on A), (b, 3, n_rows, 3).
+        rotation_rows: The cut joints' rotation rows, (b, n_loops, nv).
+        joint_rotation: The joints' world rotations, (b, njoints, 3, 3).
+        frame_rotation: The cut frames' world rotations, (b, 2 n_loops, 3, 3).
+        kept: The kept rows.
+        sides: The sides table (joint, wrench slot, kept row, A or B).
+        side_local: The sides' frame positions in their joints' frames [m], (n_sides, 3).
+        cut_friction: The cut-friction table (element, loop, first row, stop row).
+        states: Where state i goes in the outputs.
+        wrench_matrix: (.., nW, 6, kept) [N, N m per unit multiplier], written at states.
+        friction_rows: (.., nf, nv), the cut friction elements' rows written at states.
+        cut_reaction_matrix: (.., n_cut_friction, 6, kept), written at states.
+    """
+    force, moment, turned = np.empty(3), np.empty(3), np.empty((2, 3))
+    for i in range(unit.shape[0]):
+        s = states[i]
+        wrench_matrix[s] = 0.0
+        for side in range(sides.shape[0]):
+            joint, slot, r = sides[side, SIDE_JOINT], sides[side, SIDE_SLOT], sides[side, SIDE_ROW]
+            row = kept[r]
+            for c in range(3):
+                if sides[side, SIDE_IS_A]:
+                    force[c] = -unit[i, 0, row, c]
+                    moment[c] = unit[i, 2, row, c] - unit[i, 1, row, c]
+                else:
+                    force[c] = unit[i, 0, row, c]
+                    moment[c] = unit[i, 1, row, c]
+            rotation = joint_rotation[i, joint]
+            for c in range(3):  # R^T F, R^T M
+                turned[0, c] = rotation[0, c] * force[0] + rotation[1, c] * force[1] + rotation[2, c] * force[2]
+                turned[1, c] = rotation[0, c] * moment[0] + rotation[1, c] * moment[1] + rotation[2, c] * moment[2]
+            p, f = side_local[side], turned[0]
+            wrench_matrix[s, slot, 0, r] = f[0]
+            wrench_matrix[s, slot, 1, r] = f[1]
+            wrench_matrix[s, slot, 2, r] = f[2]
+            wrench_matrix[s, slot, 3, r] = turned[1, 0] + p[1] * f[2] - p[2] * f[1]
+            wrench_matrix[s, slot, 4, r] = turned[1, 1] + p[2] * f[0] - p[0] * f[2]
+            wrench_matrix[s, slot, 5, r] = turned[1, 2] + p[0] * f[1] - p[1] * f[0]
+        for c in range(cut_friction.shape[0]):
+            loop = cut_friction[c, FRICTION_LOOP]
+            friction_rows[s, cut_friction[c, FRICTION_ELEMENT]] = rotation_rows[i, loop]
+            axes = frame_rotation[i, 2 * loop]
+            for r in range(len(kept)):
+                row = kept[r]
+                inside = cut_friction[c, FRICTION_FIRST_ROW] <= row and row < cut_friction[c, FRICTION_STOP_ROW]
+                for e in range(3):
+                    if inside:
+                        cut_reaction_matrix[s, c, e, r] = (axes[0, e] * unit[i, 0, row, 0] + axes[1, e]
+                                                           * unit[i, 0, row, 1] + axes[2, e] * unit[i, 0, row, 2])
+                        cut_reaction_matrix[s, c, 3 + e, r] = (axes[0, e] * unit[i, 1, row, 0] + axes[1, e]
+                                                               * unit[i, 1, row, 1] + axes[2, e] * unit[i, 1, row, 2])
+                    else:
+                        cut_reaction_matrix[s, c, e, r] = 0.0
+                        cut_reaction_matrix[s, c, 3 + e, r] = 0.0
+
+
+@kernel
+def loop_multipliers(residual: np.ndarray, solve: np.ndarray, dependent: np.ndarray, out: np.ndarray) -> None:
+    """The multipliers lambda = C_D^-T r_D of b states: out[i, r] = sum_j r[i, D_j] (C_D^-1)[i, j, r] [N] or [N m]."""
+    for i in range(out.shape[0]):
+        for r in range(out.shape[1]):
+            value = 0.0
+            for j in range(len(dependent)):
+                value += residual[i, dependent[j]] * solve[i, j, r]
+            out[i, r] = value
+
+
+@kernel
+def loop_wrenches(wrench: np.ndarray, wrench_matrix: np.ndarray, multipliers: np.ndarray, out: np.ndarray) -> None:
+    """The element wrenches plus the cut-joint wrenches of the multipliers, out (b, nW, 6) [N, N m]."""
+    for i in range(out.shape[0]):
+        for w in range(out.shape[1]):
+            for c in range(6):
+                value = wrench[i, w, c]
+                for r in range(multipliers.shape[1]):
+                    value += wrench_matrix[i, w, c, r] * multipliers[i, r]
+                out[i, w, c] = value
+
+
+@kernel
+def loop_generalized(jacobian: np.ndarray, multipliers: np.ndarray, out: np.ndarray) -> None:
+    """C^T lambda of b states, out (b, nv) [N] or [N m]."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            value = 0.0
+            for r in range(multipliers.shape[1]):
+                value += multipliers[i, r] * jacobian[i, r, j]
+            out[i, j] = value
 
 
 class LoopReactions:
@@ -41,20 +153,22 @@ class LoopReactions:
         self.loops = loops = assembly.loops
         self.kept = kept = assembly.loops.kept
         self.active = len(assembly.loops) > 0
-        # Both sides of every kept row, B then A: their joints, their points' skew matrices, and where the row's
+        self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
+        # Both sides of every kept row, B then A: their joints, their frames' positions, and where the row's
         # wrench goes in (wrench joint, row); the world takes none (its rows are dropped).
         row_loop = np.repeat(np.arange(len(loops)), np.diff(loops.offsets))[kept]
-        joints, local = [], []
-        for joint_of, local_of in (("joint_b", "local_b"), ("joint_a", "local_a")):
-            joints += [getattr(loops.loops[k], joint_of) for k in row_loop]
-            local += [getattr(loops.loops[k], local_of) for k in row_loop]
-        side_joints = np.array(joints, dtype=int)
-        on_body = side_joints != 0
-        self._side_joints = side_joints[on_body]
-        self._side_skew = skew(np.array(local, dtype=float).reshape(-1, 3)[on_body])
-        self._side_slot = np.array([assembly.wrench_slot.get(int(j), 0) for j in self._side_joints], dtype=int)
-        self._side_row = np.tile(np.arange(len(row_loop)), 2)[on_body]
-        self._on_body = on_body
+        sides, local = [], []
+        for is_a, (joint_of, local_of) in enumerate((("joint_b", "local_b"), ("joint_a", "local_a"))):
+            for r, k in enumerate(row_loop):
+                joint = int(getattr(loops.loops[k], joint_of))
+                if joint != 0:
+                    sides.append((joint, assembly.wrench_slot.get(joint, 0), r, is_a))
+                    local.append(getattr(loops.loops[k], local_of))
+        self._sides = np.array(sides, dtype=np.int64).reshape(-1, 4)
+        self._side_local = np.array(local, dtype=float).reshape(-1, 3)
+        self._cut_friction = np.array(
+            [(k, loop, loops.offsets[loop], loops.offsets[loop + 1]) for k, loop in assembly.cut_friction],
+            dtype=np.int64).reshape(-1, 4)
 
     def geometry(self, record: Evaluation, rows: np.ndarray, placements: Placements) -> CutGeometry:
         """C (kept rows), C_D^-1 and the unit cut-joint wrenches of the states in rows, from their placements.
@@ -70,72 +184,37 @@ class LoopReactions:
         Raises:
             SolverError: At a singular configuration (a cylinder at dead centre).
         """
-        loops, asm = self.loops, self.assembly
+        loops = self.loops
         geometries = loops.geometry_batch(placements.frame_rotation, placements.frame_translation)
-        full, rotation_rows = loops.jacobians_batch(geometries, placements.jacobian)
-        jac = full[:, self.kept]
-        block = jac[:, :, asm.dependent]
-        try:
-            solve = np.linalg.inv(block)
-        except np.linalg.LinAlgError:
-            solve = np.full_like(block, np.inf)
-        condition = np.abs(solve).max(axis=(1, 2)) * np.abs(block).max(axis=(1, 2))
-        singular = ~(condition < SINGULAR_CONDITION)
-        if singular.any():
+        rotation_rows, unit, condition, worst = loops.configuration_terms(
+            geometries, placements.jacobian, self._dependent, rows, record.loop_jacobian, record.loop_solve)
+        if not worst < SINGULAR_CONDITION:
+            singular = ~(condition < SINGULAR_CONDITION)
             raise SolverError(
                 f"t={float(record.times[rows[int(np.argmax(singular))]]):.6g} s: the loops {', '.join(loops.names)} "
                 "are at a singular configuration (a cylinder at dead centre): the dependent joints are not determined"
             )
-        record.loop_jacobian[rows] = jac
-        record.loop_solve[rows] = solve
-        unit = loops.unit_wrenches_batch(geometries)
-        record.loop_wrench_matrix[rows] = self._wrench_matrix(placements.joint_rotation, unit)
-        for c, (k, loop) in enumerate(asm.cut_friction):
-            record.friction_rows[rows, k] = rotation_rows[:, loop]
-            record.cut_reaction_matrix[rows, c] = self._cut_reaction_matrix(placements.frame_rotation[:, 2 * loop],
-                                                                            loop, unit)
+        loop_reaction_matrices(unit, rotation_rows, placements.joint_rotation, placements.frame_rotation, self.kept,
+                               self._sides, self._side_local, self._cut_friction, rows, record.loop_wrench_matrix,
+                               record.friction_rows, record.cut_reaction_matrix)
         return geometries
-
-    def _wrench_matrix(self, joint_rotation: np.ndarray, unit: tuple[np.ndarray, np.ndarray, np.ndarray]
-                       ) -> np.ndarray:
-        """Joint-frame wrenches per unit multiplier of each kept closure row, (b, nW, 6, rows).
-
-        B takes the force F and moment M_B of a row at r_B; A takes -F at r_A and the moment M_A - M_B (M_A: the
-        planar rows' n_k x d). In a side's joint frame: f = R^T F, m = R^T M + p x f. Each (joint, row) pair gets
-        one side's wrench (the two sides of a cut are on different links), so they are placed, not summed.
-        """
-        kept = self.kept
-        force, moment_b = unit[0][:, kept], unit[1][:, kept]  # (b, rows, 3)
-        on_body = self._on_body
-        forces = np.concatenate([force, -force], axis=1)[:, on_body]  # (b, sides, 3)
-        moments = np.concatenate([moment_b, unit[2][:, kept] - moment_b], axis=1)[:, on_body]
-        rotation = joint_rotation[:, self._side_joints]  # (b, sides, 3, 3)
-        local = rotation.swapaxes(-1, -2) @ np.stack([forces, moments], axis=-1)  # R^T [F, M], (b, sides, 3, 2)
-        f_local = local[..., 0]
-        m_local = local[..., 1] + (self._side_skew @ f_local[..., None])[..., 0]
-        out = np.zeros((len(force), len(self.assembly.wrench_joints), 6, len(kept)))
-        out[:, self._side_slot, :, self._side_row] = np.concatenate([f_local, m_local], axis=-1).swapaxes(0, 1)
-        return out
-
-    def _cut_reaction_matrix(self, axes: np.ndarray, loop: int,
-                             unit: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-        """Cut-joint wrench on B in the cut frame's axes (axes: (b, 3, 3)) per unit multiplier, shape (b, 6, kept)."""
-        loops = self.loops
-        full = np.zeros((len(axes), 6, loops.n_rows))
-        rows = slice(int(loops.offsets[loop]), int(loops.offsets[loop + 1]))
-        full[:, :3, rows] = (unit[0][:, rows] @ axes).swapaxes(1, 2)
-        full[:, 3:, rows] = (unit[1][:, rows] @ axes).swapaxes(1, 2)
-        return full[:, :, self.kept]
 
     def multipliers(self, record: Evaluation, residual: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
         """Lambda = C_D^-T r_D from the residual r = rnea - tau of the states in rows, shape (len(rows), kept)."""
         solve = record.loop_solve[rows]
-        return (residual[:, None, self.assembly.dependent] @ solve)[:, 0, :]
+        out = np.empty((len(solve), len(self.kept)))
+        loop_multipliers(np.ascontiguousarray(residual), solve, self._dependent, out)
+        return out
 
     def wrench(self, record: Evaluation, multipliers: np.ndarray, rows: slice | np.ndarray) -> np.ndarray:
         """Element wrenches plus the cut-joint wrenches of the multipliers, (len(rows), nW, 6) in joint frames."""
-        return record.wrench[rows] + (record.loop_wrench_matrix[rows] @ multipliers[:, None, :, None])[..., 0]
+        wrench = record.wrench[rows]
+        out = np.empty(wrench.shape)
+        loop_wrenches(np.ascontiguousarray(wrench), record.loop_wrench_matrix[rows], multipliers, out)
+        return out
 
     def generalized(self, record: Evaluation, multipliers: np.ndarray) -> np.ndarray:
         """C^T lambda, shape (b, nv)."""
-        return (multipliers[:, None, :] @ record.loop_jacobian)[:, 0, :]
+        out = np.empty((len(multipliers), record.loop_jacobian.shape[2]))
+        loop_generalized(record.loop_jacobian, multipliers, out)
+        return out

@@ -2,32 +2,17 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from .base import CutGeometry, CutJoint, CutMotion
+from .base import CutJoint
 
 __all__ = ["SphericalCut"]
 
-_EYE = np.eye(3)
-
 
 class SphericalCut(CutJoint):
-    """d = r_B - r_A = 0; C = J_B,lin - J_A,lin; gamma = a_B - a_A (classical, at a = 0); a force on B."""
+    """d = r_B - r_A = 0.
+
+    Velocity rows C = J_B,lin - J_A,lin; drift gamma = a_B - a_A (classical accelerations at a = 0); the row k's
+    multiplier is a force along the world axis k on B (its opposite on A), no moment.
+    """
 
     rows = 3
     kind = "spherical"
-
-    def residual(self, g: CutGeometry) -> np.ndarray:  # noqa: D102
-        return g.d.copy()
-
-    def jacobian(self, g: CutGeometry, lin_a: np.ndarray, ang_a: np.ndarray, lin_b: np.ndarray,  # noqa: D102
-                 ang_b: np.ndarray) -> np.ndarray:
-        return (lin_b - lin_a).transpose(0, 2, 1)
-
-    def gamma(self, g: CutGeometry, m: CutMotion) -> np.ndarray:  # noqa: D102
-        return m.acc_b - m.acc_a
-
-    def unit_wrench(self, g: CutGeometry) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: D102
-        k = len(g.d)
-        zero = np.zeros((k, 3, 3))
-        return np.broadcast_to(_EYE, (k, 3, 3)).copy(), zero, zero.copy()

@@ -1,0 +1,110 @@
+"""The cut-joint kernels: the unit wrenches do the virtual work of C, the joint wrenches per unit multiplier are
+C^T lambda through pinocchio's rnea, a batch closes as its states one by one, and the kernels' LU solve."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import CaseWriter
+from test_loops import SLIDER_CRANK, SLIDER_SCENARIO
+
+from crane_pin.dynamics.cuts.loops import Placements, _lu_solve, placement_pass, solve_closure, solve_closure_batch
+from crane_pin.dynamics.data_views import DataViews
+from crane_pin.scenario import load_scenario
+from crane_pin.simulate import build_system
+
+RNG = np.random.default_rng(20261221)
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@pytest.fixture(scope="module", params=["mobile-crane", "slider-revolute", "slider-spherical", "slider-planar"])
+def looped(request: pytest.FixtureRequest, write_case: CaseWriter) -> object:
+    if request.param == "mobile-crane":
+        return build_system(load_scenario("mobile-crane"))
+    kind = request.param.split("-")[1]
+    return build_system(write_case(SLIDER_CRANK.replace("{kind}", kind), SLIDER_SCENARIO))
+
+
+def _near(system: object, spread: float) -> np.ndarray:
+    model = system.model  # type: ignore[attr-defined]
+    return pin.integrate(model, system.q_ref, spread * RNG.standard_normal(model.nv))  # type: ignore[attr-defined]
+
+
+def test_the_unit_wrenches_do_the_virtual_work_of_the_closure_rows(looped: object) -> None:
+    """lambda^T C v = F . (v_B - v_A) + M_B . (w_B - w_A) + M_A . w_A per unit multiplier of each row, with the
+    frames' velocities from pinocchio, at configurations off the closure (the planar rows' n x d moment on A)."""
+    model, loops = looped.model, looped.loops  # type: ignore[attr-defined]
+    data = model.createData()
+    views = DataViews(model, data)
+    for _ in range(4):
+        q, v = _near(looped, 0.05), RNG.standard_normal(model.nv)
+        placements = Placements.empty(1, 2 * len(loops), model)
+        placement_pass(model, data, views, loops, q[None], placements, np.arange(1))
+        geometries = loops.geometry_batch(placements.frame_rotation, placements.frame_translation)
+        jacobian = loops.jacobians_batch(geometries, placements.jacobian)[0][0]
+        force, moment_b, moment_a = (u[0] for u in loops.unit_wrenches_batch(geometries))
+        pin.forwardKinematics(model, data, q, v)
+        power = np.empty(loops.n_rows)
+        for k in range(len(loops)):
+            a, b = (pin.getFrameVelocity(model, data, int(f), LWA) for f in loops.frame_ids[2 * k : 2 * k + 2])
+            rows = slice(int(loops.offsets[k]), int(loops.offsets[k + 1]))
+            power[rows] = (force[rows] @ (b.linear - a.linear) + moment_b[rows] @ (b.angular - a.angular)
+                           + moment_a[rows] @ a.angular)
+        np.testing.assert_allclose(jacobian @ v, power, rtol=0, atol=1e-12 * max(1.0, np.abs(power).max()))
+
+
+def test_the_joint_wrenches_of_the_multipliers_are_their_generalized_forces(looped: object) -> None:
+    """rnea(q, 0, 0) - rnea(q, 0, 0, f_ext(lambda)) = C^T lambda, with f_ext the wrench matrix times lambda on the
+    wrench joints: the cut-joint wrenches on the links and C^T lambda are the same forces."""
+    system = looped
+    model = system.model  # type: ignore[attr-defined]
+    x = system.state_from(_near(system, 0.0), np.zeros(model.nv))  # type: ignore[attr-defined]
+    record = system.forward(np.zeros(1), x[None])  # type: ignore[attr-defined]
+    data = model.createData()
+    joints = system.assembly.wrench_joints  # type: ignore[attr-defined]
+    zero = np.zeros(model.nv)
+    for _ in range(3):
+        multipliers = RNG.standard_normal(record.loop_jacobian.shape[1]) * 1e4
+        wrenches = record.loop_wrench_matrix[0] @ multipliers  # (nW, 6) [f, m] in the joint frames
+        fext = pin.StdVec_Force()
+        for _ in range(model.njoints):
+            fext.append(pin.Force.Zero())
+        for slot, joint in enumerate(joints):
+            fext[int(joint)] = pin.Force(wrenches[slot])
+        q = record.q[0]
+        generalized = pin.rnea(model, data, q, zero, zero).copy() - pin.rnea(model, data, q, zero, zero, fext)
+        want = multipliers @ record.loop_jacobian[0]
+        np.testing.assert_allclose(generalized, want, rtol=0, atol=1e-10 * np.abs(want).max())
+
+
+def test_a_batch_closes_as_its_states_one_by_one(looped: object) -> None:
+    """solve_closure_batch of 4 perturbed states: the same q, residuals and Newton counts as each state alone, and
+    Newton's quadratic convergence (below 1e-12 within 6 iterations from 2e-2 rad and m off the closure)."""
+    system = looped
+    model, loops = system.model, system.loops  # type: ignore[attr-defined]
+    data = model.createData()
+    views = DataViews(model, data)
+    q_ref, columns = system.q_ref, system.dependent  # type: ignore[attr-defined]
+    dq = 2e-2 * RNG.standard_normal((4, model.nv))
+    batch = dq.copy()
+    q, residual, iterations, _ = solve_closure_batch(model, data, views, loops, q_ref, batch, columns)
+    assert np.all(residual <= 1e-12) and np.all((iterations >= 1) & (iterations <= 6))
+    for k in range(len(dq)):
+        single = dq[k].copy()
+        q_k, residual_k, iterations_k = solve_closure(model, data, views, loops, q_ref, single, columns)
+        np.testing.assert_array_equal(q_k, q[k])
+        np.testing.assert_array_equal(single, batch[k])
+        assert (residual_k, iterations_k) == (residual[k], iterations[k])
+
+
+def test_the_kernels_lu_solve_equals_numpys_and_stops_at_an_exactly_singular_matrix() -> None:
+    for m in (1, 2, 4, 7):
+        matrix = RNG.standard_normal((m, m))
+        rhs = RNG.standard_normal((m, 3))
+        want = np.linalg.solve(matrix, rhs)
+        lu, got = matrix.copy(), rhs.copy()
+        assert _lu_solve(lu, got)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+    singular = np.array([[1.0, 2.0], [2.0, 4.0]])
+    assert not _lu_solve(singular, np.ones((2, 1)))
