@@ -6,7 +6,7 @@ axes), the drift gamma (C a + gamma = 0, from the frames' accelerations at a = 0
 lambda on its rows applies: C^T lambda is a force on B at r_B (and its opposite on A at r_A) from the position rows,
 a moment on B (and its opposite on A) from the alignment rows.
 
-A cut type is data to the kernels of loops.py: its integer code (:data:`CUT_CODES`) and its number of rows, in one
+A cut type is data to the kernels of loops.py: its integer code (loops.CUT_CODES) and its number of rows, in one
 table row per cut, so that one kernel evaluates every cut of every loop of a batch of states. The class of a type
 documents its equations (the kernels follow them term by term) and checks its assembly.
 """
@@ -20,10 +20,7 @@ import numpy as np
 
 from ...urdf_ext import LoopSpec
 
-__all__ = ["CUT_CODES", "CutFrames", "CutGeometry", "CutJoint", "dot_rows"]
-
-# The cut types' codes in the kernels' tables (loops.py dispatches on them).
-CUT_CODES = {"spherical": 0, "revolute": 1, "planar": 2}
+__all__ = ["CutFrames", "CutGeometry", "CutJoint", "dot_rows"]
 
 
 def dot_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -118,11 +115,6 @@ class CutJoint:
 
     rows: ClassVar[int] = 0
     kind: ClassVar[str] = ""
-
-    @property
-    def code(self) -> int:
-        """The type's code in the kernels' tables."""
-        return CUT_CODES[self.kind]
 
     def assembly_error(self, g: CutGeometry, phi: np.ndarray) -> list[tuple[float, str]]:
         """Per cut, the largest violation of what the cut's type constrains, and which direction it is.

@@ -31,21 +31,23 @@ from ...urdf_ext import LoopSpec
 from ..data_views import DataViews
 from ..jit import kernel
 from ..points import axis_frame
-from .base import CUT_CODES, CutFrames, CutGeometry, CutJoint
+from .base import CutFrames, CutGeometry, CutJoint
 from .planar import PlanarCut
 from .revolute import RevoluteCut
 from .spherical import SphericalCut
 
 __all__ = ["Loops", "CutFrames", "Placements", "placement_pass", "solve_closure", "solve_closure_batch", "CUT_TYPES",
-           "CLOSURE_TOL"]
+           "CUT_CODES", "CLOSURE_TOL"]
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CLOSURE_TOL = 1e-12  # [m] or [rad]: the dependent coordinates are solved to this residual
 RANK_TOL = 1e-9  # relative: rows (columns) with smaller pivots are redundant (unusable)
 CUT_TYPES: dict[str, type[CutJoint]] = {"spherical": SphericalCut, "revolute": RevoluteCut, "planar": PlanarCut}
 
-# The kernels' type codes (base.CUT_CODES) and the columns of the cut table.
-SPHERICAL, REVOLUTE, PLANAR = CUT_CODES["spherical"], CUT_CODES["revolute"], CUT_CODES["planar"]
+# The kernels' type codes (here, beside the kernels that read them: numba freezes them at compile time) and the
+# columns of the cut table.
+SPHERICAL, REVOLUTE, PLANAR = 0, 1, 2
+CUT_CODES = {"spherical": SPHERICAL, "revolute": REVOLUTE, "planar": PLANAR}
 CODE, FIRST_ROW, ROWS = 0, 1, 2
 # The rows of a cut's axes (_cut_axes): A's normals, A's axis, B's axis, d = r_B - r_A.
 N1, N2, E_A, E_B, GAP = 0, 1, 2, 3, 4
@@ -622,7 +624,7 @@ class Loops:
         self.n_rows = int(self.offsets[-1])
         self.kept = np.arange(self.n_rows, dtype=np.int64)  # independent rows (set by select_rows)
         n = len(self.loops)
-        self.table = np.array([[cut.code, self.offsets[k], cut.rows] for k, cut in enumerate(self.cuts)],
+        self.table = np.array([[CUT_CODES[cut.kind], self.offsets[k], cut.rows] for k, cut in enumerate(self.cuts)],
                               dtype=np.int64).reshape(n, 3)
         self._frame_ids = np.array([[f.frame_a, f.frame_b] for f in self.loops], dtype=np.int64).reshape(-1)
         self._joints = np.array([[f.joint_a, f.joint_b] for f in self.loops], dtype=np.int64).reshape(-1)
