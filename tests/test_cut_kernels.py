@@ -1,7 +1,14 @@
 """The cut-joint kernels: the unit wrenches do the virtual work of C, the joint wrenches per unit multiplier are
-C^T lambda through pinocchio's rnea, a batch closes as its states one by one, and the kernels' LU solve."""
+C^T lambda through pinocchio's rnea, a batch closes as its states one by one, the kernels' LU solve, and the
+kernels as plain Python (NUMBA_DISABLE_JIT=1) compute what the compiled ones do, for every cut type."""
 
 from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -108,3 +115,56 @@ def test_the_kernels_lu_solve_equals_numpys_and_stops_at_an_exactly_singular_mat
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
     singular = np.array([[1.0, 2.0], [2.0, 4.0]])
     assert not _lu_solve(singular, np.ones((2, 1)))
+
+
+def _kernel_outputs(path: str) -> dict[str, list[float]]:
+    """What the cut kernels compute for the scenario at path: Phi, C, gamma, unit wrenches at a configuration off
+    the closure, the closure from there (q, iterations), and an evaluation's loop matrices and multipliers."""
+    system = build_system(load_scenario(path))
+    model, loops = system.model, system.loops
+    data = model.createData()
+    views = DataViews(model, data)
+    rng = np.random.default_rng(7)
+    q, v = pin.integrate(model, system.q_ref, 0.05 * rng.standard_normal(model.nv)), rng.standard_normal(model.nv)
+    pin.computeJointJacobians(model, data, q)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    geometries = loops.geometries(views)
+    jacobian, rotation = loops.jacobians(data, geometries)
+    out = {"phi": loops.residual(views), "jacobian": jacobian, "rotation": rotation,
+           "gamma": loops.gamma(views, geometries), "unit": np.stack(loops.unit_wrenches_batch(geometries))}
+    dq = 0.05 * rng.standard_normal((2, model.nv))
+    closed, _, iterations, _ = solve_closure_batch(model, data, views, loops, system.q_ref, dq, system.dependent)
+    out.update(closed=closed, iterations=iterations.astype(float))
+    record = system.forward(np.zeros(1), system.state_from(closed[0], v)[None])
+    for name in ("loop_jacobian", "loop_solve", "loop_wrench_matrix", "multipliers", "total_wrench", "xdot"):
+        out[name] = getattr(record, name)
+    return {k: np.asarray(value, dtype=float).ravel().tolist() for k, value in out.items()}
+
+
+_NO_JIT_SCRIPT = """
+import json, sys
+sys.path.insert(0, {tests!r})
+from test_cut_kernels import _kernel_outputs
+print(json.dumps({{path: _kernel_outputs(path) for path in {paths!r}}}))
+"""
+
+
+def test_the_cut_kernels_as_plain_python_compute_the_same(tmp_path: Path) -> None:
+    """NUMBA_DISABLE_JIT=1 runs the same kernels as plain Python: every cut type's outputs agree to rounding."""
+    paths = []
+    for kind in ("planar", "revolute", "spherical"):
+        (tmp_path / kind).mkdir()
+        (tmp_path / kind / "model.urdf").write_text(SLIDER_CRANK.replace("{kind}", kind), encoding="utf-8")
+        (tmp_path / kind / "case.toml").write_text(SLIDER_SCENARIO, encoding="utf-8")
+        paths.append(str(tmp_path / kind / "case.toml"))
+    script = _NO_JIT_SCRIPT.format(tests=str(Path(__file__).resolve().parent), paths=paths)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    plain = json.loads(done.stdout.strip().splitlines()[-1])
+    for path in paths:
+        for name, values in _kernel_outputs(path).items():
+            want = np.array(values)
+            np.testing.assert_allclose(plain[path][name], want, rtol=0, atol=1e-13 * max(1.0, np.abs(want).max()),
+                                       err_msg=f"{path}: {name}")

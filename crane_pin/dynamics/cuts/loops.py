@@ -616,7 +616,7 @@ class Loops:
             frames: One entry per loop.
         """
         self.model = model
-        self.nv = model.nv
+        self.nq, self.nv, self.njoints = model.nq, model.nv, model.njoints
         self.loops = tuple(frames)
         self.cuts = tuple(CUT_TYPES[f.spec.type]() for f in self.loops)
         self.names = tuple(f.spec.name for f in self.loops)
@@ -642,6 +642,7 @@ class Loops:
             frames_of = np.stack([2 * index, 2 * index + 1], axis=1).reshape(-1)
             self._groups.append((self.cuts[int(index[0])], index, frames_of))
         self._scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # b -> configuration_terms' arrays
+        self._index: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # b -> the closure's states and scratch
 
     def __len__(self) -> int:
         return len(self.loops)
@@ -766,6 +767,21 @@ class Loops:
                                         self.support, self.kept, dependent, states, jacobian_out, solve_out,
                                         rotation, unit, condition)
         return rotation, unit, condition, worst
+
+    def empty_placements(self, b: int) -> Placements:
+        """Placements arrays for b states (:meth:`Placements.empty` of this model)."""
+        n, nj = 2 * len(self.loops), self.njoints
+        return Placements(np.empty((b, n, 3, 3)), np.empty((b, n, 3)), np.empty((b, 6, self.nv)),
+                          np.empty((b, nj, 3, 3)), np.empty((b, nj, 3)))
+
+    def batch_index(self, b: int) -> tuple[np.ndarray, np.ndarray]:
+        """The states 0..b-1 (not to be written) and a scratch index of b entries (the closure's going states)."""
+        index = self._index.get(b)
+        if index is None:
+            if len(self._index) > 8:
+                self._index.clear()
+            index = self._index[b] = (np.arange(b, dtype=np.int64), np.empty(b, dtype=np.int64))
+        return index
 
     @property
     def frame_joints(self) -> np.ndarray:
@@ -939,12 +955,10 @@ def solve_closure_batch(
     rows = loops.kept if rows is None else np.asarray(rows, dtype=np.int64)
     columns = np.asarray(columns, dtype=np.int64)
     b = len(dq)
-    q = np.empty((b, model.nq))
-    residual = np.full(b, np.inf)
-    iterations = np.zeros(b, dtype=np.int64)
-    placements = Placements.empty(b, 2 * len(loops), model)
-    active = np.arange(b, dtype=np.int64)
-    going = np.empty(b, dtype=np.int64)
+    q = np.empty((b, loops.nq))
+    residual, iterations = np.empty(b), np.empty(b, dtype=np.int64)  # (the first iteration writes every state's)
+    placements = loops.empty_placements(b)
+    active, going = loops.batch_index(b)
     ids, jacobian, table, support = loops.frame_ids, data.J, loops.table, loops.support
     for iteration in range(max_iter + 1):
         for i in active:
