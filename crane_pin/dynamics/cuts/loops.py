@@ -53,6 +53,7 @@ CODE, FIRST_ROW, ROWS = 0, 1, 2
 N1, N2, E_A, E_B, GAP = 0, 1, 2, 3, 4
 # The rows of a frame's motion (_frame_motion): velocity, angular velocity, acceleration, angular acceleration.
 VEL, OMEGA, ACC, ALPHA = 0, 1, 2, 3
+_NONE_3D, _NONE_2D = np.empty((0, 0, 0)), np.empty((0, 0))  # closure_step's least-squares outputs, when square
 
 
 # ------------------------------------------------------------------------------------------------ one cut
@@ -414,7 +415,8 @@ def cut_wrenches(rotation: np.ndarray, translation: np.ndarray, table: np.ndarra
     full = np.zeros(n_rows)
     axes, unit = np.empty((5, 3)), np.empty((3, 5, 3))
     for i in range(rotation.shape[0]):
-        full[:] = 0.0
+        for r in range(n_rows):
+            full[r] = 0.0
         for r in range(len(kept)):
             full[kept[r]] = multipliers[i, r]
         for k in range(table.shape[0]):
@@ -478,7 +480,9 @@ def cut_configuration_terms(rotation: np.ndarray, translation: np.ndarray, joint
                 size = _max_abs(size, block[r, c])
                 inverse[r, c] = 1.0 if r == c else 0.0
         if not _lu_solve(block, inverse):
-            inverse[:, :] = np.inf
+            for r in range(m):
+                for c in range(m):
+                    inverse[r, c] = np.inf
         largest = 0.0
         for r in range(m):
             for c in range(m):
@@ -494,13 +498,15 @@ def cut_configuration_terms(rotation: np.ndarray, translation: np.ndarray, joint
 def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray, table: np.ndarray,
                  support: np.ndarray, active: np.ndarray, rows: np.ndarray, columns: np.ndarray, tol: float,
                  last: bool, iteration: int, dq: np.ndarray, residual: np.ndarray, iterations: np.ndarray,
-                 going: np.ndarray) -> int:
+                 going: np.ndarray, going_jacobian: np.ndarray, going_residual: np.ndarray) -> int:
     """One Newton iteration of the closure of the active states: their residuals, then the steps of the open ones.
 
     For each active state i (placements at i): |Phi_rows|_max into residual[i] and the iteration into
     iterations[i]; if it is above tol (or not a number) and this is not the last iteration, the step
-    dq[i, columns] -= C_rows,columns^-1 Phi_rows (the minimum-norm least-squares step, pinv, if not square), and i
-    goes on. A state whose square C is exactly singular stops where it is.
+    dq[i, columns] -= C_rows,columns^-1 Phi_rows, and i goes on. A state whose C is exactly singular stops where it
+    is. If C_rows,columns is not square (the assembly's closure on every row), the open states' C_rows,columns
+    and Phi_rows go into going_jacobian and going_residual instead, for the minimum-norm least-squares step
+    (:func:`_least_squares_steps`).
 
     Args:
         rotation: The cut frames' world rotations of all states, (b, 2n, 3, 3).
@@ -518,6 +524,8 @@ def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: 
         residual: (b,).
         iterations: (b,).
         going: Out: the states that go on, in order (its first entries).
+        going_jacobian: Out, if not square: their C_rows,columns, (b, m, n).
+        going_residual: Out, if not square: their Phi_rows, (b, m).
 
     Returns:
         How many states go on.
@@ -528,6 +536,7 @@ def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: 
     phi_full, full = np.empty((1, n_rows)), np.empty((1, n_rows, nv))
     rotation_rows = np.empty((1, n_loops, nv))
     phi, sub = np.empty((m, 1)), np.empty((m, n))
+    square = m == n
     count = 0
     for a in range(len(active)):
         i = active[a]
@@ -545,18 +554,16 @@ def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: 
         for r in range(m):
             for c in range(n):
                 sub[r, c] = full[0, rows[r], columns[c]]
-        if m == n:
-            if not _lu_solve(sub, phi):
-                continue
+        if not square:
+            for r in range(m):
+                going_residual[count, r] = phi[r, 0]
+                for c in range(n):
+                    going_jacobian[count, r, c] = sub[r, c]
+        elif _lu_solve(sub, phi):
             for c in range(n):
                 dq[i, columns[c]] -= phi[c, 0]
         else:
-            pseudo = np.linalg.pinv(sub)
-            for c in range(n):
-                step = 0.0
-                for r in range(m):
-                    step += pseudo[c, r] * phi[r, 0]
-                dq[i, columns[c]] -= step
+            continue
         going[count] = i
         count += 1
     return count
@@ -959,6 +966,9 @@ def solve_closure_batch(
     residual, iterations = np.empty(b), np.empty(b, dtype=np.int64)  # (the first iteration writes every state's)
     placements = loops.empty_placements(b)
     active, going = loops.batch_index(b)
+    square = len(rows) == len(columns)
+    going_jacobian, going_residual = (_NONE_3D, _NONE_2D) if square else (
+        np.empty((b, len(rows), len(columns))), np.empty((b, len(rows))))
     ids, jacobian, table, support = loops.frame_ids, data.J, loops.table, loops.support
     for iteration in range(max_iter + 1):
         for i in active:
@@ -966,11 +976,23 @@ def solve_closure_batch(
             _placement(model, data, views, ids, q[i], jacobian, placements, int(i))
         count = closure_step(placements.frame_rotation, placements.frame_translation, placements.jacobian, table,
                              support, active, rows, columns, tol, iteration == max_iter, iteration, dq, residual,
-                             iterations, going)
+                             iterations, going, going_jacobian, going_residual)
         if count == 0:
             break
         active = going[:count].copy()
+        if not square:
+            dq[active[:, None], columns[None, :]] -= _least_squares_steps(going_jacobian[:count],
+                                                                          going_residual[:count])
     return q, residual, iterations, placements
+
+
+def _least_squares_steps(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """The minimum-norm least-squares Newton steps pinv(C) Phi of a stack, (g, n).
+
+    numpy's pinv (an SVD) in Python: only the assembly's closure on every row takes it, once per build, and numba's
+    pinv would add seconds to the first compilation of every install.
+    """
+    return (np.linalg.pinv(jacobian) @ residual[..., None])[..., 0]
 
 
 def solve_closure(

@@ -66,7 +66,10 @@ def loop_reaction_matrices(unit: np.ndarray, rotation_rows: np.ndarray, joint_ro
     force, moment, turned = np.empty(3), np.empty(3), np.empty((2, 3))
     for i in range(unit.shape[0]):
         s = states[i]
-        wrench_matrix[s] = 0.0
+        for w in range(wrench_matrix.shape[1]):
+            for e in range(6):
+                for r in range(len(kept)):
+                    wrench_matrix[s, w, e, r] = 0.0
         for side in range(sides.shape[0]):
             joint, slot, r = sides[side, SIDE_JOINT], sides[side, SIDE_SLOT], sides[side, SIDE_ROW]
             row = kept[r]
@@ -90,7 +93,8 @@ def loop_reaction_matrices(unit: np.ndarray, rotation_rows: np.ndarray, joint_ro
             wrench_matrix[s, slot, 5, r] = turned[1, 2] + p[0] * f[1] - p[1] * f[0]
         for c in range(cut_friction.shape[0]):
             loop = cut_friction[c, FRICTION_LOOP]
-            friction_rows[s, cut_friction[c, FRICTION_ELEMENT]] = rotation_rows[i, loop]
+            for j in range(rotation_rows.shape[2]):
+                friction_rows[s, cut_friction[c, FRICTION_ELEMENT], j] = rotation_rows[i, loop, j]
             axes = frame_rotation[i, 2 * loop]
             for r in range(len(kept)):
                 row = kept[r]
