@@ -46,6 +46,18 @@ def force_vector_view(forces: Any, count: int) -> np.ndarray:
     return _buffer_view(items[0], count, 6) if count else np.zeros((0, 6))
 
 
+def _member(data: pin.Data, name: str) -> np.ndarray:
+    """The Data's own memory of an Eigen member (data.M, data.tau): two reads give the same buffer.
+
+    Raises:
+        NotSupportedError: If pinocchio returns a copy.
+    """
+    first, again = getattr(data, name), getattr(data, name)
+    if first.__array_interface__["data"][0] != again.__array_interface__["data"][0]:
+        raise NotSupportedError(f"pinocchio {pin.__version__}: data.{name} is not a view of the Data")
+    return first
+
+
 class DataViews:
     """Live arrays over a pinocchio Data: spatial forces, velocities, accelerations and placements of all joints.
 
@@ -56,6 +68,11 @@ class DataViews:
         rotation: (njoints, 3, 3) world rotation of each joint frame (oMi).
         translation: (njoints, 3) world position of each joint frame [m].
         frame_rotation, frame_translation: the same for the frames (oMf), after updateFramePlacements.
+        placement: (njoints, 12) the oMi buffer itself, C-contiguous, for the kernels: R[r, c] = placement[j, 3 c + r]
+            (column-major), t[r] = placement[j, 9 + r].
+        mass_transposed: (nv, nv) data.M transposed (C-contiguous): M[r, c] = mass_transposed[c, r]; crba fills the
+            upper triangle r <= c.
+        tau: (nv,) data.tau, the generalized forces of the last rnea.
     """
 
     def __init__(self, model: pin.Model, data: pin.Data) -> None:
@@ -75,12 +92,15 @@ class DataViews:
         self.f = _buffer_view(data.f[0].vector, nj, 6)
         self.v = _buffer_view(data.v[0].vector, nj, 6)
         self.a = _buffer_view(data.a[0].vector, nj, 6)
-        placements = _buffer_view(data.oMi[0].rotation, nj, 12).reshape(nj, 4, 3)
+        self.placement = _buffer_view(data.oMi[0].rotation, nj, 12)
+        placements = self.placement.reshape(nj, 4, 3)
         self.rotation = placements[:, :3, :].transpose(0, 2, 1)  # column-major storage
         self.translation = placements[:, 3, :]
         frames = _buffer_view(data.oMf[0].rotation, nf, 12).reshape(nf, 4, 3)
         self.frame_rotation = frames[:, :3, :].transpose(0, 2, 1)
         self.frame_translation = frames[:, 3, :]
+        self.mass_transposed = _member(data, "M").T
+        self.tau = _member(data, "tau")
 
     def _check_layout(self) -> bool:
         model, data = self._model, self._data

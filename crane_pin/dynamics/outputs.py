@@ -2,17 +2,26 @@
 
 One function turns a record into every dataset; nothing here reads a previous evaluation. The joint reactions take
 one rnea per state with all external wrenches (elements and cut joints); the output points and body CoGs, the energies
-and the loop outputs take one forwardKinematics(q, v, a) per state.
+and the loop outputs take one forwardKinematics(q, v, a) per state (RigidBody.output_pass), and then a few kernels
+over the batch:
+
+    r = R p + t,   dr/dt = R (v + w x p),   d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p))    (points, CoGs)
+    T = 1/2 v^T M v,   V = -sum_j m_j g . c_j,   T_load = 1/2 nu^T I nu                           (energies)
+
+for a point p fixed in a joint frame with placement (R, t), spatial velocity (v, w) and acceleration (a_o, alpha)
+(pinocchio's data.oMi, data.v, data.a in the joint frame).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..stability import SupportPolygon
+from .jit import kernel
 from .points import PointSet
 
 if TYPE_CHECKING:
@@ -22,6 +31,111 @@ if TYPE_CHECKING:
     from .workspace import Evaluation
 
 __all__ = ["Outputs"]
+
+
+@kernel
+def point_kinematics(placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, joints: np.ndarray,
+                     local: np.ndarray, axes: np.ndarray, position: np.ndarray, point_velocity: np.ndarray,
+                     point_acceleration: np.ndarray, axes_acceleration: np.ndarray) -> None:
+    """World positions [m], velocities [m/s] and classical accelerations [m/s^2] of points, (b, n, 3) each.
+
+    Args:
+        placement: The joints' oMi buffers of the states, (b, nj, 12) (DataViews.placement).
+        velocity: The joints' spatial velocities (b, nj, 6), joint frames.
+        acceleration: The joints' spatial accelerations (b, nj, 6), joint frames.
+        joints: Each point's joint, (n,).
+        local: Each point's position in its joint frame [m], (n, 3).
+        axes: The first k points' link axes in their joint frames, (k, 3, 3).
+        position: r, written.
+        point_velocity: dr/dt, written.
+        point_acceleration: d2r/dt2, written.
+        axes_acceleration: The first k points' accelerations in their link axes A^T R^T d2r/dt2, (b, k, 3), written.
+    """
+    for i in range(position.shape[0]):
+        for n in range(len(joints)):
+            j = joints[n]
+            box = placement[i, j]
+            nu, dnu = velocity[i, j], acceleration[i, j]
+            p0, p1, p2 = local[n, 0], local[n, 1], local[n, 2]
+            w0, w1, w2 = nu[3], nu[4], nu[5]
+            al0, al1, al2 = dnu[3], dnu[4], dnu[5]
+            # v + w x p and w x p (joint frame)
+            c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0
+            u0, u1, u2 = nu[0] + c0, nu[1] + c1, nu[2] + c2
+            # a_o + w x v + alpha x p + w x (w x p)
+            g0 = dnu[0] + (w1 * nu[2] - w2 * nu[1]) + (al1 * p2 - al2 * p1) + (w1 * c2 - w2 * c1)
+            g1 = dnu[1] + (w2 * nu[0] - w0 * nu[2]) + (al2 * p0 - al0 * p2) + (w2 * c0 - w0 * c2)
+            g2 = dnu[2] + (w0 * nu[1] - w1 * nu[0]) + (al0 * p1 - al1 * p0) + (w0 * c1 - w1 * c0)
+            for r in range(3):  # R[r, c] = box[3 c + r]
+                a, b, c = box[r], box[3 + r], box[6 + r]
+                position[i, n, r] = a * p0 + b * p1 + c * p2 + box[9 + r]
+                point_velocity[i, n, r] = a * u0 + b * u1 + c * u2
+                point_acceleration[i, n, r] = a * g0 + b * g1 + c * g2
+            if n < axes.shape[0]:
+                for c in range(3):
+                    axes_acceleration[i, n, c] = axes[n, 0, c] * g0 + axes[n, 1, c] * g1 + axes[n, 2, c] * g2
+
+
+@kernel
+def body_energies(placement: np.ndarray, joints: np.ndarray, local: np.ndarray, weight: np.ndarray, v: np.ndarray,
+                  mass: np.ndarray, velocity: np.ndarray, load_joints: np.ndarray, load_inertia: np.ndarray,
+                  centres: np.ndarray, kinetic: np.ndarray, potential: np.ndarray, load_kinetic: np.ndarray) -> None:
+    """The bodies' centres of mass c_j = R p_j + t (b, n, 3) [m] and the energies [J], (b,) each.
+
+    kinetic = 1/2 v^T M v; potential = -sum_j (m_j g) . c_j (weight (n, 3) [N]); load_kinetic = 1/2 sum over the
+    load joints of nu^T I nu (nu their spatial velocities, I their spatial inertias (k, 6, 6)).
+    """
+    nv = v.shape[1]
+    for i in range(centres.shape[0]):
+        energy = 0.0
+        for n in range(len(joints)):
+            box = placement[i, joints[n]]
+            for r in range(3):
+                value = box[r] * local[n, 0] + box[3 + r] * local[n, 1] + box[6 + r] * local[n, 2] + box[9 + r]
+                centres[i, n, r] = value
+                energy -= value * weight[n, r]
+        potential[i] = energy
+        energy = 0.0
+        for r in range(nv):
+            row = 0.0
+            for c in range(nv):
+                row += mass[i, r, c] * v[i, c]
+            energy += v[i, r] * row
+        kinetic[i] = 0.5 * energy
+        energy = 0.0
+        for m in range(len(load_joints)):
+            nu = velocity[i, load_joints[m]]
+            for r in range(6):
+                row = 0.0
+                for c in range(6):
+                    row += load_inertia[m, r, c] * nu[c]
+                energy += nu[r] * row
+        load_kinetic[i] = 0.5 * energy
+
+
+@kernel
+def cut_wrenches(force: np.ndarray, moment: np.ndarray, cut_rotation: np.ndarray, gap_vector: np.ndarray,
+                 wrench: np.ndarray, gap: np.ndarray) -> None:
+    """Each loop's cut-joint wrench on B in the axes of its frame on A, and |r_B - r_A| [m].
+
+    Args:
+        force: World force on B [N], (b, n, 3).
+        moment: World moment on B [N m], (b, n, 3).
+        cut_rotation: The cut frames' rotations, A and B of each loop in turn, (b, 2n, 3, 3).
+        gap_vector: r_B - r_A, (b n, 3), state-major.
+        wrench: [R_A^T F, R_A^T M], (b, n, 6), written.
+        gap: |r_B - r_A|, (b, n), written.
+    """
+    b, n = force.shape[0], force.shape[1]
+    for i in range(b):
+        for k in range(n):
+            axes = cut_rotation[i, 2 * k]
+            f, m = force[i, k], moment[i, k]
+            for c in range(3):
+                wrench[i, k, c] = axes[0, c] * f[0] + axes[1, c] * f[1] + axes[2, c] * f[2]
+                wrench[i, k, 3 + c] = axes[0, c] * m[0] + axes[1, c] * m[1] + axes[2, c] * m[2]
+            d = gap_vector[i * n + k]
+            gap[i, k] = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 
 
 class Outputs:
@@ -50,6 +164,13 @@ class Outputs:
         self.pad_names = tuple(supports.names[k] for k in supports.pads)
         self.weight = self.body_mass[:, None] * model.gravity.linear  # [N] per body
         self.load_inertia = np.array([model.inertias[j].matrix() for j in self.load_joints]).reshape(-1, 6, 6)
+        self._load_joints = np.array(self.load_joints, dtype=np.int64)
+        self._body_joints = np.ascontiguousarray(self.body_points.joints, dtype=np.int64)
+        self._body_local = np.ascontiguousarray(self.body_points.local, dtype=float)
+        points = assembly.output_set
+        self._point_joints = np.ascontiguousarray(points.joints, dtype=np.int64)
+        self._point_local = np.ascontiguousarray(points.local, dtype=float)
+        self._point_axes = np.ascontiguousarray(assembly.point_axes, dtype=float).reshape(-1, 3, 3)
 
     def sample(self, record: Evaluation) -> dict[str, np.ndarray]:
         """Every output quantity of the record's states, by results dataset name.
@@ -71,15 +192,18 @@ class Outputs:
         out.update(self.friction_outputs(record))
         out.update(self.drive_outputs(record))
         out.update(self.element_outputs(record))
-        if asm.load is not None:
-            velocity = passes["velocity"][:, self.load_joints]
-            out["energy/load_kinetic"] = 0.5 * np.einsum("bji,jik,bjk->b", velocity, self.load_inertia, velocity)
         out.update(self._point_outputs(passes))
-        centres = self.body_points.positions(passes["rotation"][:, self.body_points.unique],
-                                             passes["translation"][:, self.body_points.unique])
+        b = record.batch
+        centres = np.empty((b, len(self._body_joints), 3))
+        kinetic, potential, load_kinetic = np.empty(b), np.empty(b), np.empty(b)
+        body_energies(passes["placement"], self._body_joints, self._body_local, self.weight, v, record.mass,
+                      passes["velocity"], self._load_joints, self.load_inertia, centres, kinetic, potential,
+                      load_kinetic)
+        if asm.load is not None:
+            out["energy/load_kinetic"] = load_kinetic
         if self.polygon.valid:
             out.update(self._stability(record, centres))
-        out.update(self._energies(record, centres))
+        out.update(self._energies(record, kinetic, potential))
         if len(asm.loops):
             out.update(self._loop_outputs(record))
         return out
@@ -128,14 +252,6 @@ class Outputs:
                                                          1)
         return out
 
-    @staticmethod
-    def _kinematics(points: PointSet, passes: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World positions, velocities and accelerations of a point set from the output pass's joint arrays."""
-        joints = points.unique
-        rotation, velocity = passes["rotation"][:, joints], passes["velocity"][:, joints]
-        return (points.positions(rotation, passes["translation"][:, joints]), points.velocities(rotation, velocity),
-                points.accelerations(rotation, velocity, passes["acceleration"][:, joints]))
-
     def _stability(self, record: Evaluation, centres: np.ndarray) -> dict[str, np.ndarray]:
         """The stability datasets.
 
@@ -150,34 +266,32 @@ class Outputs:
                 "stability/min_support_force": normal.min(axis=1)}
 
     def _point_outputs(self, passes: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """points/<p>/{position,velocity,acceleration,acceleration_local}, bodies/<l>/com_{position,...}."""
         asm = self.assembly
-        points = asm.output_set
-        rotation = passes["rotation"][:, points.unique]
-        position, velocity, acceleration = self._kinematics(points, passes)
-        n_points = len(asm.output_points)
+        b, n, n_points = len(passes["placement"]), len(self._point_joints), len(asm.output_points)
+        position, velocity, acceleration = np.empty((b, n, 3)), np.empty((b, n, 3)), np.empty((b, n, 3))
+        local = np.empty((b, n_points, 3))  # in the point's link axes (the operator's seat turns with the column)
+        point_kinematics(passes["placement"], passes["velocity"], passes["acceleration"], self._point_joints,
+                         self._point_local, self._point_axes, position, velocity, acceleration, local)
         out: dict[str, np.ndarray] = {}
-        link_rotation = rotation[:, points.slot[:n_points]] @ asm.point_axes
         for k, name in enumerate(asm.output_points):
             out[f"points/{name}/position"] = position[:, k]
             out[f"points/{name}/velocity"] = velocity[:, k]
             out[f"points/{name}/acceleration"] = acceleration[:, k]
-            # in the axes of the point's link (the operator's seat turns with the column)
-            out[f"points/{name}/acceleration_local"] = (acceleration[:, k, None, :] @ link_rotation[:, k])[:, 0]
+            out[f"points/{name}/acceleration_local"] = local[:, k]
         for k, name in enumerate(asm.output_bodies):
             out[f"bodies/{name}/com_position"] = position[:, n_points + k]
             out[f"bodies/{name}/com_velocity"] = velocity[:, n_points + k]
             out[f"bodies/{name}/com_acceleration"] = acceleration[:, n_points + k]
         return out
 
-    def _energies(self, record: Evaluation, centres: np.ndarray) -> dict[str, np.ndarray]:
+    def _energies(self, record: Evaluation, kinetic: np.ndarray, potential: np.ndarray) -> dict[str, np.ndarray]:
         """energy/{kinetic,potential,elastic,dissipated,drive_work} [J], each (b,).
 
         Kinetic 1/2 v^T M v, potential -sum_j m_j g . c_j over the bodies' centres of mass c_j (pinocchio's
-        convention).
+        convention), both from :func:`body_energies`.
         """
         asm, states = self.assembly, record.states
-        kinetic = 0.5 * np.einsum("bi,bij,bj->b", record.v, record.mass, record.v)
-        potential = -np.einsum("bjk,jk->b", centres, self.weight)
         elastic = self.forces.elastic_energy(record)
         bristle = np.zeros(len(states))
         if asm.friction.n:
@@ -199,10 +313,10 @@ class Outputs:
         loops = self.assembly.loops
         geometries = loops.geometry_batch(record.cut_rotation, record.cut_translation)
         force, moment = loops.wrenches_batch(geometries, record.multipliers)  # (b, n, 3), world axes
-        axes = record.cut_rotation[:, 0::2]  # (b, n, 3, 3): the cut frames on link_a
-        wrench = np.concatenate([(force[..., None, :] @ axes)[..., 0, :], (moment[..., None, :] @ axes)[..., 0, :]],
-                                axis=-1)
-        gap = np.linalg.norm(geometries.d, axis=-1).reshape(record.batch, -1)
+        b, n = record.batch, len(loops)
+        wrench, gap = np.empty((b, n, 6)), np.empty((b, n))
+        cut_wrenches(np.ascontiguousarray(force), np.ascontiguousarray(moment), record.cut_rotation,
+                     np.ascontiguousarray(geometries.d), wrench, gap)
         out = {}
         for k, name in enumerate(loops.names):
             out[f"loops/{name}/force"] = wrench[:, k]

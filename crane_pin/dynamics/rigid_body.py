@@ -3,9 +3,11 @@
 The configuration (loops closed), the kinematics of the element points, the mass matrix (CRBA), rnea with the
 external wrenches, and the joint reactions from data.f.
 
-Pinocchio runs one state at a time; everything else is numpy over the batch. The external wrenches go into one
-pinocchio force vector through a view of its memory, and the joint reactions, placements and velocities are read
-through :class:`~crane_pin.dynamics.data_views.DataViews` (no Python accessor per joint).
+Pinocchio runs one state at a time, called from Python; after each call one kernel copies what the record needs out
+of pinocchio's Data, through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews` (the placements
+and velocities of the points' joints, M from crba's upper triangle, data.tau and data.f after rnea), and writes the
+next state's external wrenches into rnea's force vector. What follows over the batch (the loops' dependent rates, T)
+are kernels too.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from .cuts.base import CutGeometry
 from .cuts.loops import Placements, placement_pass, solve_closure_batch
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
+from .jit import kernel
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -29,12 +32,194 @@ __all__ = ["RigidBody", "SAME_Q", "SAME_QV"]
 
 SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
 # The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
-# a_known, which the closure fills, are copied whole: the other rows are the same in the sharing states).
+# a_known, which the closure fills, are copied whole: the other rows are the same in the sharing states). Without
+# loops only the fields the passes write: the others are constant, or the states' own (dq, v, a_known).
 _CONFIGURATION = ("q", "dq", "transfer", "rotation", "translation", "loop_jacobian", "loop_solve",
                   "loop_wrench_matrix", "friction_rows", "cut_reaction_matrix", "cut_rotation", "cut_translation")
 _VELOCITY = ("v", "a_known", "joint_velocity")
+_OPEN_CONFIGURATION = ("q", "rotation", "translation")
+_OPEN_VELOCITY = ("joint_velocity",)
 
 
+# ---------------------------------------------------------------------------------------------------- kernels
+@kernel
+def _copy_placement(placement: np.ndarray, j: int, rotation: np.ndarray, translation: np.ndarray) -> None:
+    """R and t of joint j from the oMi buffer (rotation column-major, then the translation)."""
+    for r in range(3):
+        for c in range(3):
+            rotation[r, c] = placement[j, 3 * c + r]
+        translation[r] = placement[j, 9 + r]
+
+
+@kernel
+def _copy_mass(mass_transposed: np.ndarray, mass: np.ndarray) -> None:
+    """M, symmetric, from crba's upper triangle M[r, c] (r <= c) = mass_transposed[c, r]."""
+    n = mass.shape[0]
+    for c in range(n):
+        for r in range(c + 1):
+            value = mass_transposed[c, r]
+            mass[r, c] = value
+            mass[c, r] = value
+
+
+@kernel
+def read_state(i: int, q_state: np.ndarray, placement: np.ndarray, velocity: np.ndarray,
+               mass_transposed: np.ndarray, joints: np.ndarray, with_mass: bool, q: np.ndarray,
+               rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray, mass: np.ndarray) -> None:
+    """State i after forwardKinematics(q, v) (and crba) into the record: q, the points' joints, M.
+
+    q[i] = q_state; rotation[i, k], translation[i, k] = R_j, t_j (oMi) and joint_velocity[i, k] = v_j [v, w] of
+    j = joints[k]; with_mass: mass[i] = M, symmetric (crba fills its upper triangle).
+    """
+    for r in range(q.shape[1]):
+        q[i, r] = q_state[r]
+    for k in range(len(joints)):
+        j = joints[k]
+        _copy_placement(placement, j, rotation[i, k], translation[i, k])
+        for r in range(6):
+            joint_velocity[i, k, r] = velocity[j, r]
+    if with_mass:
+        _copy_mass(mass_transposed, mass[i])
+
+
+@kernel
+def read_loop_state(k: int, i: int, placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                    mass_transposed: np.ndarray, frame_joints: np.ndarray, joints: np.ndarray, with_mass: bool,
+                    frame_velocity: np.ndarray, frame_acceleration: np.ndarray, frame_rotation: np.ndarray,
+                    joint_velocity: np.ndarray, mass: np.ndarray) -> None:
+    """State i (k-th of the pass) after forwardKinematics(q, v, 0) (and crba), with loops.
+
+    The cut frames' joints: their velocities, accelerations at a = 0 (gamma's terms) and world rotations into
+    frame_velocity[k], frame_acceleration[k], frame_rotation[k]; the points' joints' velocities joint_velocity[i];
+    with_mass: mass[i] = M, symmetric.
+    """
+    for m in range(len(frame_joints)):
+        j = frame_joints[m]
+        for r in range(6):
+            frame_velocity[k, m, r] = velocity[j, r]
+            frame_acceleration[k, m, r] = acceleration[j, r]
+        for r in range(3):
+            for c in range(3):
+                frame_rotation[k, m, r, c] = placement[j, 3 * c + r]
+    for m in range(len(joints)):
+        j = joints[m]
+        for r in range(6):
+            joint_velocity[i, m, r] = velocity[j, r]
+    if with_mass:
+        _copy_mass(mass_transposed, mass[i])
+
+
+@kernel
+def solve_dependent(values: np.ndarray, rows: np.ndarray, jacobian: np.ndarray, solve: np.ndarray,
+                    dependent: np.ndarray, gamma: np.ndarray) -> None:
+    """The dependent rows of velocities or known accelerations from the closure: x_D = -C_D^-1 (C x + gamma).
+
+    C x is taken with x_D = 0 (C_F v_F + C_P v_P, or C_P a_P); gamma (len(rows), rows) for the accelerations,
+    (0, 0) for the velocities (none).
+
+    Args:
+        values: v or a_known, (b, nv), written at the dependent columns of the rows.
+        rows: The states.
+        jacobian: C (kept rows), (b, n_rows, nv).
+        solve: C_D^-1, (b, n_rows, n_rows).
+        dependent: The dependent coordinates (n_rows of them).
+        gamma: dC/dt v, (len(rows), n_rows), or (0, 0).
+    """
+    n_rows, nv = jacobian.shape[1], jacobian.shape[2]
+    constraint = np.empty(n_rows)
+    for k in range(len(rows)):
+        i = rows[k]
+        for d in range(len(dependent)):
+            values[i, dependent[d]] = 0.0
+        for r in range(n_rows):
+            total = 0.0
+            for c in range(nv):
+                total += jacobian[i, r, c] * values[i, c]
+            constraint[r] = total + gamma[k, r] if gamma.shape[0] else total
+        for d in range(len(dependent)):
+            total = 0.0
+            for r in range(n_rows):
+                total += solve[i, d, r] * constraint[r]
+            values[i, dependent[d]] = -total
+
+
+@kernel
+def dependent_transfer(rows: np.ndarray, jacobian: np.ndarray, solve: np.ndarray, free: np.ndarray,
+                       dependent: np.ndarray, transfer: np.ndarray) -> None:
+    """T's dependent rows of the states: T_D = -C_D^-1 C_F, (b, nD, nF) into transfer (b, nv, nF)."""
+    n_rows = jacobian.shape[1]
+    for k in range(len(rows)):
+        i = rows[k]
+        for d in range(len(dependent)):
+            for f in range(len(free)):
+                total = 0.0
+                for r in range(n_rows):
+                    total += solve[i, d, r] * jacobian[i, r, free[f]]
+                transfer[i, dependent[d], f] = -total
+
+
+@kernel
+def read_placements(rows: np.ndarray, joint_rotation: np.ndarray, joint_translation: np.ndarray,
+                    frame_rotation: np.ndarray, frame_translation: np.ndarray, joints: np.ndarray,
+                    rotation: np.ndarray, translation: np.ndarray, cut_rotation: np.ndarray,
+                    cut_translation: np.ndarray) -> None:
+    """The closure's placements into the record: the points' joints and the cut frames of the states in rows."""
+    for k in range(len(rows)):
+        i = rows[k]
+        for m in range(len(joints)):
+            rotation[i, m] = joint_rotation[k, joints[m]]
+            translation[i, m] = joint_translation[k, joints[m]]
+        cut_rotation[i] = frame_rotation[k]
+        cut_translation[i] = frame_translation[k]
+
+
+@kernel
+def rnea_exchange(k: int, wrench: np.ndarray, wrench_joints: np.ndarray, fext: np.ndarray, f: np.ndarray,
+                  tau_data: np.ndarray, joints: np.ndarray, tau: np.ndarray, reactions: np.ndarray) -> None:
+    """Between two rnea calls: read trial k-1's results, write trial k's external wrenches.
+
+    tau[k-1] = data.tau (if tau has rows), reactions[k-1, m] = data.f[joints[m]]; fext[wrench_joints[m]] =
+    wrench[k, m] (if trial k exists). The other joints' external wrenches stay zero.
+    """
+    if k > 0:
+        if tau.shape[0]:
+            for r in range(tau.shape[1]):
+                tau[k - 1, r] = tau_data[r]
+        for m in range(len(joints)):
+            for r in range(6):
+                reactions[k - 1, m, r] = f[joints[m], r]
+    if k < wrench.shape[0]:
+        for m in range(len(wrench_joints)):
+            for r in range(6):
+                fext[wrench_joints[m], r] = wrench[k, m, r]
+
+
+@kernel
+def output_exchange(k: int, placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                    out_placement: np.ndarray, out_velocity: np.ndarray, out_acceleration: np.ndarray,
+                    wrench: np.ndarray, wrench_joints: np.ndarray, fext: np.ndarray, f: np.ndarray,
+                    joints: np.ndarray, reactions: np.ndarray) -> None:
+    """The output pass between forwardKinematics(q, v, a) of state k and its rnea.
+
+    State k's placements (the oMi buffer), velocities and accelerations of every joint into out_*[k], its wrenches
+    into fext; the reactions data.f[joints] of state k-1 (forwardKinematics leaves data.f as rnea left it) into
+    reactions[k-1]. Called once more with k = b for the last reactions.
+    """
+    b = out_placement.shape[0]
+    if k > 0:
+        for m in range(len(joints)):
+            for r in range(6):
+                reactions[k - 1, m, r] = f[joints[m], r]
+    if k < b:
+        out_placement[k] = placement
+        out_velocity[k] = velocity
+        out_acceleration[k] = acceleration
+        for m in range(len(wrench_joints)):
+            for r in range(6):
+                fext[wrench_joints[m], r] = wrench[k, m, r]
+
+
+# ---------------------------------------------------------------------------------------------------- passes
 class RigidBody:
     """Owns the pinocchio Data of a system and runs its passes over an evaluation record."""
 
@@ -52,11 +237,25 @@ class RigidBody:
         for _ in range(model.njoints):
             self.fext.append(pin.Force.Zero())
         self._fext_view = force_vector_view(self.fext, model.njoints)  # contiguous, as DataViews checked for data.f
-        self.wrench_joints = assembly.wrench_joints
-        self.point_joints = assembly.points.unique
+        self.wrench_joints = np.asarray(assembly.wrench_joints, dtype=np.int64)
+        self.point_joints = np.asarray(assembly.points.unique, dtype=np.int64)
         self.loop_reactions = LoopReactions(assembly)
-        self._upper = np.triu_indices(model.nv, 1)
+        self._frame_joints = np.asarray(assembly.loops.frame_joints, dtype=np.int64)
+        self._free = np.asarray(assembly.free, dtype=np.int64)
+        self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._zero_a = np.zeros(model.nv)
+        self._no_gamma = np.zeros((0, 0))
+        self._no_joints = np.zeros(0, dtype=np.int64)
+        self._no_reactions = np.zeros((0, 0, 6))
+        self._every: dict[int, np.ndarray] = {}  # b -> arange(b)
+
+    def _rows(self, b: int) -> np.ndarray:
+        rows = self._every.get(b)
+        if rows is None:
+            if len(self._every) > 8:
+                self._every.clear()
+            rows = self._every[b] = np.arange(b, dtype=np.int64)
+        return rows
 
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
@@ -65,8 +264,7 @@ class RigidBody:
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
         their velocities from C v = 0 and the dependent accelerations' known part -C_D^-1 (C_P a_P + gamma); T gets
-        its dependent rows -C_D^-1 C_F. Without ``close`` (a given motion) q is taken as it is. The pinocchio
-        passes run per state; the loops' geometry of all states is a few array expressions.
+        its dependent rows -C_D^-1 C_F. Without ``close`` (a given motion) q is taken as it is.
 
         Args:
             record: The evaluation.
@@ -83,36 +281,29 @@ class RigidBody:
             SolverError: If the loops cannot close or are at a singular configuration.
         """
         b = record.batch
+        closing = loops and self.loop_reactions.active
         if shared is None:
-            kind = np.zeros(b, dtype=int)
-            fresh = moving = np.arange(b)
+            fresh = moving = self._rows(b)
+            kind = None
         else:
-            kind = np.asarray(shared, dtype=int).copy()
+            kind = np.asarray(shared, dtype=np.int64).copy()
             kind[0] = 0
             fresh = np.flatnonzero(kind == 0)
             moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
-        closing = loops and self.loop_reactions.active
         geometries = None  # the cuts' geometry of every state, when the closure has it (no sharing)
         if closing:
             fresh_geometries = self._configurations(record, fresh, close)
-            if shared is None:
+            if kind is None:
                 geometries = fresh_geometries
-        elif close:
-            model, q_ref = self.model, self.assembly.q_ref
-            for i in fresh:
-                record.q[i] = pin.integrate(model, q_ref, record.dq[i])
-        copied = shared is not None
-        if copied:
-            for i in np.flatnonzero(kind == SAME_Q):
-                self._copy_state(record, int(i), _CONFIGURATION)
-        self._velocity_pass(record, moving, kind == 0, with_mass, close, closing, geometries)
-        if copied:
-            for i in np.flatnonzero(kind == SAME_QV):  # (state 0 is complete now)
-                self._copy_state(record, int(i), _CONFIGURATION + _VELOCITY)
+        if kind is not None and closing:  # (without the closure, the pass reads the placements of every state)
+            self._copy_states(record, np.flatnonzero(kind == SAME_Q), _CONFIGURATION)
+        self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing,
+                            geometries)
+        if kind is not None:  # (state 0 is complete now)
+            self._copy_states(record, np.flatnonzero(kind == SAME_QV),
+                              _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
             if with_mass:
                 record.mass[kind != 0] = record.mass[0]
-            upper = self._upper  # crba fills the upper triangle
-            record.mass[:, upper[1], upper[0]] = record.mass[:, upper[0], upper[1]]
 
     def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> CutGeometry:
         """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states.
@@ -138,76 +329,79 @@ class RigidBody:
             placement_pass(model, data, views, loops, record.q[rows], placements, np.arange(len(rows)))
         geometries = self.loop_reactions.geometry(record, rows, placements)
         if close:
-            record.transfer[rows[:, None], asm.dependent[None, :]] = -record.loop_solve[rows] @ (
-                record.loop_jacobian[rows][:, :, asm.free])
-        record.rotation[rows] = placements.joint_rotation[:, self.point_joints]
-        record.translation[rows] = placements.joint_translation[:, self.point_joints]
-        record.cut_rotation[rows] = placements.frame_rotation
-        record.cut_translation[rows] = placements.frame_translation
+            dependent_transfer(rows, record.loop_jacobian, record.loop_solve, self._free, self._dependent,
+                               record.transfer)
+        read_placements(rows, placements.joint_rotation, placements.joint_translation, placements.frame_rotation,
+                        placements.frame_translation, self.point_joints, record.rotation, record.translation,
+                        record.cut_rotation, record.cut_translation)
         return geometries
 
-    def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray, with_mass: bool,
+    def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                        close: bool, loops_active: bool, geometries: CutGeometry | None = None) -> None:
-        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask), crba; with loops v_D, then a_D.
+        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask, None: all), crba.
 
-        Without loops (or with loops_active False: left open) the placements of the points' joints are read here
-        too. With loops:
-        v_D = -C_D^-1 (C_F v_F + C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P
-        + gamma) after it.
+        Without loops (or with loops_active False: left open) q = integrate(q_ref, dq) of the fresh states when
+        ``close``, and the placements of the points' joints are read here too. With loops: v_D = -C_D^-1 (C_F v_F +
+        C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P + gamma) after it.
         """
+        if not loops_active:
+            self._open_pass(record, rows, fresh, with_mass, close)
+            return
         asm, model, data, views = self.assembly, self.model, self.data, self.views
-        joints = self.point_joints
-        every = len(rows) == record.batch  # (then the rows' arrays are the record's own: no gathering)
-        if loops_active and close and len(rows):
-            jac = record.loop_jacobian if every else record.loop_jacobian[rows]
-            solve = record.loop_solve if every else record.loop_solve[rows]
-            record.v[:, asm.dependent] = 0.0  # then C v = C_F v_F + C_P v_P
-            v = record.v if every else record.v[rows]
-            dependent_v = -(solve @ (jac @ v[..., None]))[..., 0]
-            if every:
-                record.v[:, asm.dependent] = dependent_v
-            else:
-                record.v[rows[:, None], asm.dependent[None, :]] = dependent_v
-        frame_joints = self.assembly.loops.frame_joints
-        n_frames = len(frame_joints)
+        closing = close and len(rows) > 0
+        if closing:
+            solve_dependent(record.v, rows, record.loop_jacobian, record.loop_solve, self._dependent, self._no_gamma)
+        frame_joints, n_frames = self._frame_joints, len(self._frame_joints)
         velocity, acceleration = np.empty((len(rows), n_frames, 6)), np.empty((len(rows), n_frames, 6))
         rotation = np.empty((len(rows), n_frames, 3, 3))
+        q, v, zero_a, mass_t = record.q, record.v, self._zero_a, views.mass_transposed
         for k, i in enumerate(rows):
-            qi, vi = record.q[i], record.v[i]
-            if loops_active:
-                pin.forwardKinematics(model, data, qi, vi, self._zero_a)
-                velocity[k], acceleration[k] = views.v[frame_joints], views.a[frame_joints]
-                rotation[k] = views.rotation[frame_joints]
-            else:
-                pin.forwardKinematics(model, data, qi, vi)
-                record.rotation[i] = views.rotation[joints]
-                record.translation[i] = views.translation[joints]
-            record.joint_velocity[i] = views.v[joints]
-            if with_mass and fresh[i]:
-                record.mass[i] = pin.crba(model, data, qi)
-        if loops_active and close and len(rows):
+            pin.forwardKinematics(model, data, q[i], v[i], zero_a)
+            mass_now = with_mass and (fresh is None or bool(fresh[i]))
+            if mass_now:
+                pin.crba(model, data, q[i])
+            read_loop_state(k, i, views.placement, views.v, views.a, mass_t, frame_joints, self.point_joints,
+                            mass_now, velocity, acceleration, rotation, record.joint_velocity, record.mass)
+        if closing:
             loops = asm.loops
-            if geometries is None or not every:
+            if geometries is None or len(rows) != record.batch:
                 geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
-            gamma = loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept]
-            a = record.a_known if every else record.a_known[rows]  # zero but for the prescribed rows: C a = C_P a_P
-            dependent_a = -(solve @ (jac @ a[..., None] + gamma[..., None]))[..., 0]
-            if every:
-                record.a_known[:, asm.dependent] = dependent_a
-            else:
-                record.a_known[rows[:, None], asm.dependent[None, :]] = dependent_a
+            gamma = np.ascontiguousarray(loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept])
+            solve_dependent(record.a_known, rows, record.loop_jacobian, record.loop_solve, self._dependent, gamma)
+
+    def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
+                   close: bool) -> None:
+        """Without (closed) loops: per state q = integrate(q_ref, dq), forwardKinematics(q, v), crba, the reads.
+
+        A state that shares state 0's configuration (not fresh) takes its q; its M is copied afterwards.
+        """
+        model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
+        q, dq, v, joints = record.q, record.dq, record.v, self.point_joints
+        placement, velocity, mass_t = views.placement, views.v, views.mass_transposed
+        rotation, translation, joint_velocity, mass = (record.rotation, record.translation, record.joint_velocity,
+                                                       record.mass)
+        for i in rows:
+            new = fresh is None or bool(fresh[i])
+            if new:
+                q_i = pin.integrate(model, q_ref, dq[i]) if close else q[i]
+            else:  # the configuration of state 0 (done first)
+                q_i = q[0]
+            pin.forwardKinematics(model, data, q_i, v[i])
+            mass_now = with_mass and new
+            if mass_now:
+                pin.crba(model, data, q_i)
+            read_state(i, q_i, placement, velocity, mass_t, joints, mass_now, q, rotation, translation,
+                       joint_velocity, mass)
 
     @staticmethod
-    def _copy_state(record: Evaluation, i: int, fields: tuple[str, ...]) -> None:
-        """Copy state 0's results of the given record fields into state i."""
-        for name in fields:
-            array = getattr(record, name)
-            array[i] = array[0]
+    def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:
+        """Copy state 0's results of the given record fields into the states in rows (one numpy call a field)."""
+        if len(rows):
+            for name in fields:
+                array = getattr(record, name)
+                array[rows] = array[0]
 
     # ------------------------------------------------------------------------------------------------ dynamics
-    def _set_wrench(self, wrench: np.ndarray) -> None:
-        self._fext_view[self.wrench_joints] = wrench
-
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
              joints: np.ndarray | None = None) -> np.ndarray:
         """The generalized forces of pinocchio's rnea with fext for the states in rows; with joints, their data.f.
@@ -235,19 +429,23 @@ class RigidBody:
             (len(rows), len(joints), 6) or None without joints).
         """
         model, data, fext, views = self.model, self.data, self.fext, self.views
-        index = range(record.batch) if rows is None else rows
+        n = record.batch if rows is None else len(rows)
         want_tau = joints is None or with_tau
-        tau = np.empty((len(index), model.nv) if want_tau else (0, model.nv))
-        reactions = None if joints is None else np.empty((len(index), len(joints), 6))
+        tau = np.empty((n, model.nv) if want_tau else (0, model.nv))
+        if joints is None:
+            reactions, index = self._no_reactions, self._no_joints
+        else:
+            index = np.asarray(joints, dtype=np.int64)
+            reactions = np.empty((n, len(index), 6))
+        wrench = np.ascontiguousarray(wrench)
+        wrench_joints, fext_view, f, tau_data = self.wrench_joints, self._fext_view, views.f, views.tau
         q, v = record.q, record.v
-        for k, i in enumerate(index):
-            self._set_wrench(wrench[k])
-            generalized = pin.rnea(model, data, q[i], v[i], a[k], fext)
-            if want_tau:
-                tau[k] = generalized
-            if reactions is not None:
-                reactions[k] = views.f[joints]
-        return tau, reactions
+        rnea_exchange(0, wrench, wrench_joints, fext_view, f, tau_data, index, tau, reactions)
+        for k in range(n):
+            i = k if rows is None else rows[k]
+            pin.rnea(model, data, q[i], v[i], a[k], fext)
+            rnea_exchange(k + 1, wrench, wrench_joints, fext_view, f, tau_data, index, tau, reactions)
+        return tau, None if joints is None else reactions
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
@@ -260,23 +458,21 @@ class RigidBody:
             reaction_joints: Joints whose reactions data.f to return.
 
         Returns:
-            reactions (b, r, 6) [f, m] in joint frames; rotation (b, nj, 3, 3), translation (b, nj, 3), velocity
-            and acceleration (b, nj, 6) of every joint (joint frames).
+            reactions (b, r, 6) [f, m] in joint frames; placement (b, nj, 12) (the oMi buffer of each state:
+            :attr:`DataViews.placement`), velocity and acceleration (b, nj, 6) of every joint (joint frames).
         """
         model, data, fext, views = self.model, self.data, self.fext, self.views
         b, nj = record.batch, model.njoints
-        out = {
-            "reactions": np.empty((b, len(reaction_joints), 6)), "rotation": np.empty((b, nj, 3, 3)),
-            "translation": np.empty((b, nj, 3)), "velocity": np.empty((b, nj, 6)), "acceleration": np.empty((b, nj, 6)),
-        }
-        q, v, a, wrench = record.q, record.v, record.a, record.total_wrench
+        joints = np.asarray(reaction_joints, dtype=np.int64)
+        out = {"reactions": np.empty((b, len(joints), 6)), "placement": np.empty((b, nj, 12)),
+               "velocity": np.empty((b, nj, 6)), "acceleration": np.empty((b, nj, 6))}
+        q, v, a = record.q, record.v, record.a
+        wrench = np.ascontiguousarray(record.total_wrench)
+        arguments = (views.placement, views.v, views.a, out["placement"], out["velocity"], out["acceleration"], wrench,
+                     self.wrench_joints, self._fext_view, views.f, joints, out["reactions"])
         for i in range(b):
             pin.forwardKinematics(model, data, q[i], v[i], a[i])
-            out["rotation"][i] = views.rotation
-            out["translation"][i] = views.translation
-            out["velocity"][i] = views.v
-            out["acceleration"][i] = views.a
-            self._set_wrench(wrench[i])
+            output_exchange(i, *arguments)
             pin.rnea(model, data, q[i], v[i], a[i], fext)
-            out["reactions"][i] = views.f[reaction_joints]
+        output_exchange(b, *arguments)
         return out

@@ -1,4 +1,4 @@
-"""The state vector's layout and the evaluation counters."""
+"""The state vector's layout, the kernel that unpacks states into an evaluation record, and the counters."""
 
 from __future__ import annotations
 
@@ -6,7 +6,11 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
-__all__ = ["StateLayout", "EvaluationStats"]
+import numpy as np
+
+from .jit import kernel
+
+__all__ = ["StateLayout", "EvaluationStats", "unpack_states"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,55 @@ class StateLayout:
     def size(self) -> int:
         """Length of x."""
         return self.dependent.stop
+
+    @cached_property
+    def offsets(self) -> np.ndarray:
+        """The layout for the kernels (int64).
+
+        [nF, z start, nf, slip start, n_slip, N_lag start, n_lag, E_dissipated, W_drives, dq_D start, nD].
+        """
+        normal = self.normal
+        return np.array([self.n_free, self.z.start, self.n_friction, self.slip.start, self.n_slip, normal.start,
+                         normal.stop - normal.start, self.dissipated, self.drive_work, self.dependent.start,
+                         self.n_dependent], dtype=np.int64)
+
+
+@kernel
+def unpack_states(states: np.ndarray, motion: np.ndarray, prescribed_reference: np.ndarray, free: np.ndarray,
+                  prescribed: np.ndarray, dependent: np.ndarray, offsets: np.ndarray, dq: np.ndarray, v: np.ndarray,
+                  a_known: np.ndarray) -> None:
+    """The increments, velocities and known accelerations of b states (the dependent ones: the states' guesses).
+
+        dq_F = x[dq],  dq_P = q_dr(t) - q_ref,P,  dq_D = x[dq_D]
+        v_F = x[v],    v_P = dq_dr/dt                                      (v_D: left as it is, the closure's)
+        a_known = 0 but a_P = d2q_dr/dt2
+
+    Args:
+        states: x, (b, layout.size).
+        motion: q_dr, dq_dr/dt, d2q_dr/dt2 of the prescribed drives, (3, b, nP).
+        prescribed_reference: q_ref of the prescribed coordinates, (nP,).
+        free: Indices in v of the free coordinates.
+        prescribed: Indices in v of the prescribed coordinates.
+        dependent: Indices in v of the loops' dependent coordinates.
+        offsets: :attr:`StateLayout.offsets`.
+        dq: The record's increments (b, nv), written.
+        v: The record's velocities (b, nv), written (but the dependent ones).
+        a_known: The record's known accelerations (b, nv), written.
+    """
+    n_free, dependent_start = offsets[0], offsets[9]
+    for i in range(states.shape[0]):
+        x = states[i]
+        for k in range(len(free)):
+            dq[i, free[k]] = x[k]
+            v[i, free[k]] = x[n_free + k]
+        for k in range(len(dependent)):
+            dq[i, dependent[k]] = x[dependent_start + k]
+        a_known[i, :] = 0.0
+        for k in range(len(prescribed)):
+            j = prescribed[k]
+            dq[i, j] = motion[0, i, k] - prescribed_reference[k]
+            v[i, j] = motion[1, i, k]
+            a_known[i, j] = motion[2, i, k]
 
 
 @dataclass

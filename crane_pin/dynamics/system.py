@@ -31,24 +31,23 @@ computed from a record.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
-from ..errors import SolverError
 from ..model import CraneModel
 from ..scenario import Scenario
 from .assembly import Assembly
+from .derivative import Derivative
+from .events import Events
 from .forces import ElementForces
 from .friction_loop import FrictionLoop
 from .outputs import Outputs
 from .rigid_body import SAME_Q, SAME_QV, RigidBody
 from .solve import ReducedSolve
-from .state import EvaluationStats, StateLayout
+from .state import EvaluationStats, StateLayout, unpack_states
 from .workspace import Evaluation, Workspace
 
 __all__ = ["System"]
@@ -75,6 +74,8 @@ class System:
         self.reduced = ReducedSolve(asm.free, len(asm.loops) > 0)
         self.friction_loop = FrictionLoop(asm, self.rigid, self.reduced, self.stats)
         self.outputs = Outputs(asm, self.rigid, self.forces)
+        self.derivative = Derivative(asm)
+        self.events = Events(asm)
         self.workspace = Workspace(
             asm.model.nq, asm.model.nv, len(asm.points.unique), asm.friction_rows, len(asm.loops.kept),
             len(asm.wrench_joints), len(asm.cut_friction), asm.selection, 2 * len(asm.loops),
@@ -82,12 +83,11 @@ class System:
         self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
         self._all_joints = np.arange(asm.model.njoints)
+        self._prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
         layout = asm.layout  # the Jacobian's columns: a velocity column keeps q, a bristle or slip column q and v
         self._jacobian_shared = np.zeros(layout.differentiated + 1, dtype=int)
         self._jacobian_shared[1 + layout.v.start : 1 + layout.v.stop] = SAME_Q
         self._jacobian_shared[1 + layout.z.start : 1 + layout.differentiated] = SAME_QV
-        # the switching functions leave the loops open when no pad moves with a dependent coordinate
-        self._events_close = self._moves_with_dependent(asm.points.joints[asm.support_rows.rows].tolist())
         self.evaluate(0.0, self.initial_state())
 
     # ------------------------------------------------------------------------------------------------ the model
@@ -177,18 +177,10 @@ class System:
             if len(times) == 1:
                 self._motion_time, self._motion = float(times[0]), motion
         record = self.workspace.record(times, states, motion, at_rest)
-        if len(times) == 1:  # the rows of one state (numpy indexes 1-D arrays faster)
-            dq, v, a, x, known = record.dq[0], record.v[0], record.a_known[0], states[0], motion[:, 0]
-        else:
-            dq, v, a, x, known = record.dq, record.v, record.a_known, states, motion
-        dq[..., asm.free] = x[..., layout.dq]
-        dq[..., asm.prescribed] = known[0] - asm.q_ref[asm.prescribed_q]
-        if layout.n_dependent:
-            dq[..., asm.dependent] = x[..., layout.dependent]
-        v[..., asm.free] = x[..., layout.v]
-        v[..., asm.prescribed] = known[1]
-        a[...] = 0.0
-        a[..., asm.prescribed] = known[2]
+        index = self.derivative
+        unpack_states(np.ascontiguousarray(states), np.ascontiguousarray(motion), self._prescribed_reference,
+                      index.free, index.prescribed, index.dependent, layout.offsets, record.dq, record.v,
+                      record.a_known)
         return record
 
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
@@ -221,71 +213,33 @@ class System:
         self.forces.apply(record)
         record.bias = rigid.rnea(record, record.a_known, record.wrench)
         record.factor = self.reduced.factor(record.mass, record.transfer, times)
-        if self._loops:
-            record.rhs_free = ((record.joint_tau - record.bias)[:, None, :] @ record.transfer)[:, 0, :]
-        else:  # T selects the free coordinates
-            record.rhs_free = (record.joint_tau - record.bias)[:, asm.free]
+        self.derivative.rhs(record)
         if asm.friction.n:
             a_free = self.friction_loop.forward(record, iterate=iterate or not asm.layout.lagged)
         else:
             a_free = self.reduced.solve(record.factor, record.rhs_free[..., None])[..., 0]
-            record.friction_tau = np.zeros_like(record.joint_tau)
-            record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
-        if not math.isfinite(float(a_free.sum())):
-            raise SolverError(f"t={float(times[0]):.6g} s: the accelerations are not finite (the state diverged)")
-        record.a_free = a_free
-        if self._loops:
-            record.a = record.a_known + (record.transfer @ a_free[..., None])[..., 0]
-        else:
-            record.a = record.a_known.copy()
-            record.a[:, asm.free] = a_free
-        self._reactions(record, record.joint_tau + record.friction_tau)
+            self.workspace.frictionless(record)
+        self._reactions(record, a_free)
         if derivative:
-            record.xdot = self._derivative(record)
+            dissipated = self.forces.dissipation(record)
+            if asm.friction.n:
+                assert record.bristles is not None
+                dissipated = dissipated + asm.friction.power(record.bristles, record.friction_force)
+            record.xdot = self.derivative.xdot(record, dissipated, self.forces.drive_power(record))
         return record
 
-    def _reactions(self, record: Evaluation, tau: np.ndarray) -> None:
-        """Drive loads, and with loops the cut-joint reactions and the wrenches that include them."""
-        residual = record.bias + ((record.a - record.a_known)[:, None, :] @ record.mass)[:, 0, :] - tau
+    def _reactions(self, record: Evaluation, a_free: np.ndarray | None) -> None:
+        """The accelerations a_known + T a_F (None: record.a as it is), drive loads, with loops the reactions."""
+        residual = self.derivative.accelerations(record, a_free)
         loops = self.rigid.loop_reactions
         if loops.active:
             every = slice(None)
             record.multipliers = loops.multipliers(record, residual, every)
             record.total_wrench = loops.wrench(record, record.multipliers, every)
             residual = residual - loops.generalized(record, record.multipliers)
+            record.drive_load = residual[:, self.assembly.prescribed]
         else:
             record.total_wrench = record.wrench
-        record.drive_load = residual[:, self.assembly.prescribed]
-
-    def _derivative(self, record: Evaluation) -> np.ndarray:
-        asm, layout = self.assembly, self.assembly.layout
-        v, b = record.v, record.batch
-        xdot = np.empty((b, layout.size))
-        rows = xdot[0] if b == 1 else xdot  # one state: its row (numpy indexes 1-D arrays faster)
-        rows[..., layout.dq] = (v[0] if b == 1 else v)[..., asm.free]
-        for idx, pos in asm.lie_blocks:  # v = Jexp6(dq) d(dq)/dt, solved as is (exact for rotations below 2 pi)
-            for i in range(b):
-                rate, info = lapack.dgesv(pin.Jexp6(record.dq[i, idx : idx + 6]), v[i, idx : idx + 6])[2:]
-                if info != 0:
-                    raise SolverError(f"t={float(record.times[i]):.6g} s: the free-flyer rate of joint at v[{idx}] is "
-                                      "singular (a rotation of a multiple of 2 pi in one state)")
-                xdot[i, pos : pos + 6] = rate
-        xdot[:, layout.v] = record.a_free
-        dissipated = self.forces.dissipation(record)
-        if asm.friction.n:
-            assert record.bristles is not None
-            xdot[:, layout.z] = record.bristles.rate
-            if layout.lagged:
-                xdot[:, layout.normal] = 0.0
-            dissipated = dissipated + asm.friction.power(record.bristles, record.friction_force)
-        if layout.n_slip:
-            assert record.supports is not None
-            xdot[:, layout.slip] = record.supports.slip_rate.reshape(b, -1)
-        xdot[:, layout.dissipated] = dissipated
-        xdot[:, layout.drive_work] = self.forces.drive_power(record)
-        if layout.n_dependent:
-            rows[..., layout.dependent] = (v[0] if b == 1 else v)[..., asm.dependent]
-        return xdot
 
     def evaluate(self, t: float, x: np.ndarray) -> np.ndarray:
         """One evaluation of the equations of motion: x' = f(t, x).
@@ -385,36 +339,20 @@ class System:
         joints are then those of the state's dq_D, which the integrator carries within its tolerance of the closed
         q_D (the Newton start of every evaluation), and the pads are exact.
         """
-        asm = self.assembly
+        events = self.events
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False, loops=self._events_close)
-        parts = []
-        if asm.supports.n_pads:
+        self.rigid.kinematics(record, with_mass=False, loops=events.close_loops)
+        pads = None
+        if events.n_pads:
             self.forces.support_forces(record)
             assert record.supports is not None
-            parts.append(record.supports.contact_function[0])
-        if len(asm.limited_q):
-            q = record.q[0, asm.limited_q]
-            parts.append(np.minimum(q - asm.lower, asm.upper - q))
-        for _, pos in asm.lie_blocks:
-            parts.append(np.array([np.pi - float(np.linalg.norm(x[pos + 3 : pos + 6]))]))
-        return np.concatenate(parts) if parts else np.zeros(0)
-
-    def _moves_with_dependent(self, joints: list[int]) -> bool:
-        """Whether any of the joints (pinocchio indices) moves with a loop's dependent coordinate."""
-        model, dependent = self.assembly.model, set(self.assembly.dependent.tolist())
-        for joint in joints:
-            for j in model.supports[int(joint)][1:]:
-                ref = model.joints[j]
-                if dependent & set(range(ref.idx_v, ref.idx_v + ref.nv)):
-                    return True
-        return False
+            pads = record.supports.contact_function[0]
+        return events.functions(record.q[0], x, pads)
 
     @property
     def has_events(self) -> bool:
         """Whether the system has switching functions."""
-        asm = self.assembly
-        return bool(asm.supports.n_pads or len(asm.limited_q) or asm.lie_blocks)
+        return self.events.any
 
     def on_event(self, t: float, x: np.ndarray, switched: np.ndarray) -> np.ndarray:
         """What an event does: a joint limit reached stops the run; half a turn of a free body renews its chart.
@@ -430,23 +368,7 @@ class System:
         Raises:
             SolverError: A joint reached its limit (named, with the time and the value).
         """
-        asm = self.assembly
-        n_pads, n_limits = asm.supports.n_pads, len(asm.limited_q)
-        for k in switched:
-            if n_pads <= k < n_pads + n_limits:
-                j = int(k) - n_pads
-                q = self.configuration(t, x)[asm.limited_q[j]]
-                side, value = ("lower", asm.lower[j]) if abs(q - asm.lower[j]) < abs(q - asm.upper[j]) else (
-                    "upper", asm.upper[j])
-                raise SolverError(
-                    f"{asm.source}: t={t:.6g} s: joint {asm.limited_names[j]!r} reached its {side} limit "
-                    f"{value:g} (q = {q:.6g}); joints that move by themselves stop the run at their limits"
-                )
-        out = np.array(x, dtype=float)
-        for _, pos in asm.lie_blocks:
-            if np.linalg.norm(out[pos + 3 : pos + 6]) >= np.pi:
-                out[pos : pos + 6] = pin.log6(pin.exp6(out[pos : pos + 6])).vector
-        return out
+        return self.events.on_event(t, x, switched, self.configuration)
 
     def state_names(self) -> list[str]:
         """A name per state component (solver messages): dq[joint], v[joint], z[joint], slip[support.x], ..."""
@@ -474,9 +396,7 @@ class System:
         Args:
             events: (t, component of :meth:`contact_function`, direction) as the integrators located them.
         """
-        names = self.pad_names
-        return [{"time": float(t), "support": names[k], "event": "touch-down" if direction > 0 else "lift-off"}
-                for t, k, direction in events if k < len(names)]
+        return self.events.describe(events, self.pad_names)
 
     def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
         """X with the loops' dependent coordinates replaced by their closed values at (t, x)."""
@@ -545,9 +465,8 @@ class System:
             self.friction_loop.inverse(
                 record, record.a, None if self._loops else record.joint_reactions[:, asm.friction_joints])
         else:
-            record.friction_tau = np.zeros_like(record.joint_tau)
-            record.normal = record.friction_torque = record.friction_force = np.zeros((len(times), 0))
-        self._reactions(record, record.joint_tau + record.friction_tau)
+            self.workspace.frictionless(record)
+        self._reactions(record, None)
         return record
 
     def inverse_dynamics(

@@ -35,10 +35,6 @@ _COMPUTED = (
 )
 
 
-_START: dict[str, Any] = {name: _EMPTY for name in _COMPUTED}
-_START.update(supports=None, lines=None, drive=None, bristles=None, factor=None)
-
-
 class Evaluation:
     """One evaluation of a batch of b states (shapes with b first; nv, nq: pinocchio sizes; nF free coordinates).
 
@@ -118,8 +114,7 @@ class Evaluation:
     at_rest: bool
 
     def __init__(self, arrays: dict[str, np.ndarray], at_rest: bool = False) -> None:
-        """A record over the given arrays (the required fields); the computed ones start empty."""
-        self.__dict__.update(_START)
+        """A record over the given arrays (the required fields); the computed ones start empty (class defaults)."""
         self.__dict__.update(arrays)
         self.at_rest = at_rest
 
@@ -127,6 +122,12 @@ class Evaluation:
     def batch(self) -> int:
         """Number of states b."""
         return len(self.times)
+
+
+for _name in _COMPUTED:  # the computed fields start empty: class attributes until an evaluation sets them
+    setattr(Evaluation, _name, _EMPTY)
+for _name in ("supports", "lines", "drive", "bristles", "factor"):
+    setattr(Evaluation, _name, None)
 
 
 class Workspace:
@@ -148,6 +149,7 @@ class Workspace:
         self.friction_rows = friction_rows
         self.selection = selection
         self._arrays: dict[int, dict[str, np.ndarray]] = {}
+        self._frictionless: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def arrays(self, b: int) -> dict[str, np.ndarray]:
         """The preallocated arrays of batch size b (created on first use)."""
@@ -171,6 +173,21 @@ class Workspace:
                 self._arrays.clear()
             self._arrays[b] = arrays
         return arrays
+
+    def frictionless(self, record: Evaluation) -> None:
+        """The friction fields of a record without friction elements (arrays of the batch size, allocated once).
+
+        friction_tau = 0 (b, nv); normal, friction_torque, friction_force (b, 0).
+        """
+        arrays = self._frictionless.get(record.batch)
+        if arrays is None:
+            if len(self._frictionless) > 8:
+                self._frictionless.clear()
+            arrays = self._frictionless[record.batch] = (np.zeros_like(record.v), np.zeros((record.batch, 0)))
+        else:
+            arrays[0].fill(0.0)  # (a caller may have written into it)
+        record.friction_tau = arrays[0]
+        record.normal = record.friction_torque = record.friction_force = arrays[1]
 
     def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray, at_rest: bool = False) -> Evaluation:
         """A fresh record over the arrays of batch size len(times)."""
