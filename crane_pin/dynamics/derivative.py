@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["Derivative"]
+__all__ = ["Derivative", "unpack_states"]
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
@@ -73,9 +73,64 @@ def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
 
 
 @kernel
-def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, free: np.ndarray, loops: bool,
+def _indices(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The index arrays packed in :attr:`Derivative.index`: free, prescribed, dependent, free-flyers (k, 2), offsets.
+
+    index = [nF, nP, nD, k, offsets (11: StateLayout.offsets), free, prescribed, dependent, (v, x) of each
+    free-flyer's first coordinate]; the returned arrays are views of it.
+    """
+    n_free, n_prescribed, n_dependent, n_flyers = index[0], index[1], index[2], index[3]
+    start = 15
+    free = index[start : start + n_free]
+    start += n_free
+    prescribed = index[start : start + n_prescribed]
+    start += n_prescribed
+    dependent = index[start : start + n_dependent]
+    start += n_dependent
+    flyers = index[start : start + 2 * n_flyers].reshape((n_flyers, 2))
+    return free, prescribed, dependent, flyers, index[4:15]
+
+
+@kernel
+def unpack_states(states: np.ndarray, motion: np.ndarray, prescribed_reference: np.ndarray, index: np.ndarray,
+                  dq: np.ndarray, v: np.ndarray, a_known: np.ndarray) -> None:
+    """The increments, velocities and known accelerations of b states (the dependent ones: the states' guesses).
+
+        dq_F = x[dq],  dq_P = q_dr(t) - q_ref,P,  dq_D = x[dq_D]
+        v_F = x[v],    v_P = dq_dr/dt                                      (v_D: left as it is, the closure's)
+        a_known = 0 but a_P = d2q_dr/dt2
+
+    Args:
+        states: x, (b, layout.size).
+        motion: q_dr, dq_dr/dt, d2q_dr/dt2 of the prescribed drives, (3, b, nP).
+        prescribed_reference: q_ref of the prescribed coordinates, (nP,).
+        index: :attr:`Derivative.index`.
+        dq: The record's increments (b, nv), written.
+        v: The record's velocities (b, nv), written (but the dependent ones).
+        a_known: The record's known accelerations (b, nv), written.
+    """
+    free, prescribed, dependent, _, offsets = _indices(index)
+    n_free, dependent_start = offsets[0], offsets[9]
+    for i in range(states.shape[0]):
+        x = states[i]
+        for k in range(len(free)):
+            dq[i, free[k]] = x[k]
+            v[i, free[k]] = x[n_free + k]
+        for k in range(len(dependent)):
+            dq[i, dependent[k]] = x[dependent_start + k]
+        a_known[i, :] = 0.0
+        for k in range(len(prescribed)):
+            j = prescribed[k]
+            dq[i, j] = motion[0, i, k] - prescribed_reference[k]
+            v[i, j] = motion[1, i, k]
+            a_known[i, j] = motion[2, i, k]
+
+
+@kernel
+def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, index: np.ndarray, loops: bool,
                 rhs: np.ndarray) -> None:
     """rhs_F = T^T (tau_joint - b), (b, nF) (without loops: the free rows of tau_joint - b) [N] or [N m]."""
+    free = _indices(index)[0]
     for i in range(rhs.shape[0]):
         if loops:
             for k in range(rhs.shape[1]):
@@ -89,17 +144,20 @@ def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, f
 
 
 @kernel
-def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, free: np.ndarray, a_free: np.ndarray,
-                               loops: bool, solved: bool, bias: np.ndarray, mass: np.ndarray,
-                               joint_tau: np.ndarray, friction_tau: np.ndarray, prescribed: np.ndarray,
-                               a: np.ndarray, residual: np.ndarray, drive_load: np.ndarray) -> bool:
-    """The accelerations a = a_known + T a_F (if solved), the residual r = b + M (a - a_known) - tau, tau_P = r_P.
+def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index: np.ndarray, a_free: np.ndarray,
+                               loops: bool, bias: np.ndarray, mass: np.ndarray, joint_tau: np.ndarray,
+                               friction_tau: np.ndarray, a: np.ndarray, residual: np.ndarray,
+                               drive_load: np.ndarray) -> bool:
+    """The accelerations a = a_known + T a_F, the residual r = b + M (a - a_known) - tau and the drive loads r_P.
 
-    tau = tau_joint + tau_friction. Without loops T selects the free coordinates: a = a_known but a_free at free.
+    tau = tau_joint + tau_friction. Without loops T selects the free coordinates: a = a_known but a_F at the free
+    ones. a_free of no rows: a is given (inverse dynamics), only r and r_P are computed.
 
     Returns:
-        Whether sum(a_F) is finite (else a, r are not computed: the state diverged).
+        Whether sum(a_F) is finite (else nothing is computed: the state diverged).
     """
+    free, prescribed = _indices(index)[:2]
+    solved = a_free.shape[0] > 0
     if solved:
         total = 0.0
         for i in range(a_free.shape[0]):
@@ -135,28 +193,26 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, free: 
 
 
 @kernel
-def state_derivative(v: np.ndarray, a_free: np.ndarray, free: np.ndarray, dependent: np.ndarray,
-                     free_flyers: np.ndarray, exp_jacobian: np.ndarray, bristle_rate: np.ndarray, slip_rate: np.ndarray,
-                     dissipated: np.ndarray, drive_power: np.ndarray, offsets: np.ndarray, xdot: np.ndarray) -> int:
+def state_derivative(v: np.ndarray, a_free: np.ndarray, index: np.ndarray, exp_jacobian: np.ndarray,
+                     bristle_rate: np.ndarray, slip_rate: np.ndarray, dissipated: np.ndarray,
+                     drive_power: np.ndarray, xdot: np.ndarray) -> int:
     """The derivatives x' of b states (the module's equation), into xdot (b, layout.size).
 
     Args:
         v: The record's velocities, (b, nv).
         a_free: a_F, (b, nF).
-        free: Indices in v of the free coordinates.
-        dependent: Indices in v of the loops' dependent coordinates.
-        free_flyers: (k, 2): each free-flyer joint's first index in v and in x.
+        index: :attr:`Derivative.index`.
         exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6).
         bristle_rate: dz/dt, (b, nf) (or (0, 0)).
         slip_rate: The pads' slip rates, (b, n_slip) (or (0, 0)).
         dissipated: The dissipated power [W], (b,).
         drive_power: The drives' power [W], (b,).
-        offsets: :attr:`StateLayout.offsets`.
         xdot: x', written.
 
     Returns:
         -1, or the first state whose free-flyer rate is singular.
     """
+    free, _, dependent, flyers, offsets = _indices(index)
     n_free, z0, nz, s0, ns, n0, nn = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5], offsets[6]
     at_dissipated, at_work, d0 = offsets[7], offsets[8], offsets[9]
     singular = -1
@@ -165,9 +221,9 @@ def state_derivative(v: np.ndarray, a_free: np.ndarray, free: np.ndarray, depend
         for k in range(n_free):
             row[k] = v[i, free[k]]
             row[n_free + k] = a_free[i, k]
-        for m in range(free_flyers.shape[0]):
-            index, position = free_flyers[m, 0], free_flyers[m, 1]
-            good = solve_small(exp_jacobian[i, m], v[i, index : index + 6], row[position : position + 6])
+        for m in range(flyers.shape[0]):
+            first, position = flyers[m, 0], flyers[m, 1]
+            good = solve_small(exp_jacobian[i, m], v[i, first : first + 6], row[position : position + 6])
             if not good and singular < 0:
                 singular = i
         for k in range(nz):
@@ -185,7 +241,11 @@ def state_derivative(v: np.ndarray, a_free: np.ndarray, free: np.ndarray, depend
 
 # ---------------------------------------------------------------------------------------------------- glue
 class Derivative:
-    """The index arrays of the reduced equations and the state layout, and the calls of their kernels."""
+    """The packed index of the state and the reduced equations, and the calls of their kernels.
+
+    The arrays these write are allocated once per batch size (valid until the next evaluation of that size, as
+    the record is); x' is a new array each time (an integrator keeps it).
+    """
 
     def __init__(self, assembly: Assembly) -> None:
         """Index an assembly.
@@ -195,18 +255,38 @@ class Derivative:
         """
         self.assembly = asm = assembly
         self.layout = asm.layout
-        self.offsets = asm.layout.offsets
-        self.free = np.asarray(asm.free, dtype=np.int64)
-        self.dependent = np.asarray(asm.dependent, dtype=np.int64)
-        self.prescribed = np.asarray(asm.prescribed, dtype=np.int64)
         self.loops = len(asm.loops) > 0
-        self.free_flyers = np.array(asm.lie_blocks, dtype=np.int64).reshape(-1, 2)
+        free, prescribed, dependent = (np.asarray(i, dtype=np.int64).reshape(-1)
+                                       for i in (asm.free, asm.prescribed, asm.dependent))
+        flyers = np.array(asm.lie_blocks, dtype=np.int64).reshape(-1, 2)
+        self.n_free, self.n_prescribed, self.n_flyers = len(free), len(prescribed), len(flyers)
+        self.index = np.concatenate([[len(free), len(prescribed), len(dependent), len(flyers)], asm.layout.offsets,
+                                     free, prescribed, dependent, flyers.reshape(-1)]).astype(np.int64)
+        self.prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
         self._none = np.zeros((0, 0))
+        self._scratch: dict[int, dict[str, np.ndarray]] = {}
+
+    def _arrays(self, b: int) -> dict[str, np.ndarray]:
+        arrays = self._scratch.get(b)
+        if arrays is None:
+            nv = self.assembly.model.nv
+            if len(self._scratch) > 8:
+                self._scratch.clear()
+            arrays = self._scratch[b] = {
+                "rhs_free": np.empty((b, self.n_free)), "a": np.empty((b, nv)), "residual": np.empty((b, nv)),
+                "drive_load": np.empty((b, self.n_prescribed)), "exp_jacobian": np.empty((b, self.n_flyers, 6, 6)),
+            }
+        return arrays
+
+    def unpack(self, record: Evaluation) -> None:
+        """The record's dq, v and a_known from its states and the prescribed motion (:func:`unpack_states`)."""
+        unpack_states(np.ascontiguousarray(record.states), np.ascontiguousarray(record.motion),
+                      self.prescribed_reference, self.index, record.dq, record.v, record.a_known)
 
     def rhs(self, record: Evaluation) -> None:
         """record.rhs_free = T^T (tau_joint - b), (b, nF)."""
-        record.rhs_free = np.empty((record.batch, len(self.free)))
-        reduced_rhs(record.joint_tau, record.bias, record.transfer, self.free, self.loops, record.rhs_free)
+        record.rhs_free = self._arrays(record.batch)["rhs_free"]
+        reduced_rhs(record.joint_tau, record.bias, record.transfer, self.index, self.loops, record.rhs_free)
 
     def accelerations(self, record: Evaluation, a_free: np.ndarray | None) -> np.ndarray:
         """record.a (a_known + T a_F; None: record.a as it is) and the residual r = b + M (a - a_known) - tau.
@@ -220,17 +300,16 @@ class Derivative:
         Raises:
             SolverError: If the accelerations are not finite (the state diverged).
         """
-        b, nv = record.batch, record.a_known.shape[1]
-        solved = a_free is not None
+        arrays = self._arrays(record.batch)
         if a_free is not None:
-            record.a_free = a_free
-            record.a = np.empty((b, nv))
-        residual = np.empty((b, nv))
-        record.drive_load = np.empty((b, len(self.prescribed)))
-        if not accelerations_and_residual(record.a_known, record.transfer, self.free,
-                                          a_free if a_free is not None else self._none, self.loops, solved,
-                                          record.bias, record.mass, record.joint_tau, record.friction_tau,
-                                          self.prescribed, record.a, residual, record.drive_load):
+            record.a_free = a_free = np.ascontiguousarray(a_free)
+            record.a = arrays["a"]
+        residual = arrays["residual"]
+        record.drive_load = arrays["drive_load"]
+        if not accelerations_and_residual(record.a_known, record.transfer, self.index,
+                                          self._none if a_free is None else a_free, self.loops, record.bias,
+                                          record.mass, record.joint_tau, record.friction_tau, record.a, residual,
+                                          record.drive_load):
             raise SolverError(f"t={float(record.times[0]):.6g} s: the accelerations are not finite "
                               "(the state diverged)")
         return residual
@@ -248,29 +327,36 @@ class Derivative:
         """
         layout, b = self.layout, record.batch
         xdot = np.empty((b, layout.size))
-        bristle_rate = self._none
+        bristle_rate = slip_rate = self._none
         if layout.n_friction:
             assert record.bristles is not None
             bristle_rate = np.ascontiguousarray(record.bristles.rate)
-        slip_rate = self._none
         if layout.n_slip:
             assert record.supports is not None
             slip_rate = np.ascontiguousarray(record.supports.slip_rate.reshape(b, -1))
-        singular = state_derivative(record.v, np.ascontiguousarray(record.a_free), self.free, self.dependent,
-                                    self.free_flyers, self._exp_jacobians(record), bristle_rate, slip_rate,
-                                    np.ascontiguousarray(dissipated, dtype=float),
-                                    np.ascontiguousarray(drive_power, dtype=float), self.offsets, xdot)
+        singular = state_derivative(record.v, record.a_free, self.index, self._exp_jacobians(record), bristle_rate,
+                                    slip_rate, np.ascontiguousarray(dissipated, dtype=float),
+                                    np.ascontiguousarray(drive_power, dtype=float), xdot)
         if singular >= 0:
-            index = next(int(idx) for idx, _ in self.assembly.lie_blocks)
-            raise SolverError(f"t={float(record.times[singular]):.6g} s: the free-flyer rate of joint at v[{index}] "
+            first = next(int(idx) for idx, _ in self.assembly.lie_blocks)
+            raise SolverError(f"t={float(record.times[singular]):.6g} s: the free-flyer rate of joint at v[{first}] "
                               "is singular (a rotation of a multiple of 2 pi in one state)")
         return xdot
 
     def _exp_jacobians(self, record: Evaluation) -> np.ndarray:
-        """J_exp6 of every free-flyer's increments of the states, (b, k, 6, 6) (pinocchio, per state)."""
+        """J_exp6 of every free-flyer's increments of the states, (b, k, 6, 6) (pinocchio, per state).
+
+        The states that share state 0's configuration (record.shared) take its matrices.
+        """
         b, dq = record.batch, record.dq
-        out = np.empty((b, len(self.free_flyers), 6, 6))
-        for m, (index, _) in enumerate(self.assembly.lie_blocks):
-            for i in range(b):
-                out[i, m] = pin.Jexp6(dq[i, index : index + 6])
+        out = self._arrays(b)["exp_jacobian"]
+        if not self.n_flyers:
+            return out
+        shared = record.shared
+        rows = range(b) if shared is None else [0, *np.flatnonzero(shared[1:] == 0) + 1]
+        for m, (first, _) in enumerate(self.assembly.lie_blocks):
+            for i in rows:
+                out[i, m] = pin.Jexp6(dq[i, first : first + 6])
+        if shared is not None:
+            out[1:][shared[1:] != 0] = out[0]
         return out

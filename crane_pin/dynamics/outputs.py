@@ -208,6 +208,23 @@ class Outputs:
             out.update(self._loop_outputs(record))
         return out
 
+    def inverse(self, record: Evaluation) -> dict[str, np.ndarray]:
+        """The load datasets of an inverse-dynamics record (System.inverse_record), shapes as in a results file.
+
+        drives/<j>/load, joints/<j>/reaction, normal_force and friction, supports/<s>/force, ropes and springs.
+        """
+        if len(self.assembly.loops):  # the total wrenches hold the cut-joint wrenches of the multipliers
+            reactions = self.rigid.rnea(record, record.a, record.total_wrench, joints=self.joint_index)
+        else:
+            reactions = record.joint_reactions[:, self.joint_index]
+        out: dict[str, np.ndarray] = {}
+        for k, ref in enumerate(self.joints):
+            out[f"joints/{ref.name}/reaction"] = reactions[:, k]
+        out.update(self.friction_outputs(record))
+        out.update(self.drive_outputs(record))
+        out.update(self.element_outputs(record))
+        return out
+
     def friction_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
         """joints/<j>/normal_force, joints/<j>/friction and lugre/z."""
         asm = self.assembly

@@ -3,11 +3,12 @@
 The configuration (loops closed), the kinematics of the element points, the mass matrix (CRBA), rnea with the
 external wrenches, and the joint reactions from data.f.
 
-Pinocchio runs one state at a time, called from Python; after each call one kernel copies what the record needs out
-of pinocchio's Data, through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews` (the placements
-and velocities of the points' joints, M from crba's upper triangle, data.tau and data.f after rnea), and writes the
-next state's external wrenches into rnea's force vector. What follows over the batch (the loops' dependent rates, T)
-are kernels too.
+Pinocchio runs one state at a time, called from Python; after each call what the record needs is read out of
+pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews`: one kernel after
+forwardKinematics and crba (the placements and velocities of the points' joints, M from crba's upper triangle), one
+basic copy each of the external wrenches into rnea's force vector and of data.tau or data.f out of it (a whole
+buffer copied costs less than a kernel's call). What follows over the batch (the loops' dependent rates, T) are
+kernels.
 """
 
 from __future__ import annotations
@@ -173,52 +174,6 @@ def read_placements(rows: np.ndarray, joint_rotation: np.ndarray, joint_translat
         cut_translation[i] = frame_translation[k]
 
 
-@kernel
-def rnea_exchange(k: int, wrench: np.ndarray, wrench_joints: np.ndarray, fext: np.ndarray, f: np.ndarray,
-                  tau_data: np.ndarray, joints: np.ndarray, tau: np.ndarray, reactions: np.ndarray) -> None:
-    """Between two rnea calls: read trial k-1's results, write trial k's external wrenches.
-
-    tau[k-1] = data.tau (if tau has rows), reactions[k-1, m] = data.f[joints[m]]; fext[wrench_joints[m]] =
-    wrench[k, m] (if trial k exists). The other joints' external wrenches stay zero.
-    """
-    if k > 0:
-        if tau.shape[0]:
-            for r in range(tau.shape[1]):
-                tau[k - 1, r] = tau_data[r]
-        for m in range(len(joints)):
-            for r in range(6):
-                reactions[k - 1, m, r] = f[joints[m], r]
-    if k < wrench.shape[0]:
-        for m in range(len(wrench_joints)):
-            for r in range(6):
-                fext[wrench_joints[m], r] = wrench[k, m, r]
-
-
-@kernel
-def output_exchange(k: int, placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                    out_placement: np.ndarray, out_velocity: np.ndarray, out_acceleration: np.ndarray,
-                    wrench: np.ndarray, wrench_joints: np.ndarray, fext: np.ndarray, f: np.ndarray,
-                    joints: np.ndarray, reactions: np.ndarray) -> None:
-    """The output pass between forwardKinematics(q, v, a) of state k and its rnea.
-
-    State k's placements (the oMi buffer), velocities and accelerations of every joint into out_*[k], its wrenches
-    into fext; the reactions data.f[joints] of state k-1 (forwardKinematics leaves data.f as rnea left it) into
-    reactions[k-1]. Called once more with k = b for the last reactions.
-    """
-    b = out_placement.shape[0]
-    if k > 0:
-        for m in range(len(joints)):
-            for r in range(6):
-                reactions[k - 1, m, r] = f[joints[m], r]
-    if k < b:
-        out_placement[k] = placement
-        out_velocity[k] = velocity
-        out_acceleration[k] = acceleration
-        for m in range(len(wrench_joints)):
-            for r in range(6):
-                fext[wrench_joints[m], r] = wrench[k, m, r]
-
-
 # ---------------------------------------------------------------------------------------------------- passes
 class RigidBody:
     """Owns the pinocchio Data of a system and runs its passes over an evaluation record."""
@@ -245,8 +200,9 @@ class RigidBody:
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._zero_a = np.zeros(model.nv)
         self._no_gamma = np.zeros((0, 0))
-        self._no_joints = np.zeros(0, dtype=np.int64)
-        self._no_reactions = np.zeros((0, 0, 6))
+        joints = self.wrench_joints
+        span = (int(joints.min()), int(joints.max()) + 1) if len(joints) else (0, 0)
+        self._wrench_span = (*span, bool(np.array_equal(joints, np.arange(*span))))
         self._every: dict[int, np.ndarray] = {}  # b -> arange(b)
 
     def _rows(self, b: int) -> np.ndarray:
@@ -432,20 +388,32 @@ class RigidBody:
         n = record.batch if rows is None else len(rows)
         want_tau = joints is None or with_tau
         tau = np.empty((n, model.nv) if want_tau else (0, model.nv))
-        if joints is None:
-            reactions, index = self._no_reactions, self._no_joints
-        else:
-            index = np.asarray(joints, dtype=np.int64)
-            reactions = np.empty((n, len(index), 6))
-        wrench = np.ascontiguousarray(wrench)
-        wrench_joints, fext_view, f, tau_data = self.wrench_joints, self._fext_view, views.f, views.tau
+        forces = None if joints is None else np.empty((n, model.njoints, 6))
+        fext_rows, source = self._wrench_source(wrench)
+        fext_view, f, tau_data = self._fext_view, views.f, views.tau
         q, v = record.q, record.v
-        rnea_exchange(0, wrench, wrench_joints, fext_view, f, tau_data, index, tau, reactions)
-        for k in range(n):
+        for k in range(n):  # one basic copy each way around rnea: its inputs and outputs are the views' memory
             i = k if rows is None else rows[k]
+            fext_view[fext_rows] = source[k]
             pin.rnea(model, data, q[i], v[i], a[k], fext)
-            rnea_exchange(k + 1, wrench, wrench_joints, fext_view, f, tau_data, index, tau, reactions)
-        return tau, None if joints is None else reactions
+            if want_tau:
+                tau[k] = tau_data
+            if forces is not None:
+                forces[k] = f
+        return tau, None if forces is None else forces[:, joints]
+
+    def _wrench_source(self, wrench: np.ndarray) -> tuple[slice, np.ndarray]:
+        """The rows of the external force vector that the wrench joints span, and each trial's values for them.
+
+        The wrench joints lo..hi-1 in a row (the points of one body): the wrenches as they are; else their span,
+        zero at the other joints (one scatter per call, then one basic copy per trial).
+        """
+        lo, hi, contiguous = self._wrench_span
+        if contiguous:
+            return slice(lo, hi), wrench
+        source = np.zeros((len(wrench), hi - lo, 6))
+        source[:, self.wrench_joints - lo] = wrench
+        return slice(lo, hi), source
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
@@ -463,16 +431,18 @@ class RigidBody:
         """
         model, data, fext, views = self.model, self.data, self.fext, self.views
         b, nj = record.batch, model.njoints
-        joints = np.asarray(reaction_joints, dtype=np.int64)
-        out = {"reactions": np.empty((b, len(joints), 6)), "placement": np.empty((b, nj, 12)),
-               "velocity": np.empty((b, nj, 6)), "acceleration": np.empty((b, nj, 6))}
+        placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
+        forces = np.empty((b, nj, 6))
+        fext_rows, source = self._wrench_source(record.total_wrench)
+        fext_view, f = self._fext_view, views.f
         q, v, a = record.q, record.v, record.a
-        wrench = np.ascontiguousarray(record.total_wrench)
-        arguments = (views.placement, views.v, views.a, out["placement"], out["velocity"], out["acceleration"], wrench,
-                     self.wrench_joints, self._fext_view, views.f, joints, out["reactions"])
         for i in range(b):
             pin.forwardKinematics(model, data, q[i], v[i], a[i])
-            output_exchange(i, *arguments)
+            placement[i] = views.placement
+            velocity[i] = views.v
+            acceleration[i] = views.a
+            fext_view[fext_rows] = source[i]
             pin.rnea(model, data, q[i], v[i], a[i], fext)
-        output_exchange(b, *arguments)
-        return out
+            forces[i] = f
+        return {"reactions": forces[:, reaction_joints], "placement": placement, "velocity": velocity,
+                "acceleration": acceleration}

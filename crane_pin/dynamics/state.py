@@ -1,16 +1,18 @@
-"""The state vector's layout, the kernel that unpacks states into an evaluation record, and the counters."""
+"""The state vector's layout and the evaluation counters."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pinocchio as pin
 
-from .jit import kernel
+if TYPE_CHECKING:
+    from .assembly import Assembly
 
-__all__ = ["StateLayout", "EvaluationStats", "unpack_states"]
+__all__ = ["StateLayout", "EvaluationStats", "initial_state", "state_from", "state_names"]
 
 
 @dataclass(frozen=True)
@@ -97,42 +99,61 @@ class StateLayout:
                          self.n_dependent], dtype=np.int64)
 
 
-@kernel
-def unpack_states(states: np.ndarray, motion: np.ndarray, prescribed_reference: np.ndarray, free: np.ndarray,
-                  prescribed: np.ndarray, dependent: np.ndarray, offsets: np.ndarray, dq: np.ndarray, v: np.ndarray,
-                  a_known: np.ndarray) -> None:
-    """The increments, velocities and known accelerations of b states (the dependent ones: the states' guesses).
+def initial_state(assembly: Assembly) -> np.ndarray:
+    """The state at the reference configuration: dq = 0, the scenario's start velocities, z = 0, shape (n,)."""
+    asm = assembly
+    x = np.zeros(asm.layout.size)
+    for name, value in asm.scenario.initial.v.items():
+        idx = asm.crane.joints[name].idx_v
+        if idx in asm.free_position:
+            x[asm.layout.v.start + asm.free_position[idx]] = float(value)
+    return x
 
-        dq_F = x[dq],  dq_P = q_dr(t) - q_ref,P,  dq_D = x[dq_D]
-        v_F = x[v],    v_P = dq_dr/dt                                      (v_D: left as it is, the closure's)
-        a_known = 0 but a_P = d2q_dr/dt2
+
+def state_from(assembly: Assembly, q: np.ndarray, v: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
+    """The state of a configuration, velocities and bristle states (e.g. a sample of a results file).
+
+    The energy integrals start at 0 and, with the lagged loop, the normal forces at 0 (updated after the first
+    step).
 
     Args:
-        states: x, (b, layout.size).
-        motion: q_dr, dq_dr/dt, d2q_dr/dt2 of the prescribed drives, (3, b, nP).
-        prescribed_reference: q_ref of the prescribed coordinates, (nP,).
-        free: Indices in v of the free coordinates.
-        prescribed: Indices in v of the prescribed coordinates.
-        dependent: Indices in v of the loops' dependent coordinates.
-        offsets: :attr:`StateLayout.offsets`.
-        dq: The record's increments (b, nv), written.
-        v: The record's velocities (b, nv), written (but the dependent ones).
-        a_known: The record's known accelerations (b, nv), written.
+        assembly: The built system.
+        q: Configuration, shape (nq,).
+        v: Velocities, shape (nv,).
+        z: Bristle states, shape (nf,) (default 0).
+
+    Returns:
+        x, shape (layout.size,).
     """
-    n_free, dependent_start = offsets[0], offsets[9]
-    for i in range(states.shape[0]):
-        x = states[i]
-        for k in range(len(free)):
-            dq[i, free[k]] = x[k]
-            v[i, free[k]] = x[n_free + k]
-        for k in range(len(dependent)):
-            dq[i, dependent[k]] = x[dependent_start + k]
-        a_known[i, :] = 0.0
-        for k in range(len(prescribed)):
-            j = prescribed[k]
-            dq[i, j] = motion[0, i, k] - prescribed_reference[k]
-            v[i, j] = motion[1, i, k]
-            a_known[i, j] = motion[2, i, k]
+    asm, layout = assembly, assembly.layout
+    dq = pin.difference(asm.model, asm.q_ref, np.asarray(q, dtype=float))
+    x = np.zeros(layout.size)
+    x[layout.dq] = dq[asm.free]
+    x[layout.v] = np.asarray(v, dtype=float)[asm.free]
+    if z is not None and asm.friction.n:
+        x[layout.z] = z
+    x[layout.dependent] = dq[asm.dependent]
+    return x
+
+
+def state_names(assembly: Assembly, pad_names: tuple[str, ...]) -> list[str]:
+    """A name per state component (solver messages): dq[joint], v[joint], z[joint], slip[support.x], ...
+
+    Args:
+        assembly: The built system.
+        pad_names: The unilateral supports' names (their slip states).
+    """
+    asm, layout = assembly, assembly.layout
+    coordinate = {}
+    for ref in asm.crane.joints.values():
+        for k in range(ref.nv):
+            coordinate[ref.idx_v + k] = ref.name if ref.nv == 1 else f"{ref.name}[{k}]"
+    names = [f"dq[{coordinate[int(i)]}]" for i in asm.free] + [f"v[{coordinate[int(i)]}]" for i in asm.free]
+    names += [f"z[{n}]" for n in asm.friction.names]
+    names += [f"slip[{name}.{axis}]" for name in pad_names for axis in "xy"]
+    names += [f"N_lagged[{n}]" for n in asm.friction.names][: layout.normal.stop - layout.normal.start]
+    names += ["E_dissipated", "W_drives"] + [f"dq[{coordinate[int(i)]}]" for i in asm.dependent]
+    return names
 
 
 @dataclass

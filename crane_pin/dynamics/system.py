@@ -47,7 +47,7 @@ from .friction_loop import FrictionLoop
 from .outputs import Outputs
 from .rigid_body import SAME_Q, SAME_QV, RigidBody
 from .solve import ReducedSolve
-from .state import EvaluationStats, StateLayout, unpack_states
+from .state import EvaluationStats, StateLayout, initial_state, state_from, state_names
 from .workspace import Evaluation, Workspace
 
 __all__ = ["System"]
@@ -83,7 +83,6 @@ class System:
         self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
         self._all_joints = np.arange(asm.model.njoints)
-        self._prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
         layout = asm.layout  # the Jacobian's columns: a velocity column keeps q, a bristle or slip column q and v
         self._jacobian_shared = np.zeros(layout.differentiated + 1, dtype=int)
         self._jacobian_shared[1 + layout.v.start : 1 + layout.v.stop] = SAME_Q
@@ -130,44 +129,18 @@ class System:
     # ------------------------------------------------------------------------------------------------ state
     def initial_state(self) -> np.ndarray:
         """The state at the reference configuration: dq = 0, the scenario's start velocities, z = 0, shape (n,)."""
-        asm = self.assembly
-        x = np.zeros(asm.layout.size)
-        for name, value in asm.scenario.initial.v.items():
-            idx = asm.crane.joints[name].idx_v
-            if idx in asm.free_position:
-                x[asm.layout.v.start + asm.free_position[idx]] = float(value)
-        return x
+        return initial_state(self.assembly)
 
     def state_from(self, q: np.ndarray, v: np.ndarray, z: np.ndarray | None = None) -> np.ndarray:
-        """The state of a configuration, velocities and bristle states (e.g. a sample of a results file).
-
-        The energy integrals start at 0 and, with the lagged loop, the normal forces at 0 (updated after the first
-        step).
-
-        Args:
-            q: Configuration, shape (nq,).
-            v: Velocities, shape (nv,).
-            z: Bristle states, shape (nf,) (default 0).
-
-        Returns:
-            x, shape (layout.size,).
-        """
-        asm, layout = self.assembly, self.assembly.layout
-        dq = pin.difference(asm.model, asm.q_ref, np.asarray(q, dtype=float))
-        x = np.zeros(layout.size)
-        x[layout.dq] = dq[asm.free]
-        x[layout.v] = np.asarray(v, dtype=float)[asm.free]
-        if z is not None and asm.friction.n:
-            x[layout.z] = z
-        x[layout.dependent] = dq[asm.dependent]
-        return x
+        """The state of a configuration q (nq,), velocities v (nv,) and bristle states z (nf,) (:func:`state_from`)."""
+        return state_from(self.assembly, q, v, z)
 
     def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False) -> Evaluation:
         """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses).
 
         at_rest: the prescribed drives held where their profiles are at ``times``, at zero rate (v_P = a_P = 0).
         """
-        asm, layout = self.assembly, self.assembly.layout
+        asm = self.assembly
         if at_rest:
             motion = asm.drives.prescribed_motion(times, at_rest=True)
         elif len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
@@ -177,10 +150,7 @@ class System:
             if len(times) == 1:
                 self._motion_time, self._motion = float(times[0]), motion
         record = self.workspace.record(times, states, motion, at_rest)
-        index = self.derivative
-        unpack_states(np.ascontiguousarray(states), np.ascontiguousarray(motion), self._prescribed_reference,
-                      index.free, index.prescribed, index.dependent, layout.offsets, record.dq, record.v,
-                      record.a_known)
+        self.derivative.unpack(record)
         return record
 
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
@@ -209,6 +179,7 @@ class System:
         asm, rigid = self.assembly, self.rigid
         self.stats.evaluations += len(times)
         record = self._record(times, states, at_rest)
+        record.shared = shared
         rigid.kinematics(record, shared=shared)
         self.forces.apply(record)
         record.bias = rigid.rnea(record, record.a_known, record.wrench)
@@ -372,17 +343,7 @@ class System:
 
     def state_names(self) -> list[str]:
         """A name per state component (solver messages): dq[joint], v[joint], z[joint], slip[support.x], ..."""
-        asm, layout = self.assembly, self.assembly.layout
-        coordinate = {}
-        for ref in asm.crane.joints.values():
-            for k in range(ref.nv):
-                coordinate[ref.idx_v + k] = ref.name if ref.nv == 1 else f"{ref.name}[{k}]"
-        names = [f"dq[{coordinate[int(i)]}]" for i in asm.free] + [f"v[{coordinate[int(i)]}]" for i in asm.free]
-        names += [f"z[{n}]" for n in asm.friction.names]
-        names += [f"slip[{name}.{axis}]" for name in self.pad_names for axis in "xy"]
-        names += [f"N_lagged[{n}]" for n in asm.friction.names][: layout.normal.stop - layout.normal.start]
-        names += ["E_dissipated", "W_drives"] + [f"dq[{coordinate[int(i)]}]" for i in asm.dependent]
-        return names
+        return state_names(self.assembly, self.pad_names)
 
     @property
     def pad_names(self) -> tuple[str, ...]:
@@ -484,19 +445,7 @@ class System:
 
         drives/<j>/load, joints/<j>/reaction, normal_force and friction, supports/<s>/force, ropes and springs.
         """
-        record = self.inverse_record(times, q, v, a, z)
-        outputs = self.outputs
-        out: dict[str, np.ndarray] = {}
-        if self._loops:  # the total wrenches hold the cut-joint wrenches of the multipliers
-            reactions = self.rigid.rnea(record, record.a, record.total_wrench, joints=outputs.joint_index)
-        else:
-            reactions = record.joint_reactions[:, outputs.joint_index]
-        for k, ref in enumerate(outputs.joints):
-            out[f"joints/{ref.name}/reaction"] = reactions[:, k]
-        out.update(outputs.friction_outputs(record))
-        out.update(outputs.drive_outputs(record))
-        out.update(outputs.element_outputs(record))
-        return out
+        return self.outputs.inverse(self.inverse_record(times, q, v, a, z))
 
     # ------------------------------------------------------------------------------------------------ outputs
     def sample(self, t: float, x: np.ndarray) -> dict[str, np.ndarray]:

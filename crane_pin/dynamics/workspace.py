@@ -69,6 +69,7 @@ class Evaluation:
         drive_load: (b, nP) loads of the prescribed drives.
         a_free: (b, nF); xdot: (b, layout.size).
         joint_reactions: (b, njoints, 6) data.f of every joint (inverse dynamics without loops).
+        shared: (b,) what each state shares with state 0 (RigidBody.kinematics: a Jacobian's columns), or None.
     """
 
     times: np.ndarray
@@ -111,6 +112,7 @@ class Evaluation:
     drive: DriveLoads | None
     bristles: Bristles | None
     factor: Any
+    shared: np.ndarray | None
     at_rest: bool
 
     def __init__(self, arrays: dict[str, np.ndarray], at_rest: bool = False) -> None:
@@ -126,7 +128,7 @@ class Evaluation:
 
 for _name in _COMPUTED:  # the computed fields start empty: class attributes until an evaluation sets them
     setattr(Evaluation, _name, _EMPTY)
-for _name in ("supports", "lines", "drive", "bristles", "factor"):
+for _name in ("supports", "lines", "drive", "bristles", "factor", "shared"):
     setattr(Evaluation, _name, None)
 
 
