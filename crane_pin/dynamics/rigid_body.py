@@ -269,7 +269,8 @@ class RigidBody:
         """
         asm, model, data, views, loops = self.assembly, self.model, self.data, self.views, self.assembly.loops
         if close:
-            dq = record.dq[rows]
+            every = len(rows) == record.batch  # (then the closure solves the record's own increments in place)
+            dq = record.dq if every else record.dq[rows]
             q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent)
             open_ = ~(residual <= 1e-9)
             if open_.any():
@@ -278,8 +279,11 @@ class RigidBody:
                     f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
                     f"(residual {residual[k]:.3g}): the mechanism left its range"
                 )
-            record.dq[rows] = dq
-            record.q[rows] = q
+            if every:
+                record.q[:] = q
+            else:
+                record.dq[rows] = dq
+                record.q[rows] = q
         else:
             placements = Placements.empty(len(rows), 2 * len(loops), model)
             placement_pass(model, data, views, loops, record.q[rows], placements, np.arange(len(rows)))
