@@ -395,11 +395,11 @@ class RigidBody:
         forces = None if joints is None else np.empty((n, model.njoints, 6))
         fext_rows, source = self._wrench_source(wrench)
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
-        q, v = record.q, record.v
-        for k in range(n):  # one basic copy each way around rnea: its inputs and outputs are the views' memory
-            i = k if rows is None else rows[k]
-            fext_view[fext_rows] = source[k]
-            pin.rnea(model, data, q[i], v[i], a[k], fext)
+        q, v = list(record.q), list(record.v)  # the states' rows, once (trials repeat them)
+        index = range(n) if rows is None else rows.tolist()
+        for k, (i, a_k, wrench_k) in enumerate(zip(index, a, source, strict=True)):
+            fext_view[fext_rows] = wrench_k  # one basic copy each way around rnea: its buffers are the views' memory
+            pin.rnea(model, data, q[i], v[i], a_k, fext)
             if want_tau:
                 tau[k] = tau_data
             if forces is not None:
