@@ -1,0 +1,362 @@
+"""The reduced equations around the solve, and the derivative assembly: kernels over the states of a batch.
+
+With T the velocity transfer (a selection of the free coordinates without loops) and tau = tau_joint + tau_friction:
+
+    rhs_F = T^T (tau_joint - b)                         the reduced right-hand side (b: rnea at a_known)
+    a = a_known + T a_F                                 the accelerations (without loops: a_F in the free rows)
+    r = b + M (a - a_known) - tau                       the residual; the drive loads tau_P = r_P (- C_P^T lambda)
+    x' = [J_exp(dq_F)^-1 v_F, a_F, z', s', 0, P_dissipated, P_drives, v_D]
+
+J_exp is the identity but for free-flyer joints, whose 6 increments xi move with v = J_exp6(xi) dxi/dt (pinocchio's
+Jexp6, called per state from Python; the kernel solves it as it is, by Gaussian elimination with partial pivoting
+as LAPACK's dgesv does: exact for rotations below 2 pi). pinocchio 4.1's Jexp6 loses up to 1e-7 of its value for
+rotation increments near 1e-3 rad (against its series to 50 digits); the corpus of x' holds that, so it is kept.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import SolverError
+from .jit import kernel
+
+if TYPE_CHECKING:
+    from .assembly import Assembly
+    from .workspace import Evaluation
+
+__all__ = ["Derivative", "unpack_states"]
+
+
+# ---------------------------------------------------------------------------------------------------- kernels
+@kernel
+def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
+    """The solution of matrix out = rhs (n x n, n small): Gaussian elimination with partial pivoting.
+
+    Returns False if the matrix is singular.
+
+    Args:
+        matrix: (n, n), not modified.
+        rhs: (n,).
+        out: (n,), written.
+    """
+    n = len(rhs)
+    lu = matrix.copy()
+    for r in range(n):
+        out[r] = rhs[r]
+    for c in range(n):
+        pivot = c
+        for r in range(c + 1, n):
+            if abs(lu[r, c]) > abs(lu[pivot, c]):
+                pivot = r
+        if lu[pivot, c] == 0.0:
+            return False
+        if pivot != c:
+            for k in range(n):
+                lu[c, k], lu[pivot, k] = lu[pivot, k], lu[c, k]
+            out[c], out[pivot] = out[pivot], out[c]
+        for r in range(c + 1, n):
+            factor = lu[r, c] / lu[c, c]
+            if factor != 0.0:
+                for k in range(c + 1, n):
+                    lu[r, k] -= factor * lu[c, k]
+                out[r] -= factor * out[c]
+    for r in range(n - 1, -1, -1):
+        total = out[r]
+        for k in range(r + 1, n):
+            total -= lu[r, k] * out[k]
+        out[r] = total / lu[r, r]
+    return True
+
+
+@kernel
+def _indices(index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The index arrays packed in :attr:`Derivative.index`: free, prescribed, dependent, free-flyers (k, 2), offsets.
+
+    index = [nF, nP, nD, k, offsets (11: StateLayout.offsets), free, prescribed, dependent, (v, x) of each
+    free-flyer's first coordinate]; the returned arrays are views of it.
+    """
+    n_free, n_prescribed, n_dependent, n_flyers = index[0], index[1], index[2], index[3]
+    start = 15
+    free = index[start : start + n_free]
+    start += n_free
+    prescribed = index[start : start + n_prescribed]
+    start += n_prescribed
+    dependent = index[start : start + n_dependent]
+    start += n_dependent
+    flyers = index[start : start + 2 * n_flyers].reshape((n_flyers, 2))
+    return free, prescribed, dependent, flyers, index[4:15]
+
+
+@kernel
+def unpack_states(states: np.ndarray, motion: np.ndarray, prescribed_reference: np.ndarray, index: np.ndarray,
+                  dq: np.ndarray, v: np.ndarray, a_known: np.ndarray) -> None:
+    """The increments, velocities and known accelerations of b states (the dependent ones: the states' guesses).
+
+        dq_F = x[dq],  dq_P = q_dr(t) - q_ref,P,  dq_D = x[dq_D]
+        v_F = x[v],    v_P = dq_dr/dt                                      (v_D: left as it is, the closure's)
+        a_known = 0 but a_P = d2q_dr/dt2
+
+    Args:
+        states: x, (b, layout.size).
+        motion: q_dr, dq_dr/dt, d2q_dr/dt2 of the prescribed drives, (3, b, nP).
+        prescribed_reference: q_ref of the prescribed coordinates, (nP,).
+        index: :attr:`Derivative.index`.
+        dq: The record's increments (b, nv), written.
+        v: The record's velocities (b, nv), written (but the dependent ones).
+        a_known: The record's known accelerations (b, nv), written.
+    """
+    free, prescribed, dependent, _, offsets = _indices(index)
+    n_free, dependent_start = offsets[0], offsets[9]
+    for i in range(states.shape[0]):
+        x = states[i]
+        for k in range(len(free)):
+            dq[i, free[k]] = x[k]
+            v[i, free[k]] = x[n_free + k]
+        for k in range(len(dependent)):
+            dq[i, dependent[k]] = x[dependent_start + k]
+        a_known[i, :] = 0.0
+        for k in range(len(prescribed)):
+            j = prescribed[k]
+            dq[i, j] = motion[0, i, k] - prescribed_reference[k]
+            v[i, j] = motion[1, i, k]
+            a_known[i, j] = motion[2, i, k]
+
+
+@kernel
+def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, index: np.ndarray, loops: bool,
+                rhs: np.ndarray) -> None:
+    """rhs_F = T^T (tau_joint - b), (b, nF) (without loops: the free rows of tau_joint - b) [N] or [N m]."""
+    free = _indices(index)[0]
+    for i in range(rhs.shape[0]):
+        if loops:
+            for k in range(rhs.shape[1]):
+                total = 0.0
+                for j in range(joint_tau.shape[1]):
+                    total += (joint_tau[i, j] - bias[i, j]) * transfer[i, j, k]
+                rhs[i, k] = total
+        else:
+            for k in range(len(free)):
+                rhs[i, k] = joint_tau[i, free[k]] - bias[i, free[k]]
+
+
+@kernel
+def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index: np.ndarray, a_free: np.ndarray,
+                               loops: bool, bias: np.ndarray, mass: np.ndarray, joint_tau: np.ndarray,
+                               friction_tau: np.ndarray, a: np.ndarray, residual: np.ndarray,
+                               drive_load: np.ndarray) -> bool:
+    """The accelerations a = a_known + T a_F, the residual r = b + M (a - a_known) - tau and the drive loads r_P.
+
+    tau = tau_joint + tau_friction. Without loops T selects the free coordinates: a = a_known but a_F at the free
+    ones. a_free of no rows: a is given (inverse dynamics), only r and r_P are computed.
+
+    Returns:
+        Whether sum(a_F) is finite (else nothing is computed: the state diverged).
+    """
+    free, prescribed = _indices(index)[:2]
+    solved = a_free.shape[0] > 0
+    if solved:
+        total = 0.0
+        for i in range(a_free.shape[0]):
+            for k in range(a_free.shape[1]):
+                total += a_free[i, k]
+        if not math.isfinite(total):
+            return False
+    b, nv = a.shape
+    step = np.empty(nv)
+    for i in range(b):
+        if solved:
+            for j in range(nv):
+                if loops:
+                    value = 0.0
+                    for k in range(a_free.shape[1]):
+                        value += transfer[i, j, k] * a_free[i, k]
+                    a[i, j] = a_known[i, j] + value
+                else:
+                    a[i, j] = a_known[i, j]
+            if not loops:
+                for k in range(len(free)):
+                    a[i, free[k]] = a_free[i, k]
+        for j in range(nv):
+            step[j] = a[i, j] - a_known[i, j]
+        for c in range(nv):
+            value = 0.0
+            for j in range(nv):
+                value += step[j] * mass[i, j, c]
+            residual[i, c] = bias[i, c] + value - (joint_tau[i, c] + friction_tau[i, c])
+        for k in range(len(prescribed)):
+            drive_load[i, k] = residual[i, prescribed[k]]
+    return True
+
+
+@kernel
+def state_derivative(v: np.ndarray, a_free: np.ndarray, index: np.ndarray, exp_jacobian: np.ndarray,
+                     bristle_rate: np.ndarray, slip_rate: np.ndarray, dissipated: np.ndarray,
+                     drive_power: np.ndarray, xdot: np.ndarray) -> int:
+    """The derivatives x' of b states (the module's equation), into xdot (b, layout.size).
+
+    Args:
+        v: The record's velocities, (b, nv).
+        a_free: a_F, (b, nF).
+        index: :attr:`Derivative.index`.
+        exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6).
+        bristle_rate: dz/dt, (b, nf) (or (0, 0)).
+        slip_rate: The pads' slip rates, (b, n_slip) (or (0, 0)).
+        dissipated: The dissipated power [W], (b,).
+        drive_power: The drives' power [W], (b,).
+        xdot: x', written.
+
+    Returns:
+        -1, or the first state whose free-flyer rate is singular.
+    """
+    free, _, dependent, flyers, offsets = _indices(index)
+    n_free, z0, nz, s0, ns, n0, nn = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4], offsets[5], offsets[6]
+    at_dissipated, at_work, d0 = offsets[7], offsets[8], offsets[9]
+    singular = -1
+    for i in range(xdot.shape[0]):
+        row = xdot[i]
+        for k in range(n_free):
+            row[k] = v[i, free[k]]
+            row[n_free + k] = a_free[i, k]
+        for m in range(flyers.shape[0]):
+            first, position = flyers[m, 0], flyers[m, 1]
+            good = solve_small(exp_jacobian[i, m], v[i, first : first + 6], row[position : position + 6])
+            if not good and singular < 0:
+                singular = i
+        for k in range(nz):
+            row[z0 + k] = bristle_rate[i, k]
+        for k in range(ns):
+            row[s0 + k] = slip_rate[i, k]
+        for k in range(nn):
+            row[n0 + k] = 0.0
+        row[at_dissipated] = dissipated[i]
+        row[at_work] = drive_power[i]
+        for k in range(len(dependent)):
+            row[d0 + k] = v[i, dependent[k]]
+    return singular
+
+
+# ---------------------------------------------------------------------------------------------------- glue
+class Derivative:
+    """The packed index of the state and the reduced equations, and the calls of their kernels.
+
+    The arrays these write are allocated once per batch size (valid until the next evaluation of that size, as
+    the record is); x' is a new array each time (an integrator keeps it).
+    """
+
+    def __init__(self, assembly: Assembly) -> None:
+        """Index an assembly.
+
+        Args:
+            assembly: The built system.
+        """
+        self.assembly = asm = assembly
+        self.layout = asm.layout
+        self.loops = len(asm.loops) > 0
+        free, prescribed, dependent = (np.asarray(i, dtype=np.int64).reshape(-1)
+                                       for i in (asm.free, asm.prescribed, asm.dependent))
+        flyers = np.array(asm.lie_blocks, dtype=np.int64).reshape(-1, 2)
+        self.n_free, self.n_prescribed, self.n_flyers = len(free), len(prescribed), len(flyers)
+        self.index = np.concatenate([[len(free), len(prescribed), len(dependent), len(flyers)], asm.layout.offsets,
+                                     free, prescribed, dependent, flyers.reshape(-1)]).astype(np.int64)
+        self.prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
+        self._none = np.zeros((0, 0))
+        self._scratch: dict[int, dict[str, np.ndarray]] = {}
+
+    def _arrays(self, b: int) -> dict[str, np.ndarray]:
+        arrays = self._scratch.get(b)
+        if arrays is None:
+            nv = self.assembly.model.nv
+            if len(self._scratch) > 8:
+                self._scratch.clear()
+            arrays = self._scratch[b] = {
+                "rhs_free": np.empty((b, self.n_free)), "a": np.empty((b, nv)), "residual": np.empty((b, nv)),
+                "drive_load": np.empty((b, self.n_prescribed)), "exp_jacobian": np.empty((b, self.n_flyers, 6, 6)),
+            }
+        return arrays
+
+    def unpack(self, record: Evaluation) -> None:
+        """The record's dq, v and a_known from its states and the prescribed motion (:func:`unpack_states`)."""
+        unpack_states(np.ascontiguousarray(record.states), np.ascontiguousarray(record.motion),
+                      self.prescribed_reference, self.index, record.dq, record.v, record.a_known)
+
+    def rhs(self, record: Evaluation) -> None:
+        """record.rhs_free = T^T (tau_joint - b), (b, nF)."""
+        record.rhs_free = self._arrays(record.batch)["rhs_free"]
+        reduced_rhs(record.joint_tau, record.bias, record.transfer, self.index, self.loops, record.rhs_free)
+
+    def accelerations(self, record: Evaluation, a_free: np.ndarray | None) -> np.ndarray:
+        """record.a (a_known + T a_F; None: record.a as it is) and the residual r = b + M (a - a_known) - tau.
+
+        Also the drive loads r_P into record.drive_load (without loops their values; with loops the caller
+        subtracts C_P^T lambda).
+
+        Returns:
+            r, (b, nv).
+
+        Raises:
+            SolverError: If the accelerations are not finite (the state diverged).
+        """
+        arrays = self._arrays(record.batch)
+        if a_free is not None:
+            record.a_free = a_free = np.ascontiguousarray(a_free)
+            record.a = arrays["a"]
+        residual = arrays["residual"]
+        record.drive_load = arrays["drive_load"]
+        if not accelerations_and_residual(record.a_known, record.transfer, self.index,
+                                          self._none if a_free is None else a_free, self.loops, record.bias,
+                                          record.mass, record.joint_tau, record.friction_tau, record.a, residual,
+                                          record.drive_load):
+            raise SolverError(f"t={float(record.times[0]):.6g} s: the accelerations are not finite "
+                              "(the state diverged)")
+        return residual
+
+    def xdot(self, record: Evaluation, dissipated: np.ndarray, drive_power: np.ndarray) -> np.ndarray:
+        """The derivatives x' of the record's states, (b, layout.size) (a new array).
+
+        Args:
+            record: The evaluation (a_F, the bristles and supports).
+            dissipated: Power taken out by dampers and friction [W], (b,).
+            drive_power: Power the drives and winches deliver [W], (b,).
+
+        Raises:
+            SolverError: If a free-flyer rate is singular (a rotation of a multiple of 2 pi).
+        """
+        layout, b = self.layout, record.batch
+        xdot = np.empty((b, layout.size))
+        bristle_rate = slip_rate = self._none
+        if layout.n_friction:
+            assert record.bristles is not None
+            bristle_rate = np.ascontiguousarray(record.bristles.rate)
+        if layout.n_slip:
+            assert record.supports is not None
+            slip_rate = np.ascontiguousarray(record.supports.slip_rate.reshape(b, -1))
+        singular = state_derivative(record.v, record.a_free, self.index, self._exp_jacobians(record), bristle_rate,
+                                    slip_rate, np.ascontiguousarray(dissipated, dtype=float),
+                                    np.ascontiguousarray(drive_power, dtype=float), xdot)
+        if singular >= 0:
+            first = next(int(idx) for idx, _ in self.assembly.lie_blocks)
+            raise SolverError(f"t={float(record.times[singular]):.6g} s: the free-flyer rate of joint at v[{first}] "
+                              "is singular (a rotation of a multiple of 2 pi in one state)")
+        return xdot
+
+    def _exp_jacobians(self, record: Evaluation) -> np.ndarray:
+        """J_exp6 of every free-flyer's increments of the states, (b, k, 6, 6) (pinocchio, per state).
+
+        The states that share state 0's configuration (record.shared) take its matrices.
+        """
+        b, dq = record.batch, record.dq
+        out = self._arrays(b)["exp_jacobian"]
+        if not self.n_flyers:
+            return out
+        shared = record.shared
+        rows = range(b) if shared is None else [0, *np.flatnonzero(shared[1:] == 0) + 1]
+        for m, (first, _) in enumerate(self.assembly.lie_blocks):
+            for i in rows:
+                out[i, m] = pin.Jexp6(dq[i, first : first + 6])
+        if shared is not None:
+            out[1:][shared[1:] != 0] = out[0]
+        return out
