@@ -1,7 +1,8 @@
 """The reduced mass matrix T^T M T, factored once per evaluation (Cholesky) and solved for several right-hand sides.
 
-One state (what scipy's integrators ask for) goes straight to LAPACK (dpotrf, dpotrs: about 3 us for the forest
-crane, where numpy's solve costs 9 us of overhead); a batch uses numpy's stacked solve.
+Two kernels over the batch: :func:`reduced_cholesky` forms T^T M T (a selection of M without loops) and factors it,
+M_F = L L^T, per state; :func:`cholesky_solve` solves with the factors. :func:`cholesky_solve_state` serves the
+kernels of the friction loop (friction_loop.py), which solve their columns inside their own kernel.
 """
 
 from __future__ import annotations
@@ -9,11 +10,96 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..errors import SolverError
+from .jit import kernel
 
-__all__ = ["ReducedSolve"]
+__all__ = ["ReducedSolve", "cholesky_solve", "cholesky_solve_state", "reduced_cholesky"]
+
+
+@kernel
+def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, loops: bool,
+                     factor: np.ndarray) -> tuple[int, int]:
+    """The Cholesky factors L of M_F = T^T M T = L L^T per state.
+
+    Without loops T selects the free coordinates: M_F = M[free, free]. The upper triangle of M_F is read (as
+    LAPACK's dpotrf with uplo = U).
+
+    Args:
+        mass: M [kg] or [kg m^2], (b, nv, nv), symmetric.
+        transfer: T, (b, nv, nF) (read with loops only).
+        free: Indices of the free coordinates in v, (nF,).
+        loops: Whether T has dependent rows (then M_F is formed by products, (T^T M) T).
+        factor: L, (b, nF, nF), written (lower triangle; the upper one is zero).
+
+    Returns:
+        (state, pivot) of the first state whose M_F is not positive definite (the order of its first leading minor
+        that is not), or (-1, 0).
+    """
+    n = len(free)
+    nv = mass.shape[1]
+    reduced = np.empty((n, n))
+    left = np.empty((n, nv))
+    for s in range(mass.shape[0]):
+        if loops:
+            for i in range(n):
+                for v in range(nv):
+                    acc = 0.0
+                    for u in range(nv):
+                        acc += transfer[s, u, i] * mass[s, u, v]
+                    left[i, v] = acc
+            for i in range(n):
+                for j in range(n):
+                    acc = 0.0
+                    for v in range(nv):
+                        acc += left[i, v] * transfer[s, v, j]
+                    reduced[i, j] = acc
+        else:
+            for i in range(n):
+                for j in range(n):
+                    reduced[i, j] = mass[s, free[i], free[j]]
+        lower = factor[s]
+        for j in range(n):
+            acc = reduced[j, j]
+            for k in range(j):
+                acc -= lower[j, k] * lower[j, k]
+            if not acc > 0.0:  # also NaN
+                return s, j + 1
+            pivot = np.sqrt(acc)
+            lower[j, j] = pivot
+            for i in range(j):
+                lower[i, j] = 0.0
+            for i in range(j + 1, n):
+                acc = reduced[j, i]
+                for k in range(j):
+                    acc -= lower[i, k] * lower[j, k]
+                lower[i, j] = acc / pivot
+    return -1, 0
+
+
+@kernel
+def cholesky_solve_state(lower: np.ndarray, rhs: np.ndarray) -> None:
+    """Solve L L^T x = rhs in place for one state: L (nF, nF) from :func:`reduced_cholesky`, rhs (nF, k)."""
+    n = lower.shape[0]
+    for c in range(rhs.shape[1]):
+        for i in range(n):
+            acc = rhs[i, c]
+            for k in range(i):
+                acc -= lower[i, k] * rhs[k, c]
+            rhs[i, c] = acc / lower[i, i]
+        for i in range(n - 1, -1, -1):
+            acc = rhs[i, c]
+            for k in range(i + 1, n):
+                acc -= lower[k, i] * rhs[k, c]
+            rhs[i, c] = acc / lower[i, i]
+
+
+@kernel
+def cholesky_solve(lower: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> None:
+    """(L L^T)^-1 rhs per state: L (b, nF, nF), rhs (b, nF, k) -> out (b, nF, k)."""
+    for s in range(rhs.shape[0]):
+        out[s] = rhs[s]
+        cholesky_solve_state(lower[s], out[s])
 
 
 class ReducedSolve:
@@ -25,41 +111,35 @@ class ReducedSolve:
     """
 
     def __init__(self, free: np.ndarray, loops: bool) -> None:
-        self.free = np.asarray(free, dtype=int)
+        self.free = np.asarray(free, dtype=np.int64)
         self.loops = loops
-        self._rows, self._cols = self.free[:, None], self.free[None, :]
-
-    def reduced(self, mass: np.ndarray, transfer: np.ndarray) -> np.ndarray:
-        """T^T M T, shape (b, nF, nF)."""
-        if self.loops:
-            return transfer.transpose(0, 2, 1) @ mass @ transfer
-        return mass[:, self._rows, self._cols]
+        self._factors: dict[int, np.ndarray] = {}  # per batch size: the factors' array (valid like the record's)
 
     def factor(self, mass: np.ndarray, transfer: np.ndarray, times: np.ndarray) -> Any:
-        """The factor of T^T M T for every state of a batch.
+        """The Cholesky factor L of T^T M T for every state of a batch, (b, nF, nF).
 
         Raises:
-            SolverError: If the reduced mass matrix is not positive definite (a degenerate model or state).
+            SolverError: If the reduced mass matrix of a state is not positive definite (a degenerate model or state).
         """
-        matrix = self.reduced(mass, transfer)
-        if len(matrix) == 1 and len(self.free):
-            factor, info = lapack.dpotrf(matrix[0], lower=False)
-            if info != 0:
-                raise SolverError(
-                    f"t={float(times[0]):.6g} s: the mass matrix of the free coordinates is not positive definite "
-                    f"(pivot {info}): a body without mass on a free joint, or a diverged state"
-                )
-            return factor
-        return matrix
+        b = len(mass)
+        factor = self._factors.get(b)
+        if factor is None:
+            if len(self._factors) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
+                self._factors.clear()
+            factor = self._factors[b] = np.zeros((b, len(self.free), len(self.free)))
+        state, pivot = reduced_cholesky(mass, transfer, self.free, self.loops, factor)
+        if state >= 0:
+            raise SolverError(
+                f"t={float(times[state]):.6g} s: the mass matrix of the free coordinates is not positive definite "
+                f"(pivot {pivot}): a body without mass on a free joint, or a diverged state"
+            )
+        return factor
 
     def solve(self, factor: Any, rhs: np.ndarray) -> np.ndarray:
-        """(T^T M T)^-1 rhs for rhs of shape (b, nF, k)."""
+        """(T^T M T)^-1 rhs for rhs of shape (b, nF, k), a new array."""
+        out = np.empty(rhs.shape)
         if not len(self.free):
-            return np.zeros(rhs.shape)
-        if factor.ndim == 2:
-            x, info = lapack.dpotrs(factor, rhs[0], lower=False)
-            return x[None]
-        try:
-            return np.linalg.solve(factor, rhs)
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(f"the mass matrix of the free coordinates is singular: {exc}") from exc
+            out[...] = 0.0
+            return out
+        cholesky_solve(factor, np.ascontiguousarray(rhs), out)
+        return out
