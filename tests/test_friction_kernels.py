@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from crane_pin.dynamics.elements.friction import FrictionJoint, JointFriction
-from crane_pin.dynamics.friction_loop import ITERATE, friction_solve
+from crane_pin.dynamics.friction_loop import ITERATE, buffer_fields, buffer_size, friction_solve
 from crane_pin.dynamics.solve import ReducedSolve
 from crane_pin.errors import SolverError
 
@@ -34,22 +34,22 @@ def _guide() -> JointFriction:
     return JointFriction([joint])
 
 
-def _solve(beta: np.ndarray, batch_path: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _solve(beta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """friction_solve for states with f_r = W + beta N (trial 0: N = 0, trial 1: N = 1 N): (N, tau_f, counts)."""
     friction = _guide()
     b = len(beta)
     reactions = np.zeros((b * 2, 1, 6))
     reactions[0::2, 0, 2] = LOAD
     reactions[1::2, 0, 2] = LOAD + beta
-    bristles = np.zeros((4, b, 1))
+    # b states, 1 element, nv = 1, no free coordinates, 1 active element, 2 trials, no wrenches, no cuts
+    layout = np.array([b, 1, 1, 0, 1, 2, 0, 0, 0, 0], dtype=np.int64)
+    flat = np.zeros(buffer_size(layout))
+    bristles, out, counts = (buffer_fields(flat, layout)[i] for i in (0, 6, 9))
     bristles[0], bristles[3] = 0.01, 0.1  # v_c [m/s], c [-]
-    rows = np.ones((b, 1, 1))
-    out, tau, a_free, counts = np.zeros((3, b, 1)), np.zeros((b, 1)), np.zeros((b, 0)), np.zeros(4)
     index = np.array([0, 0, 0], dtype=np.int64)  # friction_q, source, active
-    friction_solve(friction.params, index, 1, ITERATE, False, TOL, 50, 0, np.zeros((b, 1)), reactions,
-                   np.zeros((b, 2, 0, 6)), np.zeros((b, 1)), bristles, rows, np.zeros((b, 0, 2)), out, tau, a_free,
-                   counts)
-    return out[0, :, 0], out[1, :, 0], counts
+    friction_solve(friction.params, index, layout, 1, ITERATE, False, TOL, 50, np.zeros((b, 1)), reactions,
+                   np.zeros((b, 1)), np.ones((b, 1, 1)), flat)
+    return out[0, :, 0].copy(), out[1, :, 0].copy(), counts.copy()
 
 
 def test_a_contracting_state_converges_by_iteration() -> None:

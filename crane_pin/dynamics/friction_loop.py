@@ -20,7 +20,9 @@ range) gets a deterministic, finite answer: the normal forces of the frictionles
 An evaluation runs a handful of kernels over the batch: :func:`forward_trials` (the bristles, the columns a_0, D
 solved with the reduced mass matrix's factor, the trials' accelerations) or :func:`inverse_trials`, with loops
 :func:`loop_trials` (the trials' multipliers, cut-joint wrenches and reactions), then the trials' rnea in Python
-(RigidBody.rnea), then :func:`friction_solve` (the fixed point, the friction and the free accelerations).
+(RigidBody.rnea), then :func:`friction_solve` (the fixed point, the friction and the free accelerations). What they
+write goes into one float64 array per batch size, carved into its fields by :func:`buffer_fields` (the same views
+for the kernels and for the record).
 """
 
 from __future__ import annotations
@@ -50,9 +52,62 @@ if TYPE_CHECKING:
     from .solve import ReducedSolve
     from .workspace import Evaluation
 
-__all__ = ["FrictionLoop", "forward_trials", "inverse_trials", "loop_trials", "friction_solve"]
+__all__ = ["FrictionLoop", "buffer_fields", "forward_trials", "inverse_trials", "loop_trials", "friction_solve"]
 
 ITERATE, LAGGED = 0, 1  # friction_solve's modes: the fixed point on the trials' reactions, or N from the states
+# The entries of a buffer's layout array (int64): its sizes, and where z and the lagged normal forces are in x
+_B, _N, _NV, _N_FREE, _N_ACTIVE, _COUNT, _N_WRENCH, _N_CUT, _Z_START, _NORMAL_START = range(10)
+
+
+# ------------------------------------------------------------------------------------------------ buffers
+@kernel
+def buffer_size(layout: np.ndarray) -> int:
+    """Number of float64 entries of a buffer with this layout (the fields of :func:`buffer_fields`)."""
+    b, n, nv, n_free = layout[_B], layout[_N], layout[_NV], layout[_N_FREE]
+    n_active, count, n_wrench, n_cut = layout[_N_ACTIVE], layout[_COUNT], layout[_N_WRENCH], layout[_N_CUT]
+    return (4 * b * n + b * n_free * (1 + n_active) + b * count * nv + b * count * n_wrench * 6 + b * count * nv
+            + b * count * n_cut * 6 + 3 * b * n + b * nv + b * n_free + 4)
+
+
+@kernel
+def buffer_fields(flat: np.ndarray, layout: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The fields of a buffer, C-contiguous views of flat (b states, T = count trials each).
+
+    Returns:
+        bristles (4, b, n): v_c [m/s], dz/dt [m/s], sigma1(v_c) [s/m], c [-];
+        solution (b, nF, 1 + n_active): [a_0, D];
+        trial_a (b T, nv): the trials' accelerations;
+        trial_wrench (b T, nW, 6): their element (and cut-joint) wrenches;
+        trial_tau (b, T, nv): their joint forces (loops);
+        cut_reactions (b, T, n_cut, 6): their cut-joint reactions (loops);
+        out (3, b, n): N [N], tau_f [N m] or [N], F [N];
+        friction_tau (b, nv): g^T tau_f;
+        a_free (b, nF): the free accelerations;
+        counts (4,): the fixed point's counts (:func:`friction_solve`).
+    """
+    b, n, nv, n_free = layout[_B], layout[_N], layout[_NV], layout[_N_FREE]
+    n_active, count, n_wrench, n_cut = layout[_N_ACTIVE], layout[_COUNT], layout[_N_WRENCH], layout[_N_CUT]
+    at, size = 0, 4 * b * n
+    bristles = flat[at : at + size].reshape((4, b, n))
+    at, size = at + size, b * n_free * (1 + n_active)
+    solution = flat[at : at + size].reshape((b, n_free, 1 + n_active))
+    at, size = at + size, b * count * nv
+    trial_a = flat[at : at + size].reshape((b * count, nv))
+    at, size = at + size, b * count * n_wrench * 6
+    trial_wrench = flat[at : at + size].reshape((b * count, n_wrench, 6))
+    at, size = at + size, b * count * nv
+    trial_tau = flat[at : at + size].reshape((b, count, nv))
+    at, size = at + size, b * count * n_cut * 6
+    cut_reactions = flat[at : at + size].reshape((b, count, n_cut, 6))
+    at, size = at + size, 3 * b * n
+    out = flat[at : at + size].reshape((3, b, n))
+    at, size = at + size, b * nv
+    friction_tau = flat[at : at + size].reshape((b, nv))
+    at, size = at + size, b * n_free
+    a_free = flat[at : at + size].reshape((b, n_free))
+    at = at + size
+    counts = flat[at : at + 4]
+    return bristles, solution, trial_a, trial_wrench, trial_tau, cut_reactions, out, friction_tau, a_free, counts
 
 
 # ------------------------------------------------------------------------------------------------ trials
@@ -60,11 +115,11 @@ ITERATE, LAGGED = 0, 1  # friction_solve's modes: the fixed point on the trials'
 def _contact_rates(params: np.ndarray, rows: np.ndarray, v: np.ndarray, z: np.ndarray, qdot: np.ndarray,
                    bristles: np.ndarray, s: int) -> None:
     """dq/dt = g v of the friction elements of state s, and their bristle kinematics into bristles[:, s]."""
-    for k in range(rows.shape[0]):
-        acc = 0.0
-        for j in range(rows.shape[1]):
-            acc += rows[k, j] * v[j]
-        qdot[k] = acc
+    qdot[:] = 0.0
+    for j in range(rows.shape[1]):
+        vj = v[j]
+        for k in range(rows.shape[0]):
+            qdot[k] += rows[k, j] * vj
     bristle_state(params, qdot, z, bristles[0, s], bristles[1, s], bristles[2, s], bristles[3, s])
 
 
@@ -72,20 +127,19 @@ def _contact_rates(params: np.ndarray, rows: np.ndarray, v: np.ndarray, z: np.nd
 def _base_torques(params: np.ndarray, rows: np.ndarray, joint_tau: np.ndarray, contact_velocity: np.ndarray,
                   base: np.ndarray, tau_base: np.ndarray) -> None:
     """The friction at N = 0, base = -r sigma2 v_c (n,), and the joint forces with it, tau + g^T base (nv,)."""
+    tau_base[:] = 0.0
     for k in range(rows.shape[0]):
         base[k] = viscous_torque_value(params, k, contact_velocity[k])
+        for j in range(rows.shape[1]):
+            tau_base[j] += base[k] * rows[k, j]
     for j in range(rows.shape[1]):
-        acc = 0.0
-        for k in range(rows.shape[0]):
-            acc += base[k] * rows[k, j]
-        tau_base[j] = joint_tau[j] + acc
+        tau_base[j] = joint_tau[j] + tau_base[j]
 
 
 @kernel
-def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z_start: int, rows: np.ndarray,
+def forward_trials(params: np.ndarray, index: np.ndarray, layout: np.ndarray, states: np.ndarray, rows: np.ndarray,
                    v: np.ndarray, transfer: np.ndarray, rhs_free: np.ndarray, factor: np.ndarray, a_known: np.ndarray,
-                   wrench: np.ndarray, joint_tau: np.ndarray, trials: bool, loops: bool, bristles: np.ndarray,
-                   solution: np.ndarray, trial_a: np.ndarray, trial_wrench: np.ndarray, trial_tau: np.ndarray) -> None:
+                   wrench: np.ndarray, joint_tau: np.ndarray, trials: bool, loops: bool, flat: np.ndarray) -> None:
     """The bristles, the free accelerations affine in the moving elements' normal forces, and the trials.
 
         a_F = a_0 + D N_m:  M_F [a_0, D] = [T^T (tau - b) + T^T g_m^T tau_f(0),  T^T g_m^T diag(d tau_f/dN)]
@@ -97,9 +151,9 @@ def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z
 
     Args:
         params: JointFriction.params.
-        moving: The moving elements, (nm,).
+        index: The friction loop's index array (:func:`friction_solve`), its active elements the moving ones.
+        layout: The buffer's layout (sizes, where z starts in x).
         states: x, (b, layout.size).
-        z_start: Where z starts in x.
         rows: The friction elements' velocity rows g, (b, n, nv).
         v: Velocities, (b, nv).
         transfer: T, (b, nv, nF).
@@ -110,13 +164,11 @@ def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z
         joint_tau: The drives' joint forces, (b, nv).
         trials: Make the trials (False: the lagged loop's evaluation).
         loops: Whether there are loops.
-        bristles: v_c, dz/dt, sigma1(v_c), c, (4, b, n), written.
-        solution: [a_0, D], (b, nF, 1 + nm), written.
-        trial_a: The trials' accelerations, (b (1 + nm), nv), written (with trials).
-        trial_wrench: The trials' element wrenches, (b (1 + nm), nW, 6), written (with trials, without loops).
-        trial_tau: The trials' joint forces, (b, 1 + nm, nv), written (with trials and loops).
+        flat: The buffer: bristles, solution, trial_a, trial_wrench (without loops), trial_tau (with loops) written.
     """
-    n, nm = params.shape[0], len(moving)
+    bristles, solution, trial_a, trial_wrench, trial_tau = buffer_fields(flat, layout)[:5]
+    n, nm, z_start = params.shape[0], layout[_N_ACTIVE], layout[_Z_START]
+    moving = index[2 * n : 2 * n + nm]
     nv, n_free = v.shape[1], rhs_free.shape[1]
     count = 1 + nm
     qdot, base, tau_base = np.empty(n), np.empty(n), np.empty(nv)
@@ -124,19 +176,22 @@ def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z
     for s in range(states.shape[0]):
         _contact_rates(params, rows[s], v[s], states[s, z_start : z_start + n], qdot, bristles, s)
         _base_torques(params, rows[s], joint_tau[s], bristles[0, s], base, tau_base)
+        g_t[:, :] = 0.0
         for j in range(nm):
-            unit[j] = unit_torque_value(params, moving[j], bristles[3, s, moving[j]])
-            for f in range(n_free):
-                acc = 0.0
-                for i in range(nv):
-                    acc += rows[s, moving[j], i] * transfer[s, i, f]
-                g_t[f, j] = acc
+            m = moving[j]
+            unit[j] = unit_torque_value(params, m, bristles[3, s, m])
+            for i in range(nv):
+                r = rows[s, m, i]
+                for f in range(n_free):
+                    g_t[f, j] += r * transfer[s, i, f]
         columns = solution[s]
+        columns[:, 0] = 0.0
+        for j in range(nm):
+            base_j = base[moving[j]]
+            for f in range(n_free):
+                columns[f, 0] += g_t[f, j] * base_j
         for f in range(n_free):
-            acc = 0.0
-            for j in range(nm):
-                acc += g_t[f, j] * base[moving[j]]
-            columns[f, 0] = rhs_free[s, f] + acc
+            columns[f, 0] = rhs_free[s, f] + columns[f, 0]
             for j in range(nm):
                 columns[f, 1 + j] = g_t[f, j] * unit[j]
         cholesky_solve_state(factor[s], columns)
@@ -145,11 +200,14 @@ def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z
         for t in range(count):
             for f in range(n_free):
                 free[f] = columns[f, 0] if t == 0 else columns[f, 0] + columns[f, t]
+            a = trial_a[s * count + t]
+            a[:] = 0.0
+            for f in range(n_free):
+                free_f = free[f]
+                for i in range(nv):
+                    a[i] += free_f * transfer[s, i, f]
             for i in range(nv):
-                acc = 0.0
-                for f in range(n_free):
-                    acc += free[f] * transfer[s, i, f]
-                trial_a[s * count + t, i] = a_known[s, i] + acc
+                a[i] = a_known[s, i] + a[i]
             if loops and t == 0:
                 trial_tau[s, 0] = tau_base
             elif loops:
@@ -160,9 +218,8 @@ def forward_trials(params: np.ndarray, moving: np.ndarray, states: np.ndarray, z
 
 
 @kernel
-def inverse_trials(params: np.ndarray, states: np.ndarray, z_start: int, rows: np.ndarray, v: np.ndarray,
-                   a: np.ndarray, wrench: np.ndarray, joint_tau: np.ndarray, loops: bool, bristles: np.ndarray,
-                   trial_a: np.ndarray, trial_wrench: np.ndarray, trial_tau: np.ndarray) -> None:
+def inverse_trials(params: np.ndarray, layout: np.ndarray, states: np.ndarray, rows: np.ndarray, v: np.ndarray,
+                   a: np.ndarray, wrench: np.ndarray, joint_tau: np.ndarray, loops: bool, flat: np.ndarray) -> None:
     """The bristles of a known motion, and its trials: every trial has the accelerations a.
 
     Without loops one trial (the friction does not change the reactions) with its state's element wrenches; with
@@ -171,24 +228,20 @@ def inverse_trials(params: np.ndarray, states: np.ndarray, z_start: int, rows: n
 
     Args:
         params: JointFriction.params.
-        states: x, (b, layout.size) (z from z_start).
-        z_start: Where z starts in x.
+        layout: The buffer's layout (sizes, where z starts in x).
+        states: x, (b, layout.size).
         rows: The friction elements' velocity rows g, (b, n, nv).
         v: Velocities, (b, nv).
         a: Accelerations, (b, nv).
         wrench: The element wrenches, (b, nW, 6).
         joint_tau: The drives' joint forces, (b, nv).
         loops: Whether there are loops.
-        bristles: (4, b, n), written.
-        trial_a: (b T, nv), written.
-        trial_wrench: (b T, nW, 6), written without loops.
-        trial_tau: (b, T, nv), written with loops.
+        flat: The buffer: bristles, trial_a, trial_wrench (without loops), trial_tau (with loops) written.
     """
-    n, nv = params.shape[0], v.shape[1]
-    b = states.shape[0]
-    count = trial_a.shape[0] // b
+    bristles, _, trial_a, trial_wrench, trial_tau = buffer_fields(flat, layout)[:5]
+    n, nv, count, z_start = params.shape[0], v.shape[1], layout[_COUNT], layout[_Z_START]
     qdot, base, tau_base = np.empty(n), np.empty(n), np.empty(nv)
-    for s in range(b):
+    for s in range(states.shape[0]):
         _contact_rates(params, rows[s], v[s], states[s, z_start : z_start + n], qdot, bristles, s)
         for t in range(count):
             trial_a[s * count + t] = a[s]
@@ -205,44 +258,47 @@ def inverse_trials(params: np.ndarray, states: np.ndarray, z_start: int, rows: n
 
 
 @kernel
-def loop_trials(bias: np.ndarray, trial_a: np.ndarray, a_known: np.ndarray, mass: np.ndarray, trial_tau: np.ndarray,
-                dependent: np.ndarray, loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray, wrench: np.ndarray,
-                cut_reaction_matrix: np.ndarray, trial_wrench: np.ndarray, cut_reactions: np.ndarray) -> None:
+def loop_trials(layout: np.ndarray, bias: np.ndarray, a_known: np.ndarray, mass: np.ndarray, dependent: np.ndarray,
+                loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray, wrench: np.ndarray,
+                cut_reaction_matrix: np.ndarray, flat: np.ndarray) -> None:
     """The loops' multipliers of the trials, their wrenches and the cut-joint reactions.
 
         r = b + M (a - a_known) - tau,  lambda = C_D^-T r_D,  wrench = element wrenches + W lambda,
         cut reaction = Q lambda
 
     Args:
+        layout: The buffer's layout.
         bias: rnea(q, v, a_known, f_ext), (b, nv).
-        trial_a: The trials' accelerations, (b T, nv).
         a_known: (b, nv).
         mass: M, (b, nv, nv).
-        trial_tau: The trials' joint forces, (b, T, nv).
         dependent: The dependent coordinates, (nD,).
         loop_solve: C_D^-1, (b, rows, rows).
         loop_wrench_matrix: W, joint wrenches per unit multiplier, (b, nW, 6, rows).
         wrench: The element wrenches, (b, nW, 6).
         cut_reaction_matrix: Q, cut-joint reactions per unit multiplier, (b, n_cut, 6, rows).
-        trial_wrench: (b T, nW, 6), written.
-        cut_reactions: (b, T, n_cut, 6), written.
+        flat: The buffer: the trials' accelerations and joint forces read, their wrenches and cut-joint reactions
+            written.
     """
+    fields = buffer_fields(flat, layout)
+    trial_a, trial_wrench, trial_tau, cut_reactions = fields[2], fields[3], fields[4], fields[5]
     b, count, nv = trial_tau.shape[0], trial_tau.shape[1], trial_tau.shape[2]
     n_rows = loop_solve.shape[1]
     residual, multipliers = np.empty(nv), np.empty(n_rows)
     for s in range(b):
         for t in range(count):
             row = s * count + t
+            residual[:] = 0.0
+            for i in range(nv):
+                step = trial_a[row, i] - a_known[s, i]
+                for j in range(nv):
+                    residual[j] += step * mass[s, i, j]
             for j in range(nv):
-                acc = 0.0
-                for i in range(nv):
-                    acc += (trial_a[row, i] - a_known[s, i]) * mass[s, i, j]
-                residual[j] = (bias[s, j] + acc) - trial_tau[s, t, j]
-            for j in range(n_rows):
-                acc = 0.0
-                for i in range(len(dependent)):
-                    acc += residual[dependent[i]] * loop_solve[s, i, j]
-                multipliers[j] = acc
+                residual[j] = (bias[s, j] + residual[j]) - trial_tau[s, t, j]
+            multipliers[:] = 0.0
+            for i in range(len(dependent)):
+                r = residual[dependent[i]]
+                for j in range(n_rows):
+                    multipliers[j] += r * loop_solve[s, i, j]
             for w in range(wrench.shape[1]):
                 for c in range(6):
                     acc = 0.0
@@ -260,7 +316,7 @@ def loop_trials(bias: np.ndarray, trial_a: np.ndarray, a_known: np.ndarray, mass
 # ------------------------------------------------------------------------------------------------ fixed point
 @kernel
 def _max_nan(values: np.ndarray) -> float:
-    """max(values) as numpy computes it: NaN if any value is NaN."""
+    """The largest of values as numpy's max gives it: NaN if any value is NaN."""
     out = values[0]
     for i in range(len(values)):
         x = values[i]
@@ -302,11 +358,13 @@ def _split_at(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, x: np.ndarra
               normal: np.ndarray) -> None:
     """Psi(U_0 + dU/dN_a x): the normal forces of every element at the active elements' x."""
     for k in range(u0.shape[0]):
+        u[k, :] = 0.0
+        for j in range(len(x)):
+            x_j = x[j]
+            for c in range(6):
+                u[k, c] += gain[k, c, j] * x_j
         for c in range(6):
-            acc = 0.0
-            for j in range(len(x)):
-                acc += gain[k, c, j] * x[j]
-            u[k, c] = u0[k, c] + acc
+            u[k, c] = u0[k, c] + u[k, c]
     split_state(params, u, normal)
 
 
@@ -427,11 +485,13 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
         for i in range(m):
             k = active[i]
             step[i] = x[i] - updated[k]
+            matrix[i, :] = 0.0
+            for c in range(6):
+                d = derivative[k, c]
+                for j in range(m):
+                    matrix[i, j] += d * gain[k, c, j]
             for j in range(m):
-                acc = 0.0
-                for c in range(6):
-                    acc += derivative[k, c] * gain[k, c, j]
-                matrix[i, j] = (1.0 if i == j else 0.0) - acc
+                matrix[i, j] = (1.0 if i == j else 0.0) - matrix[i, j]
         if not _solve_linear(matrix, step):
             break
         finite = True
@@ -453,43 +513,55 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
 
 
 @kernel
+def _project(projection: np.ndarray, k: int, vector: np.ndarray, out: np.ndarray) -> None:
+    """G_k vector into out, for a 6-vector (six sums side by side, each over the columns in order)."""
+    u0 = u1 = u2 = u3 = u4 = u5 = 0.0
+    for c in range(6):
+        x = vector[c]
+        u0 += projection[k, 0, c] * x
+        u1 += projection[k, 1, c] * x
+        u2 += projection[k, 2, c] * x
+        u3 += projection[k, 3, c] * x
+        u4 += projection[k, 4, c] * x
+        u5 += projection[k, 5, c] * x
+    out[0], out[1], out[2], out[3], out[4], out[5] = u0, u1, u2, u3, u4, u5
+
+
+@kernel
 def _projected(params: np.ndarray, friction_q: np.ndarray, source: np.ndarray, q: np.ndarray,
                joint_reactions: np.ndarray, cut_reactions: np.ndarray, s: int, qf: np.ndarray,
-               projection: np.ndarray, reactions: np.ndarray, u0: np.ndarray, gain: np.ndarray) -> None:
+               projection: np.ndarray, reactions: np.ndarray, column: np.ndarray, u0: np.ndarray,
+               gain: np.ndarray) -> None:
     """U_0 = G R_0 and dU/dN_a = G (R_1+j - R_0) of state s from its T trials' reactions.
 
     An element's reaction is a joint's data.f (source >= 0: its place among the friction joints) or a cut joint's
-    reaction (source < 0: cut -source - 1).
+    reaction (source < 0: cut -source - 1). reactions (T, 6) and column (6,) are scratch.
     """
     count = reactions.shape[0]
     for k in range(len(friction_q)):
         qf[k] = q[s, friction_q[k]]
-        for t in range(count):
-            for c in range(6):
-                if source[k] >= 0:
-                    reactions[t, k, c] = joint_reactions[s * count + t, source[k], c]
-                else:
-                    reactions[t, k, c] = cut_reactions[s, t, -source[k] - 1, c]
     projection_state(params, qf, projection)
     for k in range(len(friction_q)):
-        for r in range(6):
-            acc = 0.0
+        origin = source[k]
+        for t in range(count):
             for c in range(6):
-                acc += projection[k, r, c] * reactions[0, k, c]
-            u0[k, r] = acc
-            for j in range(count - 1):
-                acc = 0.0
-                for c in range(6):
-                    acc += projection[k, r, c] * (reactions[1 + j, k, c] - reactions[0, k, c])
-                gain[k, r, j] = acc
+                if origin >= 0:
+                    reactions[t, c] = joint_reactions[s * count + t, origin, c]
+                else:
+                    reactions[t, c] = cut_reactions[s, t, -origin - 1, c]
+        _project(projection, k, reactions[0], u0[k])
+        for j in range(count - 1):
+            for c in range(6):
+                column[c] = reactions[1 + j, c] - reactions[0, c]
+            _project(projection, k, column, column)
+            for r in range(6):
+                gain[k, r, j] = column[r]
 
 
 @kernel
-def friction_solve(params: np.ndarray, index: np.ndarray, n_active: int, mode: int, accelerations: bool,
-                   tol: float, max_iter: int, normal_start: int, q: np.ndarray, joint_reactions: np.ndarray,
-                   cut_reactions: np.ndarray, states: np.ndarray, bristles: np.ndarray, rows: np.ndarray,
-                   solution: np.ndarray, out: np.ndarray, friction_tau: np.ndarray, a_free: np.ndarray,
-                   counts: np.ndarray) -> None:
+def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_active: int, mode: int,
+                   accelerations: bool, tol: float, max_iter: int, q: np.ndarray, joint_reactions: np.ndarray,
+                   states: np.ndarray, rows: np.ndarray, flat: np.ndarray) -> None:
     """The normal forces of b states, their friction and (forward) the free accelerations.
 
     ITERATE: N = Psi(U_0 + dU/dN_a N_a) by fixed-point iteration, Newton for the states that do not contract, the
@@ -500,45 +572,52 @@ def friction_solve(params: np.ndarray, index: np.ndarray, n_active: int, mode: i
     Args:
         params: JointFriction.params.
         index: [friction_q (n): the elements' joint positions in q, source (n): their reactions (>= 0: in
-            joint_reactions, < 0: cut -source - 1 of cut_reactions), active (n_active)].
-        n_active: Number of the active elements (the moving ones forward, with their columns of D).
+            joint_reactions, < 0: cut -source - 1 of the cut-joint reactions), active (n_active)].
+        layout: The buffer's layout (sizes, where the lagged normal forces start in x).
+        n_active: Number of the active elements (forward: the moving ones, the columns of D), T = 1 + n_active.
         mode: ITERATE or LAGGED.
         accelerations: Compute a_free (forward).
         tol: The fixed point's tolerance (relative, module docstring).
         max_iter: Its iteration limit (and Newton's).
-        normal_start: Where the lagged normal forces start in x.
         q: Configurations, (b, nq).
         joint_reactions: The trials' data.f of the friction joints, (b T, nj, 6).
-        cut_reactions: The trials' cut-joint reactions, (b, T, n_cut, 6).
         states: x, (b, layout.size).
-        bristles: (4, b, n).
         rows: g, (b, n, nv).
-        solution: [a_0, D], (b, nF, 1 + nm).
-        out: N [N], tau_f [N m] or [N], F [N], (3, b, n), written.
-        friction_tau: (b, nv), written.
-        a_free: (b, nF), written with accelerations.
-        counts: [iterations, the largest count of a state, states without a fixed point, the largest change] of
-            the call (the largest change NaN if a state's is), written.
+        flat: The buffer: bristles, solution and the cut-joint reactions read; out, friction_tau, a_free and counts
+            written. counts: [iterations, the largest count of a state, states without a fixed point, the largest
+            change] of the call (the largest change NaN if a state's is).
     """
+    fields = buffer_fields(flat, layout)
+    bristles, solution, cut_reactions, out, friction_tau, a_free, counts = (
+        fields[0], fields[1], fields[5], fields[6], fields[7], fields[8], fields[9])
     n, b = params.shape[0], bristles.shape[1]
     friction_q, source, active = index[:n], index[n : 2 * n], index[2 * n : 2 * n + n_active]
     normal = out[0]
     counts[:] = 0.0
     if mode == LAGGED:
+        start = layout[_NORMAL_START]
         for s in range(b):
             for k in range(n):
-                normal[s, k] = states[s, normal_start + k]
+                normal[s, k] = states[s, start + k]
     elif n:
         count = 1 + n_active
-        qf, frictionless, updated = np.empty(n), np.empty(n), np.empty(n)
-        projection, reactions = np.empty((n, 6, 6)), np.empty((count, n, 6))
-        u0, u, derivative, gain = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6, n_active))
-        x, step, matrix = np.empty(n_active), np.empty(n_active), np.empty((n_active, n_active))
+        scratch = np.empty(3 * n + 36 * n + 6 * count + 6 + 18 * n + 6 * n * n_active + n_active * (2 + n_active))
+        qf, frictionless, updated = scratch[:n], scratch[n : 2 * n], scratch[2 * n : 3 * n]
+        at = 3 * n
+        projection, at = scratch[at : at + 36 * n].reshape((n, 6, 6)), at + 36 * n
+        reactions, at = scratch[at : at + 6 * count].reshape((count, 6)), at + 6 * count
+        column, at = scratch[at : at + 6], at + 6
+        u0, at = scratch[at : at + 6 * n].reshape((n, 6)), at + 6 * n
+        u, at = scratch[at : at + 6 * n].reshape((n, 6)), at + 6 * n
+        derivative, at = scratch[at : at + 6 * n].reshape((n, 6)), at + 6 * n
+        gain, at = scratch[at : at + 6 * n * n_active].reshape((n, 6, n_active)), at + 6 * n * n_active
+        x, step, at = scratch[at : at + n_active], scratch[at + n_active : at + 2 * n_active], at + 2 * n_active
+        matrix = scratch[at : at + n_active * n_active].reshape((n_active, n_active))
         batch_iterations = 0
         largest = 0.0
         for s in range(b):
             _projected(params, friction_q, source, q, joint_reactions, cut_reactions, s, qf, projection, reactions,
-                       u0, gain)
+                       column, u0, gain)
             split_state(params, u0, frictionless)
             if n_active == 0:
                 normal[s] = frictionless
@@ -567,44 +646,42 @@ def friction_solve(params: np.ndarray, index: np.ndarray, n_active: int, mode: i
 @kernel
 def _finish(params: np.ndarray, moving: np.ndarray, accelerations: bool, bristles: np.ndarray, rows: np.ndarray,
             solution: np.ndarray, out: np.ndarray, friction_tau: np.ndarray, a_free: np.ndarray) -> None:
-    """The friction of the normal forces out[0] into out[1:], friction_tau and (accelerations) a_free."""
+    """The friction of the normal forces out[0] into out[1:], friction_tau = g^T tau_f and a_F = a_0 + D N_m."""
     n, nv = rows.shape[1], rows.shape[2]
     for s in range(out.shape[1]):
         friction_state(params, bristles[0, s], bristles[3, s], out[0, s], out[1, s], out[2, s])
-        for j in range(nv):
-            acc = 0.0
-            for k in range(n):
-                acc += out[1, s, k] * rows[s, k, j]
-            friction_tau[s, j] = acc
+        tau = friction_tau[s]
+        tau[:] = 0.0
+        for k in range(n):
+            torque = out[1, s, k]
+            for j in range(nv):
+                tau[j] += torque * rows[s, k, j]
         if accelerations:
-            for f in range(a_free.shape[1]):
-                acc = 0.0
-                for j in range(len(moving)):
-                    acc += solution[s, f, 1 + j] * out[0, s, moving[j]]
-                a_free[s, f] = solution[s, f, 0] + acc
+            a = a_free[s]
+            a[:] = 0.0
+            for j in range(len(moving)):
+                normal = out[0, s, moving[j]]
+                for f in range(len(a)):
+                    a[f] += solution[s, f, 1 + j] * normal
+            for f in range(len(a)):
+                a[f] = solution[s, f, 0] + a[f]
 
 
 # ------------------------------------------------------------------------------------------------ Python side
 class _Buffers:
-    """The arrays the kernels of one batch size write (forward or inverse), allocated once.
+    """The one array that the kernels of one batch size write (forward or inverse), and views of its fields.
 
     Like the record's arrays (workspace.py), they hold an evaluation's results until the next evaluation of the same
     batch size.
     """
 
-    def __init__(self, b: int, n: int, nv: int, n_free: int, n_active: int, count: int, n_wrench: int,
-                 n_cut: int) -> None:
-        self.bristles = np.zeros((4, b, n))
-        self.record_bristles = Bristles(*self.bristles)
-        self.solution = np.zeros((b, n_free, 1 + n_active))
-        self.trial_a = np.zeros((b * count, nv))
-        self.trial_wrench = np.zeros((b * count, n_wrench, 6))
-        self.trial_tau = np.zeros((b, count, nv))
-        self.cut_reactions = np.zeros((b, count, n_cut, 6))
-        self.out = np.zeros((3, b, n))
-        self.friction_tau = np.zeros((b, nv))
-        self.a_free = np.zeros((b, n_free))
-        self.counts = np.zeros(4)
+    def __init__(self, layout: np.ndarray) -> None:
+        self.layout = layout
+        self.flat = np.zeros(buffer_size(layout))
+        (self.bristles, self.solution, self.trial_a, self.trial_wrench, self.trial_tau, self.cut_reactions, out,
+         self.friction_tau, self.a_free, self.counts) = buffer_fields(self.flat, layout)
+        self.record_bristles = Bristles(self.bristles[0], self.bristles[1], self.bristles[2], self.bristles[3])
+        self.normal, self.torque, self.force = out[0], out[1], out[2]
 
 
 class FrictionLoop:
@@ -625,9 +702,7 @@ class FrictionLoop:
         self.moving = np.asarray(assembly.friction_moving_index, dtype=np.int64)
         self.tol, self.max_iter = float(assembly.friction_tol), int(assembly.friction_max_iter)
         self.loops = rigid.loop_reactions
-        self.layout = layout = assembly.layout
-        self._z_start = layout.z.start
-        self._normal_start = layout.normal.start
+        self.layout = assembly.layout
         n = friction.n
         # where each element's reaction is: a joint's data.f (its place among the friction joints) or a cut joint's
         source = np.zeros(n, dtype=np.int64)
@@ -640,23 +715,24 @@ class FrictionLoop:
         self._forward_index = np.concatenate([friction_q, source, self.moving])
         self._inverse_index = np.concatenate([friction_q, source, np.arange(n, dtype=np.int64)])
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
-        self._n_wrench = len(assembly.wrench_joints)
-        self._n_cut = len(assembly.cut_friction)
-        self._none3, self._none4 = np.zeros((0, 0, 6)), np.zeros((0, 0, 0, 6))
-        self._buffers: dict[tuple[bool, int], _Buffers] = {}
+        self._none = np.zeros((0, 0, 6))
+        self._forward: dict[int, _Buffers] = {}
+        self._inverse: dict[int, _Buffers] = {}
         self._state_rows: dict[tuple[int, int], np.ndarray] = {}  # (b, trials) -> the state of each trial
 
-    def _buffer(self, b: int, inverse: bool) -> _Buffers:
-        """The kernels' arrays of batch size b."""
-        buffers = self._buffers.get((inverse, b))
+    def _buffers(self, b: int, inverse: bool) -> _Buffers:
+        """The kernels' buffer of batch size b, made on first use."""
+        cache = self._inverse if inverse else self._forward
+        buffers = cache.get(b)
         if buffers is None:
-            if len(self._buffers) > 8:
-                self._buffers.clear()
-            n = self.friction.n
+            if len(cache) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
+                cache.clear()
+            asm, n = self.assembly, self.friction.n
             n_active = (n if self.loops.active else 0) if inverse else len(self.moving)
-            buffers = self._buffers[inverse, b] = _Buffers(
-                b, n, self.assembly.model.nv, self.assembly.n_free, n_active, 1 + n_active, self._n_wrench,
-                self._n_cut)
+            n_free = 0 if inverse else asm.n_free
+            layout = np.array([b, n, asm.model.nv, n_free, n_active, 1 + n_active, len(asm.wrench_joints),
+                               len(asm.cut_friction), self.layout.z.start, self.layout.normal.start], dtype=np.int64)
+            buffers = cache[b] = _Buffers(layout)
         return buffers
 
     # ------------------------------------------------------------------------------------------------ reactions
@@ -669,7 +745,7 @@ class FrictionLoop:
             wrench: The trials' element and cut-joint wrenches, (b T, nW, 6).
         """
         if not self._has_joints:
-            return self._none3
+            return self._none
         b = record.batch
         trials = len(a) // b
         rows = self._state_rows.get((b, trials))
@@ -690,15 +766,14 @@ class FrictionLoop:
         Returns:
             a_F, shape (b, nF).
         """
-        buffers = self._buffer(record.batch, False)
+        buffers = self._forward.get(record.batch) or self._buffers(record.batch, False)
         trials = iterate or not self.layout.lagged
         loops = self.loops.active
-        forward_trials(self.params, self.moving, record.states, self._z_start, record.friction_rows, record.v,
-                       record.transfer, record.rhs_free, record.factor, record.a_known, record.wrench,
-                       record.joint_tau, trials, loops, buffers.bristles, buffers.solution, buffers.trial_a,
-                       buffers.trial_wrench, buffers.trial_tau)
+        forward_trials(self.params, self._forward_index, buffers.layout, record.states, record.friction_rows,
+                       record.v, record.transfer, record.rhs_free, record.factor, record.a_known, record.wrench,
+                       record.joint_tau, trials, loops, buffers.flat)
         record.bristles = buffers.record_bristles
-        reactions = self._none3
+        reactions = self._none
         if trials:
             if loops:
                 self._loop_trials(record, buffers)
@@ -708,9 +783,8 @@ class FrictionLoop:
         return buffers.a_free
 
     def _loop_trials(self, record: Evaluation, buffers: _Buffers) -> None:
-        loop_trials(record.bias, buffers.trial_a, record.a_known, record.mass, buffers.trial_tau, self._dependent,
-                    record.loop_solve, record.loop_wrench_matrix, record.wrench, record.cut_reaction_matrix,
-                    buffers.trial_wrench, buffers.cut_reactions)
+        loop_trials(buffers.layout, record.bias, record.a_known, record.mass, self._dependent, record.loop_solve,
+                    record.loop_wrench_matrix, record.wrench, record.cut_reaction_matrix, buffers.flat)
 
     # ------------------------------------------------------------------------------------------------ inverse
     def inverse(self, record: Evaluation, a: np.ndarray, reactions: np.ndarray | None = None) -> None:
@@ -722,11 +796,10 @@ class FrictionLoop:
             reactions: Without loops, the friction joints' reactions of that rnea, (b, nf, 6) (the friction does
                 not change them); None: computed here.
         """
-        buffers = self._buffer(record.batch, True)
+        buffers = self._inverse.get(record.batch) or self._buffers(record.batch, True)
         loops = self.loops.active
-        inverse_trials(self.params, record.states, self._z_start, record.friction_rows, record.v,
-                       np.ascontiguousarray(a, dtype=float), record.wrench, record.joint_tau, loops,
-                       buffers.bristles, buffers.trial_a, buffers.trial_wrench, buffers.trial_tau)
+        inverse_trials(self.params, buffers.layout, record.states, record.friction_rows, record.v,
+                       np.ascontiguousarray(a, dtype=float), record.wrench, record.joint_tau, loops, buffers.flat)
         record.bristles = buffers.record_bristles
         if reactions is None:
             if loops:
@@ -744,24 +817,21 @@ class FrictionLoop:
 
         Args:
             record: The evaluation (q, the states, the rows); the normal forces and the friction are written to it.
-            buffers: The kernels' arrays (the bristles, the solution, the cut-joint reactions of the trials).
+            buffers: The kernels' buffer (the bristles, the solution, the cut-joint reactions of the trials).
             reactions: The trials' data.f of the friction joints, (b T, nj, 6).
             index: The kernel's index array (friction_solve).
             n_active: Number of the active elements.
             mode: ITERATE or LAGGED.
             accelerations: Compute the free accelerations (forward).
         """
+        friction_solve(self.params, index, buffers.layout, n_active, mode, accelerations, self.tol, self.max_iter,
+                       record.q, reactions, record.states, record.friction_rows, buffers.flat)
         counts = buffers.counts
-        friction_solve(self.params, index, n_active, mode, accelerations, self.tol, self.max_iter,
-                       self._normal_start, record.q, reactions, buffers.cut_reactions, record.states,
-                       buffers.bristles, record.friction_rows, buffers.solution, buffers.out, buffers.friction_tau,
-                       buffers.a_free, counts)
         if counts[1]:  # the fixed point ran
             stats = self.stats
             stats.friction_iterations += int(counts[0])
             stats.friction_max_iterations = max(stats.friction_max_iterations, int(counts[1]))
             stats.friction_unconverged += int(counts[2])
             stats.friction_max_residual = max(stats.friction_max_residual, float(counts[3]))
-        out = buffers.out
-        record.normal, record.friction_torque, record.friction_force = out[0], out[1], out[2]
+        record.normal, record.friction_torque, record.friction_force = buffers.normal, buffers.torque, buffers.force
         record.friction_tau = buffers.friction_tau

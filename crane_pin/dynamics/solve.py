@@ -40,25 +40,27 @@ def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, l
     nv = mass.shape[1]
     reduced = np.empty((n, n))
     left = np.empty((n, nv))
+    column = np.empty(n)
     for s in range(mass.shape[0]):
-        if loops:
+        if loops:  # (T^T M) T, each entry summed in index order (the independent sums interleaved)
+            left[:, :] = 0.0
+            for u in range(nv):
+                for i in range(n):
+                    t = transfer[s, u, i]
+                    for v in range(nv):
+                        left[i, v] += t * mass[s, u, v]
+            reduced[:, :] = 0.0
             for i in range(n):
                 for v in range(nv):
-                    acc = 0.0
-                    for u in range(nv):
-                        acc += transfer[s, u, i] * mass[s, u, v]
-                    left[i, v] = acc
-            for i in range(n):
-                for j in range(n):
-                    acc = 0.0
-                    for v in range(nv):
-                        acc += left[i, v] * transfer[s, v, j]
-                    reduced[i, j] = acc
+                    t = left[i, v]
+                    for j in range(n):
+                        reduced[i, j] += t * transfer[s, v, j]
         else:
             for i in range(n):
                 for j in range(n):
                     reduced[i, j] = mass[s, free[i], free[j]]
         lower = factor[s]
+        lower[:, :] = 0.0
         for j in range(n):
             acc = reduced[j, j]
             for k in range(j):
@@ -67,31 +69,40 @@ def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, l
                 return s, j + 1
             pivot = np.sqrt(acc)
             lower[j, j] = pivot
-            for i in range(j):
-                lower[i, j] = 0.0
             for i in range(j + 1, n):
-                acc = reduced[j, i]
-                for k in range(j):
-                    acc -= lower[i, k] * lower[j, k]
-                lower[i, j] = acc / pivot
+                column[i] = reduced[j, i]
+            for k in range(j):
+                l_jk = lower[j, k]
+                for i in range(j + 1, n):
+                    column[i] -= lower[i, k] * l_jk
+            for i in range(j + 1, n):
+                lower[i, j] = column[i] / pivot
     return -1, 0
 
 
 @kernel
 def cholesky_solve_state(lower: np.ndarray, rhs: np.ndarray) -> None:
-    """Solve L L^T x = rhs in place for one state: L (nF, nF) from :func:`reduced_cholesky`, rhs (nF, k)."""
-    n = lower.shape[0]
-    for c in range(rhs.shape[1]):
-        for i in range(n):
-            acc = rhs[i, c]
-            for k in range(i):
-                acc -= lower[i, k] * rhs[k, c]
-            rhs[i, c] = acc / lower[i, i]
-        for i in range(n - 1, -1, -1):
-            acc = rhs[i, c]
-            for k in range(i + 1, n):
-                acc -= lower[k, i] * rhs[k, c]
-            rhs[i, c] = acc / lower[i, i]
+    """Solve L L^T x = rhs in place for one state: L (nF, nF) from :func:`reduced_cholesky`, rhs (nF, k).
+
+    Forward and back substitution, the k columns side by side.
+    """
+    n, m = lower.shape[0], rhs.shape[1]
+    for i in range(n):
+        for k in range(i):
+            l_ik = lower[i, k]
+            for c in range(m):
+                rhs[i, c] -= l_ik * rhs[k, c]
+        pivot = lower[i, i]
+        for c in range(m):
+            rhs[i, c] = rhs[i, c] / pivot
+    for i in range(n - 1, -1, -1):
+        for k in range(i + 1, n):
+            l_ki = lower[k, i]
+            for c in range(m):
+                rhs[i, c] -= l_ki * rhs[k, c]
+        pivot = lower[i, i]
+        for c in range(m):
+            rhs[i, c] = rhs[i, c] / pivot
 
 
 @kernel

@@ -507,15 +507,13 @@ class JointFriction:
         return torque, force
 
     def bristle_energy(self, z: np.ndarray, normal_force: np.ndarray) -> np.ndarray:
-        """Energy stored in the bristles, sum of N sigma0 z^2 / 2 [J], shape (b,)."""
-        z = self._batch(z)
-        out = np.empty(len(z))
-        bristle_energies(self.params, z, self._batch(normal_force), out)
+        """Energy stored in the bristles, sum of N sigma0 z^2 / 2 [J]: z [m], N [N] (b, n) -> (b,)."""
+        out = np.empty(len(normal_force))
+        bristle_energies(self.params, z, normal_force, out)
         return out
 
     def power(self, bristles: Bristles, force: np.ndarray) -> np.ndarray:
-        """Power the friction takes out of the mechanism, sum of F v_c [W], shape (b,)."""
-        force = self._batch(force)
+        """Power the friction takes out of the mechanism, sum of F v_c [W]: F [N] (b, n) -> (b,)."""
         out = np.empty(len(force))
-        friction_powers(force, self._batch(bristles.contact_velocity), out)
+        friction_powers(force, bristles.contact_velocity, out)
         return out
