@@ -702,7 +702,9 @@ class FrictionLoop:
         self.moving = np.asarray(assembly.friction_moving_index, dtype=np.int64)
         self.tol, self.max_iter = float(assembly.friction_tol), int(assembly.friction_max_iter)
         self.loops = rigid.loop_reactions
+        self._loops = bool(self.loops.active)
         self.layout = assembly.layout
+        self._trials_always = not self.layout.lagged  # the lagged loop's evaluations take N from the state
         n = friction.n
         # where each element's reaction is: a joint's data.f (its place among the friction joints) or a cut joint's
         source = np.zeros(n, dtype=np.int64)
@@ -728,7 +730,7 @@ class FrictionLoop:
             if len(cache) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 cache.clear()
             asm, n = self.assembly, self.friction.n
-            n_active = (n if self.loops.active else 0) if inverse else len(self.moving)
+            n_active = (n if self._loops else 0) if inverse else len(self.moving)
             n_free = 0 if inverse else asm.n_free
             layout = np.array([b, n, asm.model.nv, n_free, n_active, 1 + n_active, len(asm.wrench_joints),
                                len(asm.cut_friction), self.layout.z.start, self.layout.normal.start], dtype=np.int64)
@@ -767,8 +769,8 @@ class FrictionLoop:
             a_F, shape (b, nF).
         """
         buffers = self._forward.get(record.batch) or self._buffers(record.batch, False)
-        trials = iterate or not self.layout.lagged
-        loops = self.loops.active
+        trials = iterate or self._trials_always
+        loops = self._loops
         forward_trials(self.params, self._forward_index, buffers.layout, record.states, record.friction_rows,
                        record.v, record.transfer, record.rhs_free, record.factor, record.a_known, record.wrench,
                        record.joint_tau, trials, loops, buffers.flat)
@@ -797,7 +799,7 @@ class FrictionLoop:
                 not change them); None: computed here.
         """
         buffers = self._inverse.get(record.batch) or self._buffers(record.batch, True)
-        loops = self.loops.active
+        loops = self._loops
         inverse_trials(self.params, buffers.layout, record.states, record.friction_rows, record.v,
                        np.ascontiguousarray(a, dtype=float), record.wrench, record.joint_tau, loops, buffers.flat)
         record.bristles = buffers.record_bristles
