@@ -112,6 +112,24 @@ def buffer_fields(flat: np.ndarray, layout: np.ndarray) -> tuple[np.ndarray, ...
 
 # ------------------------------------------------------------------------------------------------ trials
 @kernel
+def _copy(source: np.ndarray, target: np.ndarray) -> None:
+    """Copy a 1-D array into target, element by element.
+
+    (An array assignment would compile numba's string formatting for its error message: seconds of a cold start.)
+    """
+    for i in range(len(source)):
+        target[i] = source[i]
+
+
+@kernel
+def _copy_rows(source: np.ndarray, target: np.ndarray) -> None:
+    """Copy a 2-D array into target, element by element."""
+    for i in range(source.shape[0]):
+        for j in range(source.shape[1]):
+            target[i, j] = source[i, j]
+
+
+@kernel
 def _contact_rates(params: np.ndarray, rows: np.ndarray, v: np.ndarray, z: np.ndarray, qdot: np.ndarray,
                    bristles: np.ndarray, s: int) -> None:
     """dq/dt = g v of the friction elements of state s, and their bristle kinematics into bristles[:, s]."""
@@ -209,12 +227,12 @@ def forward_trials(params: np.ndarray, index: np.ndarray, layout: np.ndarray, st
             for i in range(nv):
                 a[i] = a_known[s, i] + a[i]
             if loops and t == 0:
-                trial_tau[s, 0] = tau_base
+                _copy(tau_base, trial_tau[s, 0])
             elif loops:
                 for i in range(nv):
                     trial_tau[s, t, i] = tau_base[i] + rows[s, moving[t - 1], i] * unit[t - 1]
             else:
-                trial_wrench[s * count + t] = wrench[s]
+                _copy_rows(wrench[s], trial_wrench[s * count + t])
 
 
 @kernel
@@ -244,13 +262,13 @@ def inverse_trials(params: np.ndarray, layout: np.ndarray, states: np.ndarray, r
     for s in range(states.shape[0]):
         _contact_rates(params, rows[s], v[s], states[s, z_start : z_start + n], qdot, bristles, s)
         for t in range(count):
-            trial_a[s * count + t] = a[s]
+            _copy(a[s], trial_a[s * count + t])
         if not loops:
             for t in range(count):
-                trial_wrench[s * count + t] = wrench[s]
+                _copy_rows(wrench[s], trial_wrench[s * count + t])
             continue
         _base_torques(params, rows[s], joint_tau[s], bristles[0, s], base, tau_base)
-        trial_tau[s, 0] = tau_base
+        _copy(tau_base, trial_tau[s, 0])
         for k in range(count - 1):
             unit = unit_torque_value(params, k, bristles[3, s, k])
             for i in range(nv):
@@ -407,62 +425,36 @@ def _solve_linear(matrix: np.ndarray, rhs: np.ndarray) -> bool:
 
 
 @kernel
-def _single_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray,
-                  frictionless: np.ndarray, tol: float, max_iter: int, normal: np.ndarray, x: np.ndarray,
-                  u: np.ndarray, updated: np.ndarray, counts: np.ndarray) -> bool:
-    """The fixed point of one state alone, scaled by its frictionless normal forces: N in normal, True if converged.
-
-    change = max |N_k+1 - N_k| / (max N_0 + 1 N); it stops when change <= tol, or (not converged) when from the
-    fourth iteration on the change does not halve. The iterations are counted either way; a converged state sets
-    the call's largest iteration count and change (counts, as in :func:`friction_solve`).
-    """
-    normal[:] = frictionless
-    scale = 1.0 / (_max_nan(normal) + 1.0)
-    previous = np.inf
-    iteration = 0
-    while iteration < max_iter:
-        iteration += 1
-        _gather(normal, active, x)
-        _split_at(params, u0, gain, x, u, updated)
-        change = _max_abs_difference(updated, normal, active, True) * scale
-        normal[:] = updated
-        if change <= tol:
-            counts[0] += iteration
-            counts[1] = iteration
-            counts[3] = change
-            return True
-        if iteration >= 4 and change > 0.5 * previous:
-            break
-        previous = change
-    counts[0] += iteration
-    return False
-
-
-@kernel
 def _iterate_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray,
-                   frictionless: np.ndarray, tol: float, max_iter: int, normal: np.ndarray, x: np.ndarray,
-                   u: np.ndarray, updated: np.ndarray) -> tuple[int, float, bool]:
-    """The fixed point of a state of a batch, from the frictionless start.
+                   frictionless: np.ndarray, tol: float, max_iter: int, alone: bool, normal: np.ndarray,
+                   x: np.ndarray, u: np.ndarray, updated: np.ndarray) -> tuple[int, float, bool]:
+    """The fixed point of one state by plain iteration from the frictionless start N_0; N_k in normal.
 
-    change = max |N_k+1 - N_k| / (max |N_k| + 1 N); it stops when change <= tol, when (from the fourth iteration)
-    the change does not halve, or at max_iter. Returns (iterations, the last change, whether Newton takes over).
+    A state of a batch: change = max |N_k+1 - N_k| / (max |N_k| + 1 N); it stops when change <= tol, when (from
+    the fourth iteration) the change does not halve, or at max_iter. A state alone (scipy's scalar call): change =
+    max |N_k+1 - N_k| / (max N_0 + 1 N), the same stops.
+
+    Returns:
+        (iterations, the last change, whether Newton takes over: not converged).
     """
-    normal[:] = frictionless
-    residual = 0.0
+    _copy(frictionless, normal)
+    scale = 1.0 / (_max_nan(normal) + 1.0)
+    previous = np.inf if alone else 0.0
     iteration = 0
     while iteration < max_iter:
         iteration += 1
         _gather(normal, active, x)
         _split_at(params, u0, gain, x, u, updated)
-        change = _max_abs_difference(updated, normal, active, True) / (_max_abs(normal) + 1.0)
-        growing = change > 0.5 * residual
-        normal[:] = updated
-        residual = change
+        difference = _max_abs_difference(updated, normal, active, True)
+        change = difference * scale if alone else difference / (_max_abs(normal) + 1.0)
+        growing = change > 0.5 * previous
+        _copy(updated, normal)
+        previous = change
         if change <= tol:
-            return iteration, residual, False
+            return iteration, change, False
         if growing and iteration >= 4:
-            return iteration, residual, True
-    return iteration, residual, True
+            return iteration, change, True
+    return iteration, previous, True
 
 
 @kernel
@@ -503,7 +495,7 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
             finite = finite and math.isfinite(candidate)
         if not finite:
             break
-        x[:] = step
+        _copy(step, x)
         steps += 1
         _split_at(params, u0, gain, x, u, normal)
         residual = _max_abs_difference(normal, x, active, False) / (_max_abs(normal) + 1.0)
@@ -620,13 +612,17 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
                        column, u0, gain)
             split_state(params, u0, frictionless)
             if n_active == 0:
-                normal[s] = frictionless
+                _copy(frictionless, normal[s])
                 continue
-            if b == 1 and _single_state(params, u0, gain, active, frictionless, tol, max_iter, normal[s], x, u,
-                                        updated, counts):
-                break
+            if b == 1:  # one state alone runs its own iteration first; the batch's takes over if it does not converge
+                iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
+                                                               True, normal[s], x, u, updated)
+                counts[0] += iterations
+                if not stalled:
+                    counts[1], counts[3] = iterations, residual
+                    break
             iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
-                                                           normal[s], x, u, updated)
+                                                           False, normal[s], x, u, updated)
             counts[0] += iterations
             batch_iterations = max(batch_iterations, iterations)
             if stalled:
@@ -634,7 +630,7 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
                                                 updated, derivative, matrix, step)
                 counts[0] += steps
                 if residual > tol:
-                    normal[s] = frictionless
+                    _copy(frictionless, normal[s])
                     counts[2] += 1.0
             if largest == largest and (residual > largest or residual != residual):
                 largest = residual
@@ -772,8 +768,8 @@ class FrictionLoop:
         trials = iterate or self._trials_always
         loops = self._loops
         forward_trials(self.params, self._forward_index, buffers.layout, record.states, record.friction_rows,
-                       record.v, record.transfer, record.rhs_free, record.factor, record.a_known, record.wrench,
-                       record.joint_tau, trials, loops, buffers.flat)
+                       record.v, record.transfer, np.ascontiguousarray(record.rhs_free), record.factor,
+                       record.a_known, record.wrench, record.joint_tau, trials, loops, buffers.flat)
         record.bristles = buffers.record_bristles
         reactions = self._none
         if trials:

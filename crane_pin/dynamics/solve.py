@@ -109,7 +109,9 @@ def cholesky_solve_state(lower: np.ndarray, rhs: np.ndarray) -> None:
 def cholesky_solve(lower: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> None:
     """(L L^T)^-1 rhs per state: L (b, nF, nF), rhs (b, nF, k) -> out (b, nF, k)."""
     for s in range(rhs.shape[0]):
-        out[s] = rhs[s]
+        for i in range(rhs.shape[1]):
+            for c in range(rhs.shape[2]):
+                out[s, i, c] = rhs[s, i, c]
         cholesky_solve_state(lower[s], out[s])
 
 
