@@ -200,8 +200,9 @@ def forward_trials(params: np.ndarray, index: np.ndarray, layout: np.ndarray, st
             unit[j] = unit_torque_value(params, m, bristles[3, s, m])
             for i in range(nv):
                 r = rows[s, m, i]
-                for f in range(n_free):
-                    g_t[f, j] += r * transfer[s, i, f]
+                if r != 0.0:  # a joint's row is a unit vector: its zeros add exact zeros
+                    for f in range(n_free):
+                        g_t[f, j] += r * transfer[s, i, f]
         columns = solution[s]
         columns[:, 0] = 0.0
         for j in range(nm):

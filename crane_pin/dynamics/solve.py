@@ -42,19 +42,21 @@ def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, l
     left = np.empty((n, nv))
     column = np.empty(n)
     for s in range(mass.shape[0]):
-        if loops:  # (T^T M) T, each entry summed in index order (the independent sums interleaved)
+        if loops:  # (T^T M) T, each entry summed in index order; T's zeros (most of it) add exact zeros: skipped
             left[:, :] = 0.0
             for u in range(nv):
                 for i in range(n):
                     t = transfer[s, u, i]
-                    for v in range(nv):
-                        left[i, v] += t * mass[s, u, v]
+                    if t != 0.0:
+                        for v in range(nv):
+                            left[i, v] += t * mass[s, u, v]
             reduced[:, :] = 0.0
-            for i in range(n):
-                for v in range(nv):
-                    t = left[i, v]
-                    for j in range(n):
-                        reduced[i, j] += t * transfer[s, v, j]
+            for v in range(nv):
+                for j in range(n):
+                    t = transfer[s, v, j]
+                    if t != 0.0:
+                        for i in range(n):
+                            reduced[i, j] += left[i, v] * t
         else:
             for i in range(n):
                 for j in range(n):
