@@ -118,7 +118,11 @@ def build_system(scenario: Scenario, crane: CraneModel | None = None) -> System:
     _check_output_names(scenario, crane)
     with compile_notice():  # the first run after an install compiles the kernels: say so, with the time
         system = System(crane, scenario)
-        system.sample(0.0, system.initial_state())  # the output kernels too
+        x0 = system.initial_state()  # the kernels of the outputs, the Jacobian and the events too
+        system.sample(0.0, x0)
+        system.jacobian(0.0, x0)
+        if system.has_events:
+            system.switching_functions(0.0, x0)
     starts = {
         name: float(system.q_ref[crane.joints[name].idx_q])
         for name, spec in scenario.drives.items()
