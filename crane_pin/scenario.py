@@ -49,11 +49,11 @@ except ModuleNotFoundError:  # Python 3.10
 
 import tomli_w
 
+from crane_pin.checks import inertia_problem
 from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
 from crane_pin.resources import models_dir
-from crane_pin.validation import inertia_problem
 
 __all__ = [
     "Scenario",

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from crane_pin.checks import inertia_problem
 from crane_pin.errors import ModelError, where
-from crane_pin.validation import inertia_problem
 
 __all__ = [
     "CRANE_NS",

@@ -1,7 +1,8 @@
-"""Physical checks of a model and a scenario, made before a run starts (issue 9).
+"""Checks of a scenario against its model, made before a run starts (issue 9).
 
-- :func:`inertia_problem`: an inertia tensor is that of a body (positive definite, principal moments satisfying the
-  triangle inequality I_3 <= I_1 + I_2). Used for URDF ``<inertial>`` and the scenario's ``[payload]``/``[load]``.
+This module sits above the model and the scenario (it reads both); the checks on plain values that their parsers
+make themselves (an inertia that is that of a body) are in :mod:`crane_pin.checks`, below them.
+
 - :func:`check_initial_limits`: ``[initial] q`` (and ``guess``) values lie within the joints' ``<limit>``.
 - :func:`check_drive_limits`: the reference q_dr(t) of every prescribed and flexible drive stays within its joint's
   limits over the whole run, evaluated on a dense grid plus the segments' end points.
@@ -11,60 +12,28 @@ Each raises a one-line :class:`~crane_pin.errors.ScenarioError` naming the file,
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
 
 import numpy as np
 
 from crane_pin.errors import ScenarioError
+from crane_pin.model import CraneModel
 from crane_pin.profiles import Segment, Table
-
-if TYPE_CHECKING:  # the model and the scenario use inertia_problem: no import cycle at run time
-    from crane_pin.model import CraneModel
-    from crane_pin.scenario import Scenario
+from crane_pin.scenario import Scenario
 
 __all__ = [
-    "inertia_problem",
+    "joint_limits",
     "check_initial_limits",
     "check_drive_limits",
     "LIMIT_TOLERANCE",
-    "TRIANGLE_TOLERANCE",
     "PROFILE_SAMPLES",
 ]
-
-TRIANGLE_TOLERANCE = 1e-9
-"""Relative slack of the triangle inequality I_3 <= (I_1 + I_2) (1 + tol): decimal rounding of a thin rod's moments."""
 
 LIMIT_TOLERANCE = 1e-9
 """Slack of the joint-limit checks [rad] or [m]: a value that starts exactly at its limit is within it."""
 
 PROFILE_SAMPLES = 10_001
 """Points of the dense grid over [t_start, duration] on which drive references are checked (plus end points)."""
-
-
-def inertia_problem(inertia: Sequence[float]) -> str | None:
-    """Why an inertia is not that of a body, or None if it is.
-
-    A body's inertia about its centre of mass is positive definite, and its principal moments satisfy the triangle
-    inequalities I_a <= I_b + I_c (each moment is an integral of r^2 - r_a^2, r_a^2 <= r_b^2 + r_c^2 ...).
-
-    Args:
-        inertia: (ixx, iyy, izz, ixy, ixz, iyz) [kg m^2].
-
-    Returns:
-        A short problem text naming the principal moments, or None.
-    """
-    ixx, iyy, izz, ixy, ixz, iyz = (float(value) for value in inertia)
-    matrix = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-    if not np.all(np.isfinite(matrix)):
-        return "must be finite"
-    moments = np.linalg.eigvalsh(matrix)  # ascending
-    shown = ", ".join(f"{m:.6g}" for m in moments)
-    if not moments[0] > 0.0:
-        return f"not positive definite (principal moments {shown})"
-    if moments[2] > (moments[0] + moments[1]) * (1.0 + TRIANGLE_TOLERANCE):
-        return f"violates the triangle inequality I3 <= I1 + I2 of the principal moments ({shown})"
-    return None
 
 
 def joint_limits(crane: CraneModel, joint: str) -> tuple[float, float] | None:

@@ -13,13 +13,14 @@ import pytest
 from conftest import CaseWriter, pendulum_urdf
 from scipy.optimize import brentq
 
+from crane_pin.checks import inertia_problem
 from crane_pin.cli import main
 from crane_pin.comfort import SeatComfort, seat_comfort
 from crane_pin.errors import CranePinError, ModelError, ScenarioError
 from crane_pin.model import load_model_text
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import build_system, initial_state, simulate
-from crane_pin.validation import PROFILE_SAMPLES, inertia_problem
+from crane_pin.validation import PROFILE_SAMPLES
 
 ISOTROPIC = 'ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"'
 
