@@ -29,6 +29,7 @@ import pytest
 import umsgpack
 
 from crane_pin import viewer
+from crane_pin.viewer import page
 from crane_pin.errors import CranePinError, ResultsError
 from crane_pin.results import Results
 
@@ -505,7 +506,7 @@ def test_long_series_keep_their_peaks() -> None:
     """The embedded envelope keeps every bucket's min and max: a 1 kHz vibration's amplitude survives."""
     time = np.linspace(0.0, 20.0, 20_001)
     signal = 0.3 * np.sin(2 * np.pi * 37.0 * time) * (time > 10.0)
-    reduced_time, reduced = viewer._envelope(time, signal[:, None], viewer.MAX_PLOT_BUCKETS)
+    reduced_time, reduced = page._envelope(time, signal[:, None], viewer.MAX_PLOT_BUCKETS)
     assert len(reduced_time) == 2 * viewer.MAX_PLOT_BUCKETS
     assert reduced.max() == signal.max() and reduced.min() == signal.min()
     assert np.all(np.abs(reduced[reduced_time < 10.0]) == 0.0)
