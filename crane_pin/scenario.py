@@ -49,7 +49,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 import tomli_w
 
-from crane_pin.checks import inertia_problem
+from crane_pin.checks import inertia_problem, output_grid_problem, rtol_problem
 from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
@@ -734,9 +734,13 @@ def _outputs(top: _Section) -> tuple[str, ...] | None:
 def _solver(top: _Section) -> SolverSpec:
     section = top.table("solver") or _Section({}, top.label, ("solver",))
     default = SolverSpec()
+    rtol = section.number("rtol", default.rtol, minimum=0.0)
+    problem = rtol_problem(rtol)
+    if problem is not None:
+        section.fail("rtol", problem)
     return SolverSpec(
         method=section.string("method", default.method, SOLVER_METHODS),
-        rtol=section.number("rtol", default.rtol, minimum=0.0),
+        rtol=rtol,
         atol=section.number("atol", default.atol, minimum=0.0),
         dt=section.number("dt", default.dt, minimum=0.0),
         max_step=section.number("max_step", None, minimum=0.0),
@@ -744,6 +748,20 @@ def _solver(top: _Section) -> SolverSpec:
         friction_tol=section.number("friction_tol", default.friction_tol, minimum=0.0),
         friction_max_iter=section.integer("friction_max_iter", default.friction_max_iter, minimum=1),
     )
+
+
+def _check_output_grid(top: _Section, duration: float, rate: float) -> None:
+    """The output samples over the run can be held and written, and there is one after the start.
+
+    The error names the key an override gave (the one the user just typed), else ``output_rate`` if the file gives
+    it, else ``duration``.
+    """
+    problem = output_grid_problem(duration, rate)
+    if problem is None:
+        return
+    overridden = [key for key in ("duration", "output_rate") if top.label_of(key) != top.file]
+    key = overridden[0] if overridden else ("output_rate" if "output_rate" in top.data else "duration")
+    raise ScenarioError(f"{top.label_of(key)}: duration={duration:g} s, output_rate={rate:g} Hz: {problem}")
 
 
 def _build(
@@ -756,12 +774,14 @@ def _build(
     if not model.is_file():
         top.fail("model", f"model file not found: {model}")
     duration = top.number("duration", minimum=0.0)
+    output_rate = top.number("output_rate", Scenario.output_rate, minimum=0.0)
+    _check_output_grid(top, duration, output_rate)
     return Scenario(
         name=name,
         path=path,
         model=model,
         duration=duration,
-        output_rate=top.number("output_rate", Scenario.output_rate, minimum=0.0),
+        output_rate=output_rate,
         gravity=top.vector("gravity", 3, Scenario.gravity),
         friction_set=top.string("friction_set", Scenario.friction_set),
         initial=_initial(top),

@@ -18,7 +18,9 @@ from typing import Any
 import numpy as np
 
 from . import __version__
+from .checks import output_grid_problem, size_text, step_count_problem
 from .comfort import SeatComfort
+from .divergence import rk4_diagnosis
 from .dynamics.jit import compile_notice
 from .equilibrium import static_equilibrium
 from .errors import CranePinError, ResultsError, ScenarioError, SolverError
@@ -27,7 +29,7 @@ from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
 from .system import System
-from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits
+from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits, check_payload_mass
 
 __all__ = [
     "simulate",
@@ -106,8 +108,9 @@ def build_system(scenario: Scenario, crane: CraneModel | None = None) -> System:
     time it took (crane_pin/dynamics/jit.py).
 
     Checks before the System is built (one-line errors naming the file, the key and the value): the ``[initial]``
-    values within the joint limits, and the ``[outputs]`` point and body names. After it is built (the drives' start
-    values are those of the assembled configuration): every drive reference within its joint's limits over the run.
+    values within the joint limits, a payload or load a crane can lift, and the ``[outputs]`` point and body names.
+    After it is built (the drives' start values are those of the assembled configuration): every drive reference
+    within its joint's limits over the run.
 
     Raises:
         ScenarioError: A check fails.
@@ -115,6 +118,7 @@ def build_system(scenario: Scenario, crane: CraneModel | None = None) -> System:
     """
     crane = crane if crane is not None else load_model(scenario.model)
     check_initial_limits(scenario, crane)
+    check_payload_mass(scenario, crane)
     _check_output_names(scenario, crane)
     with compile_notice():  # the first run after an install compiles the kernels: say so, with the time
         system = System(crane, scenario)
@@ -208,6 +212,20 @@ def _check_start_limits(system: System, x0: np.ndarray) -> None:
         raise ScenarioError(
             f"{scenario.source_of('initial')}: [initial] mode = {mode!r}: {how} joint {name!r} at {float(q[j]):.6g}, "
             f"outside its limits [{asm.lower[j]:g}, {asm.upper[j]:g}] ({system.crane.source}); {fix}"
+        )
+
+
+def _check_step_limit(scenario: Scenario, method: str, t_start: float) -> None:
+    """The method's step limit (rk4's dt, the adaptive methods' max_step) lets the run finish.
+
+    Raises:
+        ScenarioError: Naming the key, its value and the step count.
+    """
+    key, step = ("dt", scenario.solver.dt) if method == "rk4" else ("max_step", scenario.solver.max_step)
+    problem = None if step is None else step_count_problem(scenario.duration - t_start, step)
+    if problem is not None:
+        raise ScenarioError(
+            f"{scenario.source_of('solver', key)}: [solver] {key}={step!r} s with method={method!r}: {problem}"
         )
 
 
@@ -449,32 +467,23 @@ DISK_MARGIN = 1.05
 """A streamed run needs its estimated size times this much free disk space (HDF5 metadata, chunk padding)."""
 
 
-def _size_text(size: float) -> str:
-    """Bytes as a short text (``2.1 GB``)."""
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if abs(size) < 1000.0 or unit == "TB":
-            return f"{size:.3g} {unit}"
-        size /= 1000.0
-    return f"{size:.3g} TB"
-
-
 def _check_room(
     writer: ResultsWriter | None, rows: int, row_bytes: int, memory_limit: float, label: str
 ) -> bool:
     """Whether the samples fit in memory; raises if they fit neither there (without a file) nor on the disk."""
     size = float(rows) * row_bytes
-    estimate = f"{rows} samples x {row_bytes} B = {_size_text(size)}"
+    estimate = f"{rows} samples x {row_bytes} B = {size_text(size)}"
     if writer is not None:
         free = shutil.disk_usage(writer.target.parent).free
         if size * DISK_MARGIN > free:
             raise ResultsError(
-                f"{writer.given}: the run does not fit on the disk: {estimate}, {_size_text(free)} free in "
+                f"{writer.given}: the run does not fit on the disk: {estimate}, {size_text(free)} free in "
                 f"{writer.target.parent} (lower output_rate or duration, or write elsewhere)"
             )
         return size <= memory_limit
     if size > memory_limit:
         raise ResultsError(
-            f"{label}: the samples do not fit in memory: {estimate} > memory_limit={_size_text(memory_limit)}; "
+            f"{label}: the samples do not fit in memory: {estimate} > memory_limit={size_text(memory_limit)}; "
             "give output= to stream them to a file (crane-pin simulate does), or lower output_rate"
         )
     return True
@@ -531,6 +540,7 @@ def simulate(
     system = build_system(scenario, crane)
     solver = scenario.solver
     chosen = method or solver.method
+    _check_step_limit(scenario, chosen, float(t_start))
     if system.layout.lagged and chosen in ("bdf", "lsoda"):
         raise ScenarioError(
             f"{scenario.source_of('solver', 'friction_loop')}: [solver] friction_loop='lagged' with method={chosen!r}: "
@@ -545,6 +555,9 @@ def simulate(
         x0[system.layout.normal] = system.lagged_normal_forces(float(t_start), x0)
     if not 0.0 <= t_start < scenario.duration:
         raise SolverError(f"t_start={t_start!r}: must be in [0, duration={scenario.duration:g}) s")
+    window = output_grid_problem(scenario.duration - t_start, scenario.output_rate)
+    if window is not None:  # (a run from t = 0 was checked with the scenario)
+        raise SolverError(f"t_start={t_start!r}: the window to duration={scenario.duration:g} s: {window}")
     times = sample_times(scenario.duration, scenario.output_rate, t_start)
     linear = system.bristle_linear_part if system.friction.n else None
     jac = system.jacobian if chosen in ("radau", "bdf", "lsoda") else None
@@ -571,6 +584,9 @@ def simulate(
         if keep:
             recorder.keep_in_memory()
         failure, signum, wall = _run(scenario, chosen, system, stepper, times, recorder, progress)
+        if failure is not None and signum is None and chosen == "rk4":
+            diagnosis = rk4_diagnosis(system, float(t_start), x0, solver.dt)  # a limit or NaN of a too large dt
+            failure = failure if diagnosis is None else f"{diagnosis} ({failure})"
     except BaseException:
         if writer is not None:
             writer.discard()

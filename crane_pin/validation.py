@@ -4,6 +4,7 @@ This module sits above the model and the scenario (it reads both); the checks on
 make themselves (an inertia that is that of a body) are in :mod:`crane_pin.checks`, below them.
 
 - :func:`check_initial_limits`: ``[initial] q`` (and ``guess``) values lie within the joints' ``<limit>``.
+- :func:`check_payload_mass`: the ``[payload]`` and ``[load]`` masses are loads a crane of the model's mass lifts.
 - :func:`check_drive_limits`: the reference q_dr(t) of every prescribed and flexible drive stays within its joint's
   limits over the whole run, evaluated on a dense grid plus the segments' end points.
 
@@ -16,6 +17,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from crane_pin.checks import mass_ratio_problem
 from crane_pin.errors import ScenarioError
 from crane_pin.model import CraneModel
 from crane_pin.profiles import Segment, Table
@@ -25,6 +27,7 @@ __all__ = [
     "joint_limits",
     "check_initial_limits",
     "check_drive_limits",
+    "check_payload_mass",
     "LIMIT_TOLERANCE",
     "PROFILE_SAMPLES",
 ]
@@ -68,6 +71,26 @@ def check_initial_limits(scenario: Scenario, crane: CraneModel) -> None:
                     f"{scenario.source_of('initial', key, joint)}: [initial] {key}.{joint}={value!r}: outside the "
                     f"limits [{limits[0]:g}, {limits[1]:g}] of joint {joint!r} ({crane.source})"
                 )
+
+
+def check_payload_mass(scenario: Scenario, crane: CraneModel) -> None:
+    """The ``[payload]`` and ``[load]`` masses are loads the model's crane can lift (:func:`mass_ratio_problem`).
+
+    Args:
+        scenario: The scenario.
+        crane: Its model (its own mass, without the scenario's payload and load).
+
+    Raises:
+        ScenarioError: ``file: [payload] mass=1e+30 kg: 1.3e+26 times the crane's own mass ...``.
+    """
+    for section, spec in (("payload", scenario.payload), ("load", scenario.load)):
+        if spec is None:
+            continue
+        problem = mass_ratio_problem(spec.mass, crane.total_mass)
+        if problem is not None:
+            raise ScenarioError(
+                f"{scenario.source_of(section, 'mass')}: [{section}] mass={spec.mass:g} kg: {problem} ({crane.source})"
+            )
 
 
 def _segment_times(segment: Segment) -> list[float]:

@@ -29,9 +29,9 @@ import pytest
 import umsgpack
 
 from crane_pin import viewer
-from crane_pin.viewer import page
 from crane_pin.errors import CranePinError, ResultsError
 from crane_pin.results import Results
+from crane_pin.viewer import page
 
 L = 1.0  # [m] link length
 C2 = 0.4  # [m] centre of link 2's box below joint j2
