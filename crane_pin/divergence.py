@@ -90,9 +90,10 @@ def rk4_diagnosis(system: System, t0: float, x0: np.ndarray, dt: float) -> str |
     limit, mode = rk4_stable_step(eigenvalues)
     if mode is None or dt <= limit:
         return None
+    growth = float(rk4_amplification(np.array(mode * dt)))
     return (
         f"rk4 diverged: dt={dt:g} s is above its stability limit {limit:.3g} s for the crane's fastest mechanical "
         f"mode at the start (|lambda| = {abs(mode):.4g} 1/s, {abs(mode.imag) / (2.0 * np.pi):.3g} Hz; it grows "
-        f"{float(rk4_amplification(np.array(mode * dt))):.3g}x a step), so what stopped the run is the solver's, not the "
-        f"crane's: give solver.dt below {limit:.3g} s"
+        f"{growth:.3g}x a step), so what stopped the run is the solver's, not the crane's: give solver.dt below "
+        f"{limit:.3g} s"
     )

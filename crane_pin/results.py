@@ -26,11 +26,13 @@ from __future__ import annotations
 import contextlib
 import csv
 import difflib
+import glob
 import json
 import math
 import os
 import re
 import signal
+import socket
 import stat
 import sys
 import tempfile
@@ -57,7 +59,16 @@ def is_hdf5(path: str | Path) -> bool:
     except OSError:
         return False
 
-__all__ = ["Results", "ResultsWriter", "atomic_output", "check_output", "deferred_signals", "is_hdf5", "partial_path"]
+__all__ = [
+    "Results",
+    "ResultsWriter",
+    "atomic_output",
+    "check_output",
+    "deferred_signals",
+    "is_hdf5",
+    "partial_path",
+    "remove_stale_temporaries",
+]
 
 FORMAT_KEY = "crane_pin_format"
 FORMAT_VERSION_KEY = "crane_pin_format_version"
@@ -167,29 +178,94 @@ def _new_file_mode(target: Path) -> int:
         return 0o666 & ~_umask()
 
 
-def _temporary_beside(target: Path, given: Path) -> Path:
-    """An empty temporary file in the target's directory (same file system: the final rename is atomic)."""
+def _owner_tag() -> str:
+    """Who writes a temporary file, in its name: ``<host>-<pid>`` (the host without characters a name cannot hold)."""
+    host = re.sub(r"[^A-Za-z0-9_.-]", "_", socket.gethostname()) or "host"
+    return f"{host}-{os.getpid()}"
+
+
+def _process_gone(pid: int) -> bool:
+    """Whether no process of that id runs on this host (a process of another user runs: it is not gone)."""
     try:
-        fd, name = tempfile.mkstemp(prefix=f"{target.name}.", suffix=".tmp", dir=target.parent)
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    return False
+
+
+def remove_stale_temporaries(target: Path) -> list[Path]:
+    """Remove the temporary files of ``target`` that a killed writer left behind (``out.h5.<host>-<pid>.XXXX.tmp``).
+
+    A writer killed by SIGKILL (or a power cut) cannot remove its temporary file; the next writer of the same target
+    does, but only those whose writing process is gone: written on this host, by a process id that no longer runs.
+    A file of a live writer (another run of the same output), of another host (a shared disk) or without a
+    writer in its name is left alone.
+
+    Args:
+        target: The file the temporaries were to replace.
+
+    Returns:
+        The files removed.
+    """
+    host, _, _ = _owner_tag().rpartition("-")
+    removed = []
+    for candidate in target.parent.glob(f"{glob.escape(target.name)}.*.tmp"):
+        owner = candidate.name[len(target.name) + 1 : -len(".tmp")].rpartition(".")[0]  # <host>-<pid>
+        owner_host, _, pid = owner.rpartition("-")
+        if owner_host == host and pid.isdigit() and int(pid) != os.getpid() and _process_gone(int(pid)):
+            with contextlib.suppress(FileNotFoundError):
+                candidate.unlink()
+                removed.append(candidate)
+    return removed
+
+
+def _temporary_beside(target: Path, given: Path) -> Path:
+    """An empty temporary file in the target's directory (same file system: the final rename is atomic).
+
+    Its name says who writes it (:func:`remove_stale_temporaries`); the stale ones of killed writers go first.
+    """
+    remove_stale_temporaries(target)
+    try:
+        fd, name = tempfile.mkstemp(prefix=f"{target.name}.{_owner_tag()}.", suffix=".tmp", dir=target.parent)
     except OSError as exc:
         raise ResultsError(f"{given}: cannot write: {exc.strerror or exc}") from None
     os.close(fd)
     return Path(name)
 
 
-def _commit(tmp: Path, destination: Path) -> None:
-    """Fsync the written temporary file, give it the destination's permissions, rename it into place atomically.
+def _take_ownership(tmp: Path, model: Path) -> None:
+    """Give ``tmp`` the permissions and the group of ``model`` when it exists, else ``0o666 & ~umask``.
 
-    Signals are held during the rename (see :func:`deferred_signals`): the destination is the old file or the new
-    one, never neither.
+    The group first (a change of group may clear the set-group-ID bit). A group this process may not give (one it is
+    not a member of) stays the process's: the permissions are still the model's.
+    """
+    try:
+        group = os.stat(model).st_gid
+    except OSError:
+        group = None
+    if group is not None and group != os.stat(tmp).st_gid:
+        with contextlib.suppress(PermissionError):
+            os.chown(tmp, -1, group)
+    os.chmod(tmp, _new_file_mode(model))
+
+
+def _commit(tmp: Path, destination: Path, beside: Path | None = None) -> None:
+    """Fsync the written temporary file, give it the permissions and group it inherits, rename it into place.
+
+    It inherits them from the file it replaces, else from the file it stands beside (a partial file from its complete
+    one), else it gets ``0o666 & ~umask`` and the process's group. Signals are held during the rename (see
+    :func:`deferred_signals`): the destination is the old file or the new one, never neither.
     """
     fd = os.open(tmp, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:
         os.close(fd)
+    model = beside if beside is not None and beside.exists() and not destination.exists() else destination
     with deferred_signals():
-        os.chmod(tmp, _new_file_mode(destination))
+        _take_ownership(tmp, model)
         os.replace(tmp, destination)
     _fsync_directory(destination.parent)
 
@@ -201,8 +277,10 @@ def atomic_output(path: str | Path) -> Iterator[Path]:
     The target is checked first (:func:`check_output`: symbolic links are followed, a directory, FIFO or device is
     refused, the directory must be writable). The temporary file is created in the target's directory, so that
     ``os.replace`` is an atomic rename on the same file system. After the body of the ``with`` block has written it,
-    the file is fsynced, given the permissions of the file it replaces (or ``0o666 & ~umask`` for a new file) and
-    renamed onto the target; the directory is fsynced too. If the body raises, the temporary file is removed and an
+    the file is fsynced, given the permissions and the group of the file it replaces (or ``0o666 & ~umask`` and the
+    process's group for a new file) and renamed onto the target; the directory is fsynced too. The temporary file's
+    name says which process writes it; one that a killed writer left is removed by the next writer of the same
+    target (:func:`remove_stale_temporaries`). If the body raises, the temporary file is removed and an
     existing target stays untouched.
 
     Args:
@@ -235,7 +313,10 @@ class ResultsWriter:
     beside the target, so memory does not grow with the run's length. :meth:`finish` writes the attributes and
     renames the file onto the target (atomically, signals held); :meth:`abandon` writes what was appended, with the
     attribute ``complete = False``, to ``out.partial.h5`` (:func:`partial_path`) and leaves an existing ``out.h5``
-    alone; :meth:`discard` removes the temporary file. The file format is that of :meth:`Results.write`.
+    alone; :meth:`discard` removes the temporary file. The file format is that of :meth:`Results.write`. The file
+    written keeps the permissions and group of the one it replaces; a partial file takes those of the complete file
+    it stands beside. The temporary files of writers killed before they could remove them go when the next writer of
+    the same target starts (:func:`remove_stale_temporaries`).
 
     Args:
         path: The target file (checked by :func:`check_output` at once, before any sample exists).
@@ -371,7 +452,7 @@ class ResultsWriter:
                     _write_attrs(self._datasets[name].attrs, _normalize_attrs(mapping, f"{self.given}: {name!r}"))
             h5.close()
             self._h5 = None
-            _commit(self._tmp, destination)
+            _commit(self._tmp, destination, beside=self.target)
         except BaseException as exc:
             self.discard()
             if isinstance(exc, OSError):
@@ -713,7 +794,7 @@ class Results:
 
         Args:
             path: The target file; its directory must exist. A symbolic link is followed; an existing file keeps
-                its permissions; a directory, FIFO or device is refused.
+                its permissions and group; a directory, FIFO or device is refused.
 
         Returns:
             The path written.

@@ -3,15 +3,19 @@ line on stderr naming the file, the key and the value, and its exit code."""
 
 from __future__ import annotations
 
+import os
+import stat
 import subprocess
 import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from crane_pin.cli import main
+from crane_pin.results import Results, ResultsWriter, partial_path
 from crane_pin.scenario import scenario_path
 
 
@@ -122,3 +126,91 @@ def test_a_diverged_rk4_run_says_so_not_that_a_joint_reached_its_limit(
     assert line.startswith("crane-pin: rk4 diverged: dt=0.1 s is above its stability limit 0.0")
     assert "give solver.dt below" in line
     assert (tmp_path / "out.partial.h5").is_file() and not out.exists()
+
+
+# -------------------------------------------------------------------------------------------------------- files
+def _results() -> Results:
+    time = np.linspace(0.0, 1.0, 11)
+    return Results({"time": time, "q": np.sin(time)[:, None]}, {"note": "walkthrough"})
+
+
+def _other_group() -> int:
+    """A group id other than the process's that this process may give a file (root: any; else a member group)."""
+    if os.geteuid() == 0:
+        return os.getegid() + 4242
+    groups = [g for g in os.getgroups() if g != os.getegid()]
+    if not groups:
+        pytest.skip("the user is a member of no second group")
+    return groups[0]
+
+
+def test_overwriting_keeps_the_mode_and_the_group(tmp_path: Path) -> None:
+    """A 640 file of group G comes back 640 and of group G (the group used to become the writer's)."""
+    group = _other_group()
+    for name, write in (("run.h5", _results().write), ("run.csv", _results().to_csv)):
+        path = tmp_path / name
+        path.write_bytes(b"old")
+        os.chown(path, -1, group)
+        path.chmod(0o640)
+        write(path)
+        assert path.read_bytes() != b"old"
+        assert (stat.S_IMODE(path.stat().st_mode), path.stat().st_gid) == (0o640, group)
+
+
+def test_a_partial_file_takes_the_mode_and_group_of_the_file_beside_it(tmp_path: Path) -> None:
+    """A run that stops beside a 600 result writes a 600 partial file (it was 644), of the result's group."""
+    group = _other_group()
+    path = tmp_path / "run.h5"
+    _results().write(path)
+    os.chown(path, -1, group)
+    path.chmod(0o600)
+    writer = ResultsWriter(path)
+    writer.append({"time": np.array([0.0, 0.1]), "q": np.zeros((2, 1))})
+    partial = writer.abandon({"stopped": "test"})
+    assert partial == partial_path(path)
+    assert (stat.S_IMODE(partial.stat().st_mode), partial.stat().st_gid) == (0o600, group)
+    assert (stat.S_IMODE(path.stat().st_mode), path.stat().st_gid) == (0o600, group)  # untouched
+
+
+_WRITER = """
+import sys, time
+import numpy as np
+from crane_pin.results import ResultsWriter
+writer = ResultsWriter(sys.argv[1])
+writer.append({"time": np.arange(5000.0), "q": np.zeros((5000, 1))})
+print(writer._tmp, flush=True)
+time.sleep(600)
+"""
+
+
+def _start_writer(target: Path) -> tuple[subprocess.Popen[str], Path]:
+    """A process that streams into ``target`` and stays; returns it and its temporary file."""
+    process = subprocess.Popen([sys.executable, "-c", _WRITER, str(target)], stdout=subprocess.PIPE, text=True)
+    assert process.stdout is not None
+    tmp = Path(process.stdout.readline().strip())
+    assert tmp.is_file() and tmp.parent == target.parent
+    return process, tmp
+
+
+def test_the_temporaries_of_killed_writers_go_with_the_next_run_and_only_theirs(tmp_path: Path) -> None:
+    """SIGKILL leaves OUT.h5.<host>-<pid>.XXXX.tmp behind; the next writer of OUT.h5 removes it because its process
+    is gone. The temporary of a writer that still runs, and files it cannot attribute, stay."""
+    target = tmp_path / "out.h5"
+    killed, stale = _start_writer(target)
+    killed.kill()
+    killed.wait()
+    assert stale.is_file()  # nothing removed it at the kill
+    alive, running = _start_writer(target)  # the next run of the same output
+    try:
+        assert not stale.exists() and running.is_file()
+        foreign = tmp_path / f"out.h5.otherhost-{killed.pid}.abcd1234.tmp"  # another host's, on a shared disk
+        unnamed = tmp_path / "out.h5.q1w2e3r4.tmp"  # no writer in its name
+        other = tmp_path / f"other.h5.{stale.name.split('.')[2]}.abcd1234.tmp"  # another target's
+        for path in (foreign, unnamed, other):
+            path.write_bytes(b"x")
+        _results().write(target)  # while the other writer still runs
+        assert target.is_file()
+        assert running.is_file() and foreign.is_file() and unnamed.is_file() and other.is_file()
+    finally:
+        alive.kill()
+        alive.wait()
