@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from .errors import CranePinError
 
@@ -25,14 +26,66 @@ class UsageError(CranePinError):
     """A command-line argument is malformed (unknown option, bad choice, missing value)."""
 
 
+_NUMBER_LIKE = re.compile(r"^-(\d|\.\d)")  # "-100,5", "-1e-3", "-.5:2:3": a value, not an option
+_VALUE_OPTIONS: set[str] = set()  # option strings that take a value (filled as the parsers are built)
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line and exit code 2 through main(), like every other bad input."""
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{self.prog}: {message}")
 
+    def add_argument(self, *args: Any, **kwargs: Any) -> argparse.Action:
+        """Add an argument; an option that takes a value is remembered (:func:`_negative_values_joined`)."""
+        action = super().add_argument(*args, **kwargs)
+        if action.option_strings and action.nargs != 0:
+            _VALUE_OPTIONS.update(action.option_strings)
+        return action
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wraps paragraphs as argparse does, and keeps a text that holds line breaks as written (the scenario list)."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if "\n" not in text:
+            return super()._fill_text(text, width, indent)
+        return "".join(indent + line for line in text.splitlines(keepends=True))
+
+
+def _negative_values_joined(argv: Sequence[str]) -> list[str]:
+    """``--payload -100,5`` read as ``--payload=-100,5``.
+
+    argparse takes a value that starts with ``-`` for an option unless it is a plain negative number (``-100``), so a
+    list, a range or an exponent of negative numbers after a long option that takes a value gets the ``=``.
+    """
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1].startswith("--") and out[-1] in _VALUE_OPTIONS and _NUMBER_LIKE.match(arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
+def _shipped_scenarios_text() -> str:
+    """The epilog of the verbs that take a SCENARIO: every shipped scenario, by name, with its title."""
+    import shutil
+    import textwrap
+
+    from .resources import shipped_scenario_titles
+
+    titles = shipped_scenario_titles()
+    width = max((len(name) for name, _ in titles), default=0)
+    columns = max(shutil.get_terminal_size().columns - 2, width + 40)
+    lines = [textwrap.fill(title, columns, initial_indent=f"  {name:<{width}}  ",
+                           subsequent_indent=" " * (width + 4)) for name, title in titles]
+    return "shipped scenarios (SCENARIO may name one instead of a file):\n" + "\n".join(lines) + "\n"
+
 
 def _add_scenario(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = _HelpFormatter
+    parser.epilog = _shipped_scenarios_text()
     parser.add_argument(
         "scenario", nargs="?", default=DEFAULT_SCENARIO,
         help=f"scenario file or shipped scenario name (default: {DEFAULT_SCENARIO})",
@@ -197,6 +250,8 @@ def _loads(args: argparse.Namespace) -> int:
         if args.motion is not None:
             driven = [name for name, spec in scenario.drives.items() if spec.kind == "prescribed"]
             motion = read_motion(args.motion, driven)
+            if args.smooth is None:
+                _warn_of_noise(motion, scenario)
         mode = args.mode or ("rigid" if motion is not None else "follow")
         smooth = DEFAULT_SMOOTH if args.smooth is None else args.smooth
         order = DEFAULT_ORDER if args.order is None else args.order
@@ -204,17 +259,42 @@ def _loads(args: argparse.Namespace) -> int:
         checked = "forward" if mode == "follow" else None
     path = results.write(output)
     largest = 0.0
+    units: set[str] = set()
     for name in results.group("drives"):
         load = results[f"drives/{name}/load"]
+        unit = str(results.dataset_attrs(f"drives/{name}/load").get("units", "N or N m"))
+        units.add(unit)
         largest = max(largest, float(abs(load).max()))
-        print(f"{name}: drive load min {load.min():.6g}, max {load.max():.6g}")
+        print(f"{name}: drive load min {load.min():.6g} {unit}, max {load.max():.6g} {unit}")
     if checked is not None and "max_load_difference" in results.attrs:
         difference = float(results.attrs["max_load_difference"])
+        unit = units.pop() if len(units) == 1 else "N or N m"
         relative = f" ({difference / largest:.3g} of the largest |load|)" if largest > 0 else ""
-        print(f"cross-check: max |{checked} - inverse| drive load difference {difference:.6g}{relative}")
+        print(f"cross-check: max |{checked} - inverse| drive load difference {difference:.6g} {unit}{relative}")
     wall = float(results.attrs["inverse_wall_time"]) + float(results.attrs.get("motion_wall_time", 0.0))
     print(f"{results.attrs['loads_mode']}: {len(results)} samples, inverse dynamics in {wall:.3f} s -> {path}")
     return 0
+
+
+def _warn_of_noise(motion: Any, scenario: Any) -> None:
+    """A warning on stderr per joint whose acceleration from the motion's samples is mostly their noise."""
+    from .model import load_model
+    from .motion import noise_estimates
+
+    noisy = [estimate for estimate in noise_estimates(motion) if estimate.dominated]
+    if not noisy:
+        return
+    joints = load_model(scenario.model).joints
+    for estimate in noisy:
+        unit = "m" if estimate.joint in joints and joints[estimate.joint].kind == "prismatic" else "rad"
+        print(
+            f"crane-pin: warning: {motion.source}: column {estimate.joint!r}: the acceleration is noise-dominated: "
+            f"the samples scatter by about {estimate.sigma:.2g} {unit} (r.m.s., from their 4th differences), which "
+            f"at their spacing of {estimate.spacing:.3g} s makes {estimate.acceleration:.3g} {unit}/s^2 r.m.s. of "
+            f"acceleration, {100 * estimate.share:.0f} % of its mean square; give --smooth {estimate.sigma:.2g} "
+            "(docs/loads.md)",
+            file=sys.stderr,
+        )
 
 
 def _view(args: argparse.Namespace) -> int:
@@ -320,7 +400,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = _parser()
     try:
-        args = parser.parse_args(argv)
+        args = parser.parse_args(_negative_values_joined(sys.argv[1:] if argv is None else argv))
     except UsageError as exc:
         print(f"crane-pin: error: {exc}", file=sys.stderr)
         return 2

@@ -20,6 +20,13 @@ the measurement noise). The default sigma = 0 interpolates the samples (planned 
 The default degree k = 5 (quintic: continuous jerk); k = 3 is the other choice. A polynomial of degree <= k is a
 spline without interior knots whose residual is zero, so it is reproduced exactly with its derivatives, whatever
 sigma. Outside the samples' time range the position is held with zero velocity and acceleration.
+
+Without ``--smooth``, ``crane-pin loads --motion`` warns of a joint whose samples' acceleration is mostly noise
+(:func:`noise_estimates`): the scatter sigma of the samples about a smooth motion is estimated from their fourth
+differences D4 q, which a smooth motion keeps near h^4 d^4q/dt^4 while white noise gives them the variance
+70 sigma^2 (robustly: sigma = median |D4 q| / (0.6745 sqrt(70))). At the sample spacing h the noise adds
+6 sigma^2 / h^4 to the mean square of the second differences D2 q / h^2; where that is more than half of it, the
+acceleration is noise-dominated.
 """
 
 from __future__ import annotations
@@ -40,7 +47,18 @@ from scipy.interpolate import BSpline, PPoly, make_splrep
 from .errors import ScenarioError
 from .profiles import ArrayTriple, FloatArray, Segment, Triple
 
-__all__ = ["Motion", "SplineSegment", "read_motion", "smoothing_spline", "DEFAULT_SMOOTH", "DEFAULT_ORDER", "ORDERS"]
+__all__ = [
+    "Motion",
+    "NoiseEstimate",
+    "SplineSegment",
+    "noise_estimates",
+    "read_motion",
+    "smoothing_spline",
+    "DEFAULT_SMOOTH",
+    "DEFAULT_ORDER",
+    "ORDERS",
+    "NOISE_DOMINATED",
+]
 
 DEFAULT_SMOOTH = 0.0
 """Default r.m.s. deviation sigma between the samples and the spline [rad] or [m]: 0 interpolates."""
@@ -48,6 +66,10 @@ DEFAULT_ORDER = 5
 """Default degree of the smoothing spline (quintic)."""
 ORDERS = (3, 5)
 """The spline degrees offered (odd degrees: the smoothing splines of FITPACK's recommendation)."""
+
+NOISE_DOMINATED = 0.5
+"""Share of the second differences' mean square above which the noise dominates the acceleration [-]."""
+_MAD_TO_SIGMA = 0.6744897501960817  # median |x| of a standard normal x: median |D4 e| = 0.6745 sqrt(70) sigma
 
 _UNIT = re.compile(r"\s*\[[^\]]*\]\s*$")
 _WRAPPED = re.compile(r"^(?:joints/(?P<a>[^/]+)/position|q/(?P<b>[^/]+))$")
@@ -200,6 +222,55 @@ def read_motion(path: str | Path, driven: Sequence[str] = ()) -> Motion:
     if file.suffix.lower() in (".h5", ".hdf5") or h5py.is_hdf5(file):
         return _read_hdf5(file, driven)
     return _read_csv(file)
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """How much of the acceleration that a joint's samples give is their noise (module docstring).
+
+    Attributes:
+        joint: The joint (the motion's column).
+        sigma: The samples' scatter about a smooth motion, r.m.s. [rad] or [m].
+        spacing: The median sample spacing h [s].
+        acceleration: The r.m.s. acceleration the scatter makes at that spacing, sqrt(6) sigma / h^2 [rad/s^2] or
+            [m/s^2].
+        share: Its part of the mean square of the second differences D2 q / h^2 [-], in [0, 1].
+    """
+
+    joint: str
+    sigma: float
+    spacing: float
+    acceleration: float
+    share: float
+
+    @property
+    def dominated(self) -> bool:
+        """Whether the noise is more than ``NOISE_DOMINATED`` of the acceleration's mean square."""
+        return self.share > NOISE_DOMINATED
+
+
+def noise_estimates(motion: Motion) -> list[NoiseEstimate]:
+    """The noise of each joint's samples and its share of their acceleration (module docstring).
+
+    Args:
+        motion: The samples; a joint needs at least 5 of them (a fourth difference), and one that holds still (no
+            second differences) has no estimate.
+
+    Returns:
+        One estimate per joint that has one, in the motion's column order.
+    """
+    if len(motion.times) < 5:
+        return []
+    spacing = float(np.median(np.diff(motion.times)))
+    out = []
+    for joint, column in zip(motion.joints, motion.positions.T, strict=True):
+        power = float(np.mean((np.diff(column, 2) / spacing**2) ** 2))
+        if not power > 0.0:
+            continue
+        sigma = float(np.median(np.abs(np.diff(column, 4)))) / (_MAD_TO_SIGMA * math.sqrt(70.0))
+        noise = 6.0 * sigma**2 / spacing**4
+        out.append(NoiseEstimate(joint, sigma, spacing, math.sqrt(noise), min(noise / power, 1.0)))
+    return out
 
 
 def smoothing_spline(times: np.ndarray, values: np.ndarray, *, smooth: float, order: int) -> BSpline:

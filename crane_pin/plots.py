@@ -3,10 +3,13 @@
 Figures (each written only when its datasets are present in the main Results; ARCHITECTURE.md names them):
 
 1. ``seat_acceleration.png``: ``points/seat/acceleration`` x, y, z over time (seed 001 Fig. 4a-c), with the
-   ISO 2631-1 weighted r.m.s. values (:func:`seat_title`) in the title and in the legends;
+   ISO 2631-1 weighted r.m.s. values (:func:`seat_title`) in the title and in the legends; with ``compare``, the
+   title gives every run's a_v;
 2. ``trunk_cog.png``: ``bodies/trunk/com_position`` z and ``com_velocity`` z over time, the phase portrait
    (z, dz/dt) (seed 001 Fig. 5), and the vertical CoG acceleration (Fig. 4d) when ``com_acceleration`` exists;
-3. ``drive_loads.png``: every ``drives/<joint>/load`` (seed 001 Fig. 6: f_dr4 [N], t_dr7 [N m]);
+3. ``drive_loads.png``: every ``drives/<joint>/load`` (seed 001 Fig. 6: f_dr4 [N], t_dr7 [N m]); a load within
+   :data:`ROUND_OFF` of the largest drive load of all runs is drawn as zero (an idle drive's 1e-10 N m is
+   rounding, not a load);
 4. ``joint_friction.png``: per joint ``joints/<joint>/normal_force`` and ``joints/<joint>/friction``;
 5. ``supports.png``: the vertical force F_z of every support (tires and outriggers); the title names the supports
    that lift off (F_z = 0 exactly: a unilateral support transmits nothing) with the first time they do. The
@@ -58,6 +61,7 @@ __all__ = [
     "support_events",
     "EVENT_GID",
     "LOG_DECADES",
+    "ROUND_OFF",
     "figure_size",
     "FIGURE_NAMES",
     "DPI",
@@ -119,6 +123,15 @@ def seat_title(results: Results) -> str:
         f"a_wx = {values['a_wx']:.3g}, a_wy = {values['a_wy']:.3g}, a_wz = {values['a_wz']:.3g}, "
         f"a_v = {values['a_v']:.3g} m/s$^2$"
     )
+
+
+def _compare_seat_title(runs: Sequence[_Run], comfort: Mapping[int, Mapping[str, float] | None]) -> str:
+    """The seat figure's title for several runs: every run's a_v (its a_w per axis are in the legends)."""
+    values = []
+    for run in runs:
+        run_values = comfort[run.index]
+        values.append(f"{run.label} {run_values['a_v']:.3g}" if run_values else f"{run.label} n/a")
+    return f"Seat acceleration, ISO 2631-1 weighted r.m.s. a_v [m/s$^2$]: {', '.join(values)}"
 
 
 def _joint_types(results: Results) -> dict[str, str]:
@@ -254,7 +267,7 @@ def _seat_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure
         _draw(ax, runs, comfort_dataset(main), _component(i), label=label)
         ax.set_ylabel(f"$a_{axis}$ [m/s$^2$]")
     _label_time(axes)
-    return _finish(fig, list(axes.ravel()), seat_title(main))
+    return _finish(fig, list(axes.ravel()), seat_title(main) if len(runs) == 1 else _compare_seat_title(runs, comfort))
 
 
 def _trunk_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
@@ -297,15 +310,31 @@ def _trunk_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figur
     return _finish(fig, axes, f"{title} centre of gravity, vertical")
 
 
+ROUND_OFF = 1e-9
+"""A drive load below this fraction of the largest drive load of the runs is round-off and is drawn as zero [-]."""
+
+
+def _largest_drive_load(runs: Sequence[_Run]) -> float:
+    """The largest |drives/<j>/load| of every drive of every run [N] or [N m] (0 without any)."""
+    peaks = [
+        float(np.max(np.abs(run.results[name])))
+        for run in runs
+        for name in (f"drives/{joint}/load" for joint in run.results.group("drives"))
+        if name in run.results and len(run.results[name])
+    ]
+    return max(peaks, default=0.0)
+
+
 def _drive_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
     main = runs[0].results
     joints = [joint for joint in main.group("drives") if f"drives/{joint}/load" in main]
     if not joints:
         return None
+    round_off = ROUND_OFF * _largest_drive_load(runs)
     fig, axes = _new_figure(len(joints))
     for ax, joint in zip(axes[:, 0], joints, strict=True):
         name = f"drives/{joint}/load"
-        _draw(ax, runs, name, lambda y: y)
+        _draw(ax, runs, name, lambda y: np.where(np.abs(y) <= round_off, 0.0, y))
         ax.set_ylabel(f"{joint} load [{_load_unit(main, name, joint, joint_types)}]")
     _label_time(axes)
     return _finish(fig, list(axes.ravel()), "Drive loads (force or torque the drive delivers)")

@@ -53,7 +53,7 @@ from crane_pin.checks import inertia_problem, output_grid_problem, rtol_problem
 from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
-from crane_pin.resources import models_dir
+from crane_pin.resources import models_dir, shipped_scenario_files
 
 __all__ = [
     "Scenario",
@@ -929,7 +929,7 @@ def _shipped_dir() -> Path:
 
 def shipped_scenarios() -> list[str]:
     """Names of the shipped scenarios (e.g. ``forest-crane``), sorted."""
-    return sorted(p.stem for p in _shipped_dir().glob("*.toml"))
+    return [path.stem for path in shipped_scenario_files()]
 
 
 def scenario_path(name: str) -> Path:

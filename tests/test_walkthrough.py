@@ -214,3 +214,135 @@ def test_the_temporaries_of_killed_writers_go_with_the_next_run_and_only_theirs(
     finally:
         alive.kill()
         alive.wait()
+
+
+# ---------------------------------------------------------------------------------------------------- the CLI
+def test_simulate_help_lists_the_shipped_scenarios(capsys: pytest.CaptureFixture[str]) -> None:
+    """Every shipped scenario by name, with the first line of its file's comment."""
+    from crane_pin.scenario import shipped_scenarios
+
+    code, out, _ = _run(["simulate", "--help"], capsys)
+    assert code == 0
+    listed = out.split("shipped scenarios", 1)[1].splitlines()[1:]
+    names = [line.split()[0] for line in listed if line.startswith("  ") and not line.startswith("   ")]
+    assert names == shipped_scenarios()
+    text = " ".join(" ".join(listed).split())
+    assert "mobile-crane Truck-mounted loader crane of seed 000" in text
+    assert "the load as a lumped mass (3 DOF) on the hoist rope." in text
+    assert "--set KEY=VALUE" in out  # the options are still there
+
+
+def test_a_negative_payload_list_is_a_value_not_an_option(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """``--payload -100,5`` was "expected one argument": it is the payload list, refused for its negative mass."""
+    code, _, err = _run(["chart", "mobile-crane", "--grid", "lift_stroke=0.8:0.9:2", "--payload", "-100,5",
+                         "-o", str(tmp_path / "chart")], capsys)
+    _one_line(code, err, "--payload [-100.0, 5.0]", "must be finite and >= 0")
+
+
+BOOM_URDF = """<robot name="boom" xmlns:crane="https://crane-pin.org/urdf">
+  <link name="column"/>
+  <link name="boom"><inertial><origin xyz="1.7 0 0"/><mass value="80"/>
+    <inertia ixx="2" iyy="2" izz="2" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="luff" type="revolute"><parent link="column"/><child link="boom"/><axis xyz="0 1 0"/>
+    <limit lower="-10" upper="10" effort="1e9" velocity="1e3"/></joint>
+  <crane:base link="column" type="fixed"/>
+</robot>
+"""
+BOOM_SCENARIO = """model = "boom.urdf"
+duration = 4.0
+output_rate = 100.0
+[initial]
+mode = "explicit"
+[drives.luff]
+kind = "prescribed"
+profile = [{ type = "cycloidal", t0 = 0.5, T = 3.0, delta = 0.25 }]
+"""
+
+
+def _boom(tmp_path: Path, noise: float) -> tuple[Path, Path]:
+    """The luffing boom and a 1 kHz motion file of its cycloidal lift, with encoder noise of r.m.s. ``noise``."""
+    (tmp_path / "boom.urdf").write_text(BOOM_URDF, encoding="utf-8")
+    scenario = tmp_path / "boom.toml"
+    scenario.write_text(BOOM_SCENARIO, encoding="utf-8")
+    times = np.arange(0.0, 4.0005, 1e-3)
+    phase = np.clip((times - 0.5) / 3.0, 0.0, 1.0)
+    lift = 0.25 * (phase - np.sin(2 * np.pi * phase) / (2 * np.pi))
+    lift += noise * np.random.default_rng(1).standard_normal(len(times))
+    motion = tmp_path / f"lift-{noise:g}.csv"
+    rows = "".join(f"{t!r},{q!r}\n" for t, q in zip(times.tolist(), lift.tolist(), strict=True))
+    motion.write_text("time,luff\n" + rows, encoding="utf-8")
+    return scenario, motion
+
+
+def test_loads_prints_its_summary_with_units(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The boom held by its luffing drive: min and max in N m (a revolute drive), the cross-check too."""
+    scenario, _ = _boom(tmp_path, 0.0)
+    code, out, _ = _run(["loads", str(scenario), "-o", str(tmp_path / "loads.h5")], capsys)
+    assert code == 0
+    line = next(line for line in out.splitlines() if line.startswith("luff: "))
+    words = line.split()
+    assert words[1:4] == ["drive", "load", "min"] and words[5] == "N" and words[6] == "m,"
+    assert words[7] == "max" and words[9:11] == ["N", "m"]
+    assert -float(words[4]) == pytest.approx(80.0 * 9.81 * 1.7, rel=0.05)  # m g l at the start, boom horizontal
+    check = next(line for line in out.splitlines() if line.startswith("cross-check"))
+    assert " N m (" in check
+
+
+@pytest.mark.parametrize(("noise", "smooth", "warned"), [(1e-4, None, True), (1e-4, "1e-4", False),
+                                                          (0.0, None, False)])
+def test_loads_motion_warns_of_a_noise_dominated_acceleration(noise: float, smooth: str | None, warned: bool,
+                                                              tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    """A cycloidal lift sampled at 1 kHz with 1e-4 rad of noise: the interpolated acceleration is the noise's
+    (sqrt(6) 1e-4 / 1e-6 = 245 rad/s^2 against the lift's 0.17 peak), so without --smooth a warning names the column,
+    the scatter it estimates (within 5 % of 1e-4 rad) and the --smooth to give. With --smooth, or clean samples,
+    none."""
+    scenario, motion = _boom(tmp_path, noise)
+    argv = ["loads", str(scenario), "--motion", str(motion), "-o", str(tmp_path / "loads.h5")]
+    code, _, err = _run([*argv, *(["--smooth", smooth] if smooth else [])], capsys)
+    assert code == 0
+    warnings_ = [line for line in err.splitlines() if "warning" in line]
+    assert bool(warnings_) == warned, err
+    if warned:
+        (line,) = warnings_
+        assert line.startswith(f"crane-pin: warning: {motion}: column 'luff': the acceleration is noise-dominated")
+        scatter = float(line.split("scatter by about ")[1].split()[0])
+        assert scatter == pytest.approx(noise, rel=0.05)
+        assert "give --smooth 0.0001" in line or "give --smooth 1e-04" in line
+
+
+# ---------------------------------------------------------------------------------------------------- plots
+def _run_with_seat(a_v_scale: float, idle: float) -> Results:
+    """A seat acceleration of amplitude ``a_v_scale`` and two drives: one loaded, one idle with noise ``idle``."""
+    time = np.arange(0.0, 10.0, 1e-2)
+    seat = a_v_scale * np.column_stack([np.sin(2 * np.pi * 2 * time), 0 * time, np.sin(2 * np.pi * 5 * time)])
+    noise = idle * np.random.default_rng(0).standard_normal(len(time))
+    return Results({"time": time, "points/seat/acceleration": seat, "drives/j2/load": 1.3e5 + 0 * time,
+                    "drives/j1/load": noise})
+
+
+def test_plot_compare_titles_every_runs_iso_value() -> None:
+    """``plot --compare`` titled the seat figure with the first file's ISO values only: now every run's a_v."""
+    from crane_pin.comfort import seat_comfort_values
+    from crane_pin.plots import figures
+
+    runs = [_run_with_seat(0.3, 0.0), _run_with_seat(0.6, 0.0)]
+    title = figures(runs[0], compare=runs[1:], labels=["calm", "rough"])["seat_acceleration.png"].get_suptitle()
+    a_v = [seat_comfort_values(run)["a_v"] for run in runs]  # type: ignore[index]
+    assert a_v[1] == pytest.approx(2 * a_v[0])
+    assert title == ("Seat acceleration, ISO 2631-1 weighted r.m.s. a_v [m/s$^2$]: "
+                     f"calm {a_v[0]:.3g}, rough {a_v[1]:.3g}")
+
+
+def test_idle_drives_are_drawn_as_zero_in_a_sweeps_plots() -> None:
+    """The idle slew drive's 1e-10 N m of round-off beside a 1.3e5 N m boom load is drawn as zero, in every case
+    of the comparison; the boom's load is drawn as it is."""
+    from crane_pin.plots import figures
+
+    cases = [_run_with_seat(0.3, 1e-10), _run_with_seat(0.3, 3e-10)]
+    figure = figures(cases[0], compare=cases[1:], labels=["a", "b"])["drive_loads.png"]
+    idle, loaded = (next(ax for ax in figure.axes if ax.get_ylabel().startswith(joint)) for joint in ("j1", "j2"))
+    assert all(np.all(np.asarray(line.get_ydata()) == 0.0) for line in idle.get_lines())
+    assert len(idle.get_lines()) == 2
+    assert all(np.all(np.asarray(line.get_ydata()) == 1.3e5) for line in loaded.get_lines())
