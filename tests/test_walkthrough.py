@@ -346,3 +346,26 @@ def test_idle_drives_are_drawn_as_zero_in_a_sweeps_plots() -> None:
     assert all(np.all(np.asarray(line.get_ydata()) == 0.0) for line in idle.get_lines())
     assert len(idle.get_lines()) == 2
     assert all(np.all(np.asarray(line.get_ydata()) == 1.3e5) for line in loaded.get_lines())
+
+
+# ---------------------------------------------------------------------------------------------------- README
+def test_the_readme_python_example_is_quick(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The README's example wrote a 4.1 GB file in about 8 minutes (duration=2000): it now streams a short run.
+    Run as written, it stays under a minute of CPU and 50 MB of files, and the README says what a long run costs."""
+    import re
+    import time
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
+    section = readme.split("## Python\n", 1)[1].split("\n## ", 1)[0]
+    code = section.split("```python\n", 1)[1].split("```", 1)[0]
+    assert "output=" in code  # it still shows the streaming
+    durations = [float(value) for value in re.findall(r"duration=([0-9.e+]+)", code)]
+    assert durations and sum(durations) <= 10.0  # [s] simulated
+    assert "duration=2000" in section and "4.1 GB" in section  # what a long one costs, measured
+    monkeypatch.chdir(tmp_path)
+    start = time.process_time()
+    exec(compile(code, "README.md", "exec"), {})  # the README's own example, as written
+    cpu = time.process_time() - start
+    written = sum(path.stat().st_size for path in tmp_path.rglob("*") if path.is_file())
+    assert cpu < 60.0 and written < 50e6, (cpu, written)
+    assert (tmp_path / "run.h5").is_file() and (tmp_path / "streamed.h5").is_file()
