@@ -123,7 +123,7 @@ def output_grid_problem(duration: float, rate: float) -> str | None:
         )
     if intervals < 1.0 - GRID_TOLERANCE:
         return (
-            f"the output period 1/output_rate = {1.0 / rate:.6g} s is longer than the run: no sample after t = 0 "
+            f"the output period 1/output_rate = {1.0 / rate:.6g} s is longer than the run: no sample after its start "
             f"(raise output_rate to at least {1.0 / duration:.6g} Hz)"
         )
     return None

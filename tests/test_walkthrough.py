@@ -13,10 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import CaseWriter, pendulum_urdf
 
 from crane_pin.cli import main
+from crane_pin.errors import SolverError
 from crane_pin.results import Results, ResultsWriter, partial_path
 from crane_pin.scenario import scenario_path
+from crane_pin.simulate import build_system, initial_state, simulate
 
 
 def _run(argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -91,6 +94,21 @@ def test_an_output_period_longer_than_the_run_is_an_error(tmp_path: Path,
     _one_line(code, err, "--set output_rate=0.04", "1/output_rate = 25 s is longer than the run",
               "at least 0.05 Hz")
     assert not out.exists()
+
+
+def test_a_window_shorter_than_the_output_period_is_an_error(write_case: CaseWriter) -> None:
+    """simulate(..., t_start=...) of a window with no sample after its start: the same error as the whole run's."""
+    scenario = write_case(pendulum_urdf(mass=2.0, com=1.0, inertia=0.01),
+                          'model = "model.urdf"\nduration = 1.0\noutput_rate = 100.0\nfriction_set = "none"\n',
+                          name="window")
+    system = build_system(scenario)
+    x0, _ = initial_state(system)
+    with pytest.raises(SolverError) as error:
+        simulate(scenario, x0=x0, t_start=0.995)
+    assert str(error.value) == (
+        "t_start=0.995: the window to duration=1 s: the output period 1/output_rate = 0.01 s is longer than the run: "
+        "no sample after its start (raise output_rate to at least 200 Hz)"
+    )
 
 
 # ------------------------------------------------------------------------------------------ misleading messages
