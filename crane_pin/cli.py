@@ -13,9 +13,13 @@ import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from .errors import CranePinError
+
+if TYPE_CHECKING:  # the verbs import their modules on use: crane-pin --version stays quick
+    from .motion import Motion
+    from .scenario import Scenario
 
 __all__ = ["main"]
 
@@ -276,7 +280,7 @@ def _loads(args: argparse.Namespace) -> int:
     return 0
 
 
-def _warn_of_noise(motion: Any, scenario: Any) -> None:
+def _warn_of_noise(motion: Motion, scenario: Scenario) -> None:
     """A warning on stderr per joint whose acceleration from the motion's samples is mostly their noise."""
     from .model import load_model
     from .motion import noise_estimates
