@@ -47,7 +47,8 @@ from .friction_loop import FrictionLoop
 from .outputs import Outputs
 from .rigid_body import SAME_Q, SAME_QV, RigidBody
 from .solve import ReducedSolve
-from .state import EvaluationStats, StateLayout, initial_state, state_from, state_names
+from .state import EvaluationStats, StateLayout
+from .states import initial_state, state_from, state_names
 from .workspace import Evaluation, Workspace
 
 __all__ = ["System"]
