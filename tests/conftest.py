@@ -11,6 +11,20 @@ from crane_pin.model import shipped_model_path
 from crane_pin.scenario import Scenario, load_scenario
 
 STANDARD_GRAVITY = 9.81  # [m/s^2], the scenarios' gravity (0, 0, -9.81)
+# Scenarios whose systems use every kind of kernel: friction and springs, none, loops with pads and a rope, a free
+# body, slings.
+KERNEL_SCENARIOS = ("forest-crane", "forest-crane-nofriction", "mobile-crane", "mobile-crane-rigid",
+                    "mobile-crane-slings")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels() -> None:
+    """Compile (or load) the dynamics kernels once, before any test: the CLI's processes then load them from the
+    cache, and no test's output carries the first run's compile notice (CI starts from a cold cache)."""
+    from crane_pin.simulate import build_system
+
+    for name in KERNEL_SCENARIOS:
+        build_system(load_scenario(name))
 
 CaseWriter = Callable[..., Scenario]
 
