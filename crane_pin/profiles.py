@@ -41,7 +41,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import CubicSpline
 
 from crane_pin.errors import ScenarioError
 
@@ -293,6 +292,8 @@ class Table(Segment):
         if x.ndim != 1 or x.shape != y.shape or x.size < 2 or not np.all(np.diff(x) > 0.0):
             raise ValueError("Table: need >= 2 samples with strictly increasing times")
         if self.interpolation == "cubic":
+            from scipy.interpolate import CubicSpline  # here: scipy.interpolate costs a run 0.1-0.4 s to import
+
             coefficients = CubicSpline(x, y, bc_type="not-a-knot").c  # (4, n-1), highest power first
         else:
             coefficients = np.zeros((4, x.size - 1))
