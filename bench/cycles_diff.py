@@ -27,9 +27,12 @@ sys.path.insert(0, str(ROOT / "bench"))
 from common import simulate_process  # noqa: E402
 from evaluation import CYCLES, _worktree  # noqa: E402
 
+NOISE = 1e-6  # a dataset whose peak is below this is round-off around zero (a joint at rest)
+
 
 def _differences(after: Results, before: Results) -> list[tuple[float, float, str]]:
-    """(relative, absolute, name) of every dataset both runs have, on their common samples."""
+    """(relative, absolute, name) of every dataset both runs have, on their common samples (relative: nan for a
+    dataset whose peak is below NOISE)."""
     rows = []
     n = min(len(after.time), len(before.time))
     for name in sorted(set(after.names()) & set(before.names())):
@@ -38,8 +41,8 @@ def _differences(after: Results, before: Results) -> list[tuple[float, float, st
             continue
         absolute = float(np.nanmax(np.abs(a - b)))
         peak = float(np.nanmax(np.abs(b)))
-        rows.append((absolute / peak if peak > 0 else absolute, absolute, name))
-    return sorted(rows, reverse=True)
+        rows.append((absolute / peak if peak > NOISE else float("nan"), absolute, name))
+    return sorted(rows, key=lambda row: -1.0 if np.isnan(row[0]) else row[0], reverse=True)
 
 
 def main() -> None:
@@ -71,9 +74,12 @@ def main() -> None:
                 print("  | dataset | max abs difference | of its peak |\n  |---|---|---|")
                 for relative, absolute, dataset in rows[: args.top]:
                     print(f"  | {dataset} | {absolute:.3g} | {relative:.2e} |")
-                quiet = [r for r in rows if r[2] in ("q", "v")]
-                for relative, absolute, dataset in quiet:
+                for relative, absolute, dataset in (r for r in rows if r[2] in ("q", "v")):
                     print(f"  | {dataset} | {absolute:.3g} | {relative:.2e} |")
+                noise = [r for r in rows if np.isnan(r[0])]
+                if noise:
+                    print(f"  ({len(noise)} datasets round-off around zero, peak < {NOISE:g}: largest difference "
+                          f"{max(r[1] for r in noise):.2g})")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
 
