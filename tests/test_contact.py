@@ -171,3 +171,17 @@ def test_platform_lifts_off_where_the_hand_statics_say(write_case: CaseWriter) -
     lines = results.dataset_attrs("stability/tipping_line")["tipping_lines"]
     assert set(lines[int(results["stability/tipping_line"][k])].split("-")) == {"front_left", "front_right"}
     assert results["stability/min_support_force"][k + 1] == pytest.approx(0.0, abs=1e-6 * 1600 * STANDARD_GRAVITY)
+
+
+def test_a_non_finite_pad_velocity_gives_a_non_finite_contact_function() -> None:
+    """phi = min(k delta, k delta + c d(delta)/dt) propagates a nan rate as numpy's minimum does, so that a diverged
+    state is not taken for a pad in contact (Python's min would drop a nan second argument)."""
+    pads = Supports(["p"], np.zeros((1, 3)), np.array([[1e5, 1e5, 1e6]]), np.array([[1e3, 1e3, 1e4]]),
+                    np.array([True]), np.array([0.4]))
+    position = np.array([[[0.0, 0.0, -1e-3]]])  # 1 mm compressed: k delta = 1 kN
+    velocity = np.array([[[0.0, 0.0, np.nan]]])
+    out = pads.forces(position, velocity)
+    assert np.isnan(out.contact_function[0, 0])
+    assert out.force[0, 0, 2] == 0.0  # not in contact: no normal force
+    finite = pads.forces(position, np.zeros((1, 1, 3)))
+    assert finite.contact_function[0, 0] == 1e6 * 1e-3  # [N], at rest: phi = k delta

@@ -56,6 +56,8 @@ def _core_stamp() -> str:
     """The hash of every module of the core (paths and contents): the source stamp of all its kernels."""
     digest = hashlib.sha256()
     for path in sorted(_CORE.rglob("*.py")):
+        if path.name.startswith(".") or not path.is_file():  # an editor's lock link, a dangling file
+            continue
         digest.update(str(path.relative_to(_CORE)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()

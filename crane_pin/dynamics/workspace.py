@@ -194,5 +194,6 @@ class Workspace:
     def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray, at_rest: bool = False) -> Evaluation:
         """A fresh record over the arrays of batch size len(times)."""
         arrays = self.arrays(len(times))
-        arrays["times"], arrays["states"], arrays["motion"] = times, states, motion
+        # C-contiguous states: the kernels that read them compile one specialization (and build_system warms it)
+        arrays["times"], arrays["states"], arrays["motion"] = times, np.ascontiguousarray(states), motion
         return Evaluation(arrays, at_rest)

@@ -73,6 +73,22 @@ class SupportForces(NamedTuple):
 
 
 @kernel
+def _minimum(a: float, b: float) -> float:
+    """np.minimum of two numbers: nan if either is nan (Python's min drops a nan second argument)."""
+    if a != a or b != b:
+        return a + b
+    return a if a < b else b
+
+
+@kernel
+def _maximum(a: float, b: float) -> float:
+    """np.maximum of two numbers: nan if either is nan."""
+    if a != a or b != b:
+        return a + b
+    return a if a > b else b
+
+
+@kernel
 def support_law(position: np.ndarray, velocity: np.ndarray, slip: np.ndarray, params: np.ndarray,
                 force: np.ndarray, deflection: np.ndarray, contact: np.ndarray, contact_function: np.ndarray,
                 slip_rate: np.ndarray, patch_deflection: np.ndarray, sums: np.ndarray) -> None:
@@ -117,7 +133,7 @@ def support_law(position: np.ndarray, velocity: np.ndarray, slip: np.ndarray, pa
         # normal: compression delta = -d_z and its rate -v_z (the signs folded into the constants, exactly)
         spring = -kz * d2
         total = spring + -cz * v2
-        phi = min(spring, total)
+        phi = _minimum(spring, total)
         touching = phi > 0.0
         normal = total if touching else 0.0
         contact_function[u] = phi
@@ -133,11 +149,11 @@ def support_law(position: np.ndarray, velocity: np.ndarray, slip: np.ndarray, pa
         raw0, raw1 = spring0 + cx * v0, spring1 + cy * v1
         size = np.sqrt(raw0 * raw0 + raw1 * raw1 + 1e-300)
         limit = params[s, 9] * normal
-        scale = min(1.0, limit / size)
+        scale = _minimum(1.0, limit / size)
         tangential0, tangential1 = -raw0 * scale, -raw1 * scale
         spring_size = np.sqrt(spring0 * spring0 + spring1 * spring1)
         # the patch slides by the deflection beyond the friction limit, in SLIP_TIME (all of it when lifted)
-        excess = max(0.0, 1.0 - limit / max(spring_size, 1e-300))
+        excess = _maximum(0.0, 1.0 - limit / _maximum(spring_size, 1e-300))
         rate = excess / SLIP_TIME
         rate0, rate1 = e0 * rate, e1 * rate
         slip_rate[u, 0], slip_rate[u, 1] = rate0, rate1
