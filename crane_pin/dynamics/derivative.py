@@ -23,6 +23,7 @@ import pinocchio as pin
 
 from ..errors import SolverError
 from .jit import kernel
+from .linalg import lu_solve_inplace
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -34,7 +35,7 @@ __all__ = ["Derivative", "unpack_states"]
 # ---------------------------------------------------------------------------------------------------- kernels
 @kernel
 def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
-    """The solution of matrix out = rhs (n x n, n small): Gaussian elimination with partial pivoting.
+    """The solution of matrix out = rhs (n x n, n small): linalg.lu_solve_inplace on a copy of the matrix.
 
     Returns False if the matrix is singular.
 
@@ -43,33 +44,10 @@ def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
         rhs: (n,).
         out: (n,), written.
     """
-    n = len(rhs)
     lu = matrix.copy()
-    for r in range(n):
+    for r in range(len(rhs)):
         out[r] = rhs[r]
-    for c in range(n):
-        pivot = c
-        for r in range(c + 1, n):
-            if abs(lu[r, c]) > abs(lu[pivot, c]):
-                pivot = r
-        if lu[pivot, c] == 0.0:
-            return False
-        if pivot != c:
-            for k in range(n):
-                lu[c, k], lu[pivot, k] = lu[pivot, k], lu[c, k]
-            out[c], out[pivot] = out[pivot], out[c]
-        for r in range(c + 1, n):
-            factor = lu[r, c] / lu[c, c]
-            if factor != 0.0:
-                for k in range(c + 1, n):
-                    lu[r, k] -= factor * lu[c, k]
-                out[r] -= factor * out[c]
-    for r in range(n - 1, -1, -1):
-        total = out[r]
-        for k in range(r + 1, n):
-            total -= lu[r, k] * out[k]
-        out[r] = total / lu[r, r]
-    return True
+    return lu_solve_inplace(lu, out)
 
 
 @kernel

@@ -43,6 +43,7 @@ from .elements.friction import (
     viscous_torque_value,
 )
 from .jit import kernel
+from .linalg import lu_solve_inplace
 from .solve import cholesky_solve_state
 from .state import EvaluationStats
 
@@ -395,37 +396,6 @@ def _gather(values: np.ndarray, index: np.ndarray, out: np.ndarray) -> None:
 
 
 @kernel
-def _solve_linear(matrix: np.ndarray, rhs: np.ndarray) -> bool:
-    """Solve matrix x = rhs in place (rhs becomes x; matrix is overwritten), False if the matrix is singular.
-
-    Gaussian elimination with partial pivoting, as LAPACK's dgesv: singular means a pivot that is exactly zero.
-    """
-    m = len(rhs)
-    for j in range(m):
-        pivot = j
-        for i in range(j + 1, m):
-            if abs(matrix[i, j]) > abs(matrix[pivot, j]):
-                pivot = i
-        if matrix[pivot, j] == 0.0:
-            return False
-        if pivot != j:
-            for c in range(m):
-                matrix[j, c], matrix[pivot, c] = matrix[pivot, c], matrix[j, c]
-            rhs[j], rhs[pivot] = rhs[pivot], rhs[j]
-        for i in range(j + 1, m):
-            factor = matrix[i, j] / matrix[j, j]
-            for c in range(j + 1, m):
-                matrix[i, c] -= factor * matrix[j, c]
-            rhs[i] -= factor * rhs[j]
-    for i in range(m - 1, -1, -1):
-        acc = rhs[i]
-        for c in range(i + 1, m):
-            acc -= matrix[i, c] * rhs[c]
-        rhs[i] = acc / matrix[i, i]
-    return True
-
-
-@kernel
 def _iterate_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray,
                    frictionless: np.ndarray, tol: float, max_iter: int, alone: bool, normal: np.ndarray,
                    x: np.ndarray, u: np.ndarray, updated: np.ndarray) -> tuple[int, float, bool]:
@@ -485,7 +455,7 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
                     matrix[i, j] += d * gain[k, c, j]
             for j in range(m):
                 matrix[i, j] = (1.0 if i == j else 0.0) - matrix[i, j]
-        if not _solve_linear(matrix, step):
+        if not lu_solve_inplace(matrix, step):
             break
         finite = True
         for i in range(m):

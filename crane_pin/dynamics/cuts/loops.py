@@ -30,6 +30,7 @@ from ...errors import SolverError
 from ...urdf_ext import LoopSpec
 from ..data_views import DataViews
 from ..jit import kernel
+from ..linalg import lu_solve_inplace as _lu_solve
 from ..points import axis_frame
 from .base import CutFrames, CutGeometry, CutJoint
 from .planar import PlanarCut
@@ -287,41 +288,6 @@ def _cut_unit_wrench(code: int, axes: np.ndarray, force: np.ndarray, moment_b: n
     if code == REVOLUTE:
         _cross(axes[E_B], axes[N1], moment_b[3])
         _cross(axes[E_B], axes[N2], moment_b[4])
-
-
-@kernel
-def _lu_solve(matrix: np.ndarray, rhs: np.ndarray) -> bool:
-    """Solve matrix x = rhs in place (rhs (m, r) becomes x; matrix is overwritten by its LU factors).
-
-    Gaussian elimination with partial pivoting (the largest |pivot| of the column, the first of equal ones), as
-    LAPACK's getrf/getrs. Returns False, with the arrays partly overwritten, if a pivot is exactly zero.
-    """
-    m, r = matrix.shape[0], rhs.shape[1]
-    for k in range(m):
-        pivot_row, largest = k, abs(matrix[k, k])
-        for i in range(k + 1, m):
-            if abs(matrix[i, k]) > largest:
-                pivot_row, largest = i, abs(matrix[i, k])
-        if largest == 0.0:
-            return False
-        if pivot_row != k:
-            for j in range(m):
-                matrix[k, j], matrix[pivot_row, j] = matrix[pivot_row, j], matrix[k, j]
-            for j in range(r):
-                rhs[k, j], rhs[pivot_row, j] = rhs[pivot_row, j], rhs[k, j]
-        for i in range(k + 1, m):
-            factor = matrix[i, k] / matrix[k, k]
-            for j in range(k + 1, m):
-                matrix[i, j] -= factor * matrix[k, j]
-            for j in range(r):
-                rhs[i, j] -= factor * rhs[k, j]
-    for k in range(m - 1, -1, -1):
-        for j in range(r):
-            value = rhs[k, j]
-            for i in range(k + 1, m):
-                value -= matrix[k, i] * rhs[i, j]
-            rhs[k, j] = value / matrix[k, k]
-    return True
 
 
 # ------------------------------------------------------------------------------------------------ batch kernels
