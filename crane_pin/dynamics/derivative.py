@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["Derivative", "unpack_states"]
+__all__ = ["Derivative", "residual_state", "unpack_states"]
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
@@ -122,6 +122,30 @@ def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, i
 
 
 @kernel
+def residual_state(bias: np.ndarray, a: np.ndarray, a_known: np.ndarray, mass: np.ndarray, tau: np.ndarray,
+                   step: np.ndarray, out: np.ndarray) -> None:
+    """The residual of one state, r = b + M (a - a_known) - tau [N] or [N m], into out (nv,).
+
+    Args:
+        bias: rnea(q, v, a_known, f_ext), (nv,).
+        a: The accelerations, (nv,).
+        a_known: (nv,).
+        mass: M, (nv, nv).
+        tau: The generalized forces, (nv,).
+        step: Scratch, (nv,): a - a_known.
+        out: r, written.
+    """
+    nv = len(out)
+    for j in range(nv):
+        step[j] = a[j] - a_known[j]
+    for c in range(nv):
+        value = 0.0
+        for j in range(nv):
+            value += step[j] * mass[j, c]
+        out[c] = bias[c] + value - tau[c]
+
+
+@kernel
 def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index: np.ndarray, a_free: np.ndarray,
                                loops: bool, bias: np.ndarray, mass: np.ndarray, joint_tau: np.ndarray,
                                friction_tau: np.ndarray, a: np.ndarray, residual: np.ndarray,
@@ -144,7 +168,7 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index:
         if not math.isfinite(total):
             return False
     b, nv = a.shape
-    step = np.empty(nv)
+    step, tau = np.empty(nv), np.empty(nv)
     for i in range(b):
         if solved:
             for j in range(nv):
@@ -159,12 +183,8 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index:
                 for k in range(len(free)):
                     a[i, free[k]] = a_free[i, k]
         for j in range(nv):
-            step[j] = a[i, j] - a_known[i, j]
-        for c in range(nv):
-            value = 0.0
-            for j in range(nv):
-                value += step[j] * mass[i, j, c]
-            residual[i, c] = bias[i, c] + value - (joint_tau[i, c] + friction_tau[i, c])
+            tau[j] = joint_tau[i, j] + friction_tau[i, j]
+        residual_state(bias[i], a[i], a_known[i], mass[i], tau, step, residual[i])
         for k in range(len(prescribed)):
             drive_load[i, k] = residual[i, prescribed[k]]
     return True

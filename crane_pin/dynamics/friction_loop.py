@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .cuts.reactions import loop_wrench_state, multipliers_state
+from .derivative import residual_state
 from .elements.friction import (
     Bristles,
     bristle_state,
@@ -303,28 +305,13 @@ def loop_trials(layout: np.ndarray, bias: np.ndarray, a_known: np.ndarray, mass:
     trial_a, trial_wrench, trial_tau, cut_reactions = fields[2], fields[3], fields[4], fields[5]
     b, count, nv = trial_tau.shape[0], trial_tau.shape[1], trial_tau.shape[2]
     n_rows = loop_solve.shape[1]
-    residual, multipliers = np.empty(nv), np.empty(n_rows)
+    residual, step, multipliers = np.empty(nv), np.empty(nv), np.empty(n_rows)
     for s in range(b):
         for t in range(count):
             row = s * count + t
-            residual[:] = 0.0
-            for i in range(nv):
-                step = trial_a[row, i] - a_known[s, i]
-                for j in range(nv):
-                    residual[j] += step * mass[s, i, j]
-            for j in range(nv):
-                residual[j] = (bias[s, j] + residual[j]) - trial_tau[s, t, j]
-            multipliers[:] = 0.0
-            for i in range(len(dependent)):
-                r = residual[dependent[i]]
-                for j in range(n_rows):
-                    multipliers[j] += r * loop_solve[s, i, j]
-            for w in range(wrench.shape[1]):
-                for c in range(6):
-                    acc = 0.0
-                    for j in range(n_rows):
-                        acc += loop_wrench_matrix[s, w, c, j] * multipliers[j]
-                    trial_wrench[row, w, c] = wrench[s, w, c] + acc
+            residual_state(bias[s], trial_a[row], a_known[s], mass[s], trial_tau[s, t], step, residual)
+            multipliers_state(residual, loop_solve[s], dependent, multipliers)
+            loop_wrench_state(wrench[s], loop_wrench_matrix[s], multipliers, trial_wrench[row])
             for k in range(cut_reaction_matrix.shape[1]):
                 for c in range(6):
                     acc = 0.0

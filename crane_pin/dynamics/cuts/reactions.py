@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from ..assembly import Assembly
     from ..workspace import Evaluation
 
-__all__ = ["LoopReactions", "SINGULAR_CONDITION"]
+__all__ = ["LoopReactions", "SINGULAR_CONDITION", "loop_wrench_state", "multipliers_state"]
 
 SINGULAR_CONDITION = 1e10  # estimate of cond(C_D) above which the dependent joints are not determined
 # The columns of the sides table (one row per side of a kept row that is on a body, B sides first, then A sides)
@@ -111,26 +111,52 @@ def loop_reaction_matrices(unit: np.ndarray, rotation_rows: np.ndarray, joint_ro
 
 
 @kernel
-def loop_multipliers(residual: np.ndarray, solve: np.ndarray, dependent: np.ndarray, out: np.ndarray) -> None:
-    """The multipliers lambda = C_D^-T r_D of b states: out[i, r] = sum_j r[i, D_j] (C_D^-1)[i, j, r] [N] or [N m]."""
-    for i in range(out.shape[0]):
-        for r in range(out.shape[1]):
+def multipliers_state(residual: np.ndarray, solve: np.ndarray, dependent: np.ndarray, out: np.ndarray) -> None:
+    """The multipliers of one state, lambda = C_D^-T r_D: out[r] = sum_j r[D_j] (C_D^-1)[j, r] [N] or [N m].
+
+    Args:
+        residual: r, (nv,).
+        solve: C_D^-1, (nD, rows).
+        dependent: The dependent coordinates D, (nD,).
+        out: lambda, (rows,), written.
+    """
+    for r in range(len(out)):
+        value = 0.0
+        for j in range(len(dependent)):
+            value += residual[dependent[j]] * solve[j, r]
+        out[r] = value
+
+
+@kernel
+def loop_wrench_state(wrench: np.ndarray, wrench_matrix: np.ndarray, multipliers: np.ndarray, out: np.ndarray) -> None:
+    """The element wrenches plus the cut-joint wrenches of one state, out = wrench + W lambda, (nW, 6) [N, N m].
+
+    Args:
+        wrench: The element wrenches, (nW, 6).
+        wrench_matrix: W, joint wrenches per unit multiplier, (nW, 6, rows).
+        multipliers: lambda, (rows,).
+        out: (nW, 6), written.
+    """
+    for w in range(out.shape[0]):
+        for c in range(6):
             value = 0.0
-            for j in range(len(dependent)):
-                value += residual[i, dependent[j]] * solve[i, j, r]
-            out[i, r] = value
+            for r in range(len(multipliers)):
+                value += wrench_matrix[w, c, r] * multipliers[r]
+            out[w, c] = wrench[w, c] + value
+
+
+@kernel
+def loop_multipliers(residual: np.ndarray, solve: np.ndarray, dependent: np.ndarray, out: np.ndarray) -> None:
+    """The multipliers lambda = C_D^-T r_D of b states (:func:`multipliers_state`), out (b, rows) [N] or [N m]."""
+    for i in range(out.shape[0]):
+        multipliers_state(residual[i], solve[i], dependent, out[i])
 
 
 @kernel
 def loop_wrenches(wrench: np.ndarray, wrench_matrix: np.ndarray, multipliers: np.ndarray, out: np.ndarray) -> None:
-    """The element wrenches plus the cut-joint wrenches of the multipliers, out (b, nW, 6) [N, N m]."""
+    """The element plus cut-joint wrenches of b states (:func:`loop_wrench_state`), out (b, nW, 6) [N, N m]."""
     for i in range(out.shape[0]):
-        for w in range(out.shape[1]):
-            for c in range(6):
-                value = wrench[i, w, c]
-                for r in range(multipliers.shape[1]):
-                    value += wrench_matrix[i, w, c, r] * multipliers[i, r]
-                out[i, w, c] = value
+        loop_wrench_state(wrench[i], wrench_matrix[i], multipliers[i], out[i])
 
 
 @kernel
