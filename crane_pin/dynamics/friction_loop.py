@@ -335,11 +335,11 @@ def _max_nan(values: np.ndarray) -> float:
 
 
 @kernel
-def _max_abs_difference(a: np.ndarray, b: np.ndarray, index: np.ndarray, every: bool) -> float:
-    """The largest |a_i - b_i| over i (every) or |a_index_i - b_i| (not every), NaN if any is NaN."""
+def _max_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest |a_i - b_i| over i, NaN if any is NaN."""
     out = 0.0
-    for i in range(len(a) if every else len(index)):
-        x = abs(a[i] - b[i]) if every else abs(a[index[i]] - b[i])
+    for i in range(len(a)):
+        x = abs(a[i] - b[i])
         if x != x:
             return x
         if x > out:
@@ -403,7 +403,7 @@ def _iterate_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active:
         iteration += 1
         _gather(normal, active, x)
         _split_at(params, u0, gain, x, u, updated)
-        difference = _max_abs_difference(updated, normal, active, True)
+        difference = _max_abs_difference(updated, normal)
         change = difference * scale if alone else difference / (_max_abs(normal) + 1.0)
         growing = change > 0.5 * previous
         _copy(updated, normal)
@@ -456,7 +456,8 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
         _copy(step, x)
         steps += 1
         _split_at(params, u0, gain, x, u, normal)
-        residual = _max_abs_difference(normal, x, active, False) / (_max_abs(normal) + 1.0)
+        _gather(normal, active, step)  # step is free until the next iteration
+        residual = _max_abs_difference(step, x) / (_max_abs(normal) + 1.0)
         if residual <= tol:
             break
     return steps, residual
@@ -565,6 +566,7 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
         matrix = scratch[at : at + n_active * n_active].reshape((n_active, n_active))
         batch_iterations = 0
         largest = 0.0
+        alone = b == 1  # a bool variable, not a literal: one compiled _iterate_state serves both
         for s in range(b):
             _projected(params, friction_q, source, q, joint_reactions, cut_reactions, s, qf, projection, reactions,
                        column, u0, gain)
@@ -572,16 +574,16 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
             if n_active == 0:
                 _copy(frictionless, normal[s])
                 continue
-            if b == 1:  # one state alone runs its own iteration first; the batch's takes over if it does not converge
-                iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
-                                                               True, normal[s], x, u, updated)
-                counts[0] += iterations
-                if not stalled:
-                    counts[1], counts[3] = iterations, residual
-                    break
             iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
-                                                           False, normal[s], x, u, updated)
+                                                           alone, normal[s], x, u, updated)
             counts[0] += iterations
+            if alone and not stalled:
+                counts[1], counts[3] = iterations, residual
+                break
+            if alone:  # one state alone runs its own iteration first; the batch's takes over if it does not converge
+                iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
+                                                               not alone, normal[s], x, u, updated)
+                counts[0] += iterations
             batch_iterations = max(batch_iterations, iterations)
             if stalled:
                 steps, residual = _newton_state(params, u0, gain, active, tol, max_iter, normal[s], residual, x, u,
