@@ -22,7 +22,7 @@ import numpy as np
 
 from ..stability import SupportPolygon
 from .jit import kernel
-from .points import PointSet
+from .points import PointSet, joint_point_acceleration, point_acceleration, point_position, point_velocity
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -35,9 +35,11 @@ __all__ = ["Outputs"]
 
 @kernel
 def point_kinematics(placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, joints: np.ndarray,
-                     local: np.ndarray, axes: np.ndarray, position: np.ndarray, point_velocity: np.ndarray,
-                     point_acceleration: np.ndarray, axes_acceleration: np.ndarray) -> None:
+                     local: np.ndarray, axes: np.ndarray, position: np.ndarray, world_velocity: np.ndarray,
+                     world_acceleration: np.ndarray, axes_acceleration: np.ndarray) -> None:
     """World positions [m], velocities [m/s] and classical accelerations [m/s^2] of points, (b, n, 3) each.
+
+    The one-point kernels of points.py, with R and t read from the oMi buffer (R[r, c] = box[3 c + r], t = box[9:]).
 
     Args:
         placement: The joints' oMi buffers of the states, (b, nj, 12) (DataViews.placement).
@@ -47,33 +49,24 @@ def point_kinematics(placement: np.ndarray, velocity: np.ndarray, acceleration: 
         local: Each point's position in its joint frame [m], (n, 3).
         axes: The first k points' link axes in their joint frames, (k, 3, 3).
         position: r, written.
-        point_velocity: dr/dt, written.
-        point_acceleration: d2r/dt2, written.
+        world_velocity: dr/dt, written.
+        world_acceleration: d2r/dt2, written.
         axes_acceleration: The first k points' accelerations in their link axes A^T R^T d2r/dt2, (b, k, 3), written.
     """
+    g = np.empty(3)
     for i in range(position.shape[0]):
         for n in range(len(joints)):
             j = joints[n]
             box = placement[i, j]
+            rotation, translation = box[:9].reshape((3, 3)).T, box[9:12]
             nu, dnu = velocity[i, j], acceleration[i, j]
-            p0, p1, p2 = local[n, 0], local[n, 1], local[n, 2]
-            w0, w1, w2 = nu[3], nu[4], nu[5]
-            al0, al1, al2 = dnu[3], dnu[4], dnu[5]
-            # v + w x p and w x p (joint frame)
-            c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0
-            u0, u1, u2 = nu[0] + c0, nu[1] + c1, nu[2] + c2
-            # a_o + w x v + alpha x p + w x (w x p)
-            g0 = dnu[0] + (w1 * nu[2] - w2 * nu[1]) + (al1 * p2 - al2 * p1) + (w1 * c2 - w2 * c1)
-            g1 = dnu[1] + (w2 * nu[0] - w0 * nu[2]) + (al2 * p0 - al0 * p2) + (w2 * c0 - w0 * c2)
-            g2 = dnu[2] + (w0 * nu[1] - w1 * nu[0]) + (al0 * p1 - al1 * p0) + (w0 * c1 - w1 * c0)
-            for r in range(3):  # R[r, c] = box[3 c + r]
-                a, b, c = box[r], box[3 + r], box[6 + r]
-                position[i, n, r] = a * p0 + b * p1 + c * p2 + box[9 + r]
-                point_velocity[i, n, r] = a * u0 + b * u1 + c * u2
-                point_acceleration[i, n, r] = a * g0 + b * g1 + c * g2
+            point_position(rotation, translation, local[n], position[i, n])
+            point_velocity(rotation, nu, local[n], world_velocity[i, n])
+            point_acceleration(rotation, nu, dnu, local[n], world_acceleration[i, n])
             if n < axes.shape[0]:
+                joint_point_acceleration(nu, dnu, local[n], g)
                 for c in range(3):
-                    axes_acceleration[i, n, c] = axes[n, 0, c] * g0 + axes[n, 1, c] * g1 + axes[n, 2, c] * g2
+                    axes_acceleration[i, n, c] = axes[n, 0, c] * g[0] + axes[n, 1, c] * g[1] + axes[n, 2, c] * g[2]
 
 
 @kernel
@@ -90,10 +83,9 @@ def body_energies(placement: np.ndarray, joints: np.ndarray, local: np.ndarray, 
         energy = 0.0
         for n in range(len(joints)):
             box = placement[i, joints[n]]
+            point_position(box[:9].reshape((3, 3)).T, box[9:12], local[n], centres[i, n])
             for r in range(3):
-                value = box[r] * local[n, 0] + box[3 + r] * local[n, 1] + box[6 + r] * local[n, 2] + box[9 + r]
-                centres[i, n, r] = value
-                energy -= value * weight[n, r]
+                energy -= centres[i, n, r] * weight[n, r]
         potential[i] = energy
         energy = 0.0
         for r in range(nv):

@@ -26,7 +26,7 @@ import pinocchio as pin
 from .jit import kernel
 
 __all__ = ["PointSet", "cross_rows", "skew", "axis_frame", "point_position", "point_velocity", "point_acceleration",
-           "add_point_wrench"]
+           "joint_point_acceleration", "add_point_wrench"]
 
 
 def axis_frame(axis: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -111,6 +111,27 @@ def point_velocity(rotation: np.ndarray, velocity: np.ndarray, local: np.ndarray
 
 
 @kernel
+def joint_point_acceleration(velocity: np.ndarray, acceleration: np.ndarray, local: np.ndarray,
+                             out: np.ndarray) -> None:
+    """Classical acceleration of one point in its joint frame, a_o + w x v + alpha x p + w x (w x p) [m/s^2].
+
+    Args:
+        velocity: The joint's spatial velocity [v, w] in its frame, shape (6,).
+        acceleration: The joint's spatial acceleration [a_o, alpha] in its frame [m/s^2, rad/s^2], shape (6,).
+        local: p in the joint frame [m], shape (3,).
+        out: The acceleration in the joint frame, shape (3,) (written).
+    """
+    p0, p1, p2 = local[0], local[1], local[2]
+    v0, v1, v2 = velocity[0], velocity[1], velocity[2]
+    w0, w1, w2 = velocity[3], velocity[4], velocity[5]
+    b0, b1, b2 = acceleration[3], acceleration[4], acceleration[5]
+    c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0  # w x p
+    out[0] = acceleration[0] + (w1 * v2 - w2 * v1) + (b1 * p2 - b2 * p1) + (w1 * c2 - w2 * c1)
+    out[1] = acceleration[1] + (w2 * v0 - w0 * v2) + (b2 * p0 - b0 * p2) + (w2 * c0 - w0 * c2)
+    out[2] = acceleration[2] + (w0 * v1 - w1 * v0) + (b0 * p1 - b1 * p0) + (w0 * c1 - w1 * c0)
+
+
+@kernel
 def point_acceleration(rotation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, local: np.ndarray,
                        out: np.ndarray) -> None:
     """Classical world acceleration d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p)) [m/s^2] of one point.
@@ -122,14 +143,8 @@ def point_acceleration(rotation: np.ndarray, velocity: np.ndarray, acceleration:
         local: p in the joint frame [m], shape (3,).
         out: d2r/dt2, shape (3,) (written).
     """
-    p0, p1, p2 = local[0], local[1], local[2]
-    v0, v1, v2 = velocity[0], velocity[1], velocity[2]
-    w0, w1, w2 = velocity[3], velocity[4], velocity[5]
-    b0, b1, b2 = acceleration[3], acceleration[4], acceleration[5]
-    c0, c1, c2 = w1 * p2 - w2 * p1, w2 * p0 - w0 * p2, w0 * p1 - w1 * p0  # w x p
-    u0 = acceleration[0] + (w1 * v2 - w2 * v1) + (b1 * p2 - b2 * p1) + (w1 * c2 - w2 * c1)
-    u1 = acceleration[1] + (w2 * v0 - w0 * v2) + (b2 * p0 - b0 * p2) + (w2 * c0 - w0 * c2)
-    u2 = acceleration[2] + (w0 * v1 - w1 * v0) + (b0 * p1 - b1 * p0) + (w0 * c1 - w1 * c0)
+    joint_point_acceleration(velocity, acceleration, local, out)
+    u0, u1, u2 = out[0], out[1], out[2]
     for r in range(3):
         out[r] = rotation[r, 0] * u0 + rotation[r, 1] * u1 + rotation[r, 2] * u2
 
