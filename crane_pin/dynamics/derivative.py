@@ -23,18 +23,19 @@ import pinocchio as pin
 
 from ..errors import SolverError
 from .jit import kernel
+from .linalg import lu_solve_inplace
 
 if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["Derivative", "unpack_states"]
+__all__ = ["Derivative", "residual_state", "unpack_states"]
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
 @kernel
 def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
-    """The solution of matrix out = rhs (n x n, n small): Gaussian elimination with partial pivoting.
+    """The solution of matrix out = rhs (n x n, n small): linalg.lu_solve_inplace on a copy of the matrix.
 
     Returns False if the matrix is singular.
 
@@ -43,33 +44,10 @@ def solve_small(matrix: np.ndarray, rhs: np.ndarray, out: np.ndarray) -> bool:
         rhs: (n,).
         out: (n,), written.
     """
-    n = len(rhs)
     lu = matrix.copy()
-    for r in range(n):
+    for r in range(len(rhs)):
         out[r] = rhs[r]
-    for c in range(n):
-        pivot = c
-        for r in range(c + 1, n):
-            if abs(lu[r, c]) > abs(lu[pivot, c]):
-                pivot = r
-        if lu[pivot, c] == 0.0:
-            return False
-        if pivot != c:
-            for k in range(n):
-                lu[c, k], lu[pivot, k] = lu[pivot, k], lu[c, k]
-            out[c], out[pivot] = out[pivot], out[c]
-        for r in range(c + 1, n):
-            factor = lu[r, c] / lu[c, c]
-            if factor != 0.0:
-                for k in range(c + 1, n):
-                    lu[r, k] -= factor * lu[c, k]
-                out[r] -= factor * out[c]
-    for r in range(n - 1, -1, -1):
-        total = out[r]
-        for k in range(r + 1, n):
-            total -= lu[r, k] * out[k]
-        out[r] = total / lu[r, r]
-    return True
+    return lu_solve_inplace(lu, out)
 
 
 @kernel
@@ -144,6 +122,30 @@ def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, i
 
 
 @kernel
+def residual_state(bias: np.ndarray, a: np.ndarray, a_known: np.ndarray, mass: np.ndarray, tau: np.ndarray,
+                   step: np.ndarray, out: np.ndarray) -> None:
+    """The residual of one state, r = b + M (a - a_known) - tau [N] or [N m], into out (nv,).
+
+    Args:
+        bias: rnea(q, v, a_known, f_ext), (nv,).
+        a: The accelerations, (nv,).
+        a_known: (nv,).
+        mass: M, (nv, nv).
+        tau: The generalized forces, (nv,).
+        step: Scratch, (nv,): a - a_known.
+        out: r, written.
+    """
+    nv = len(out)
+    for j in range(nv):
+        step[j] = a[j] - a_known[j]
+    for c in range(nv):
+        value = 0.0
+        for j in range(nv):
+            value += step[j] * mass[j, c]
+        out[c] = bias[c] + value - tau[c]
+
+
+@kernel
 def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index: np.ndarray, a_free: np.ndarray,
                                loops: bool, bias: np.ndarray, mass: np.ndarray, joint_tau: np.ndarray,
                                friction_tau: np.ndarray, a: np.ndarray, residual: np.ndarray,
@@ -166,7 +168,7 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index:
         if not math.isfinite(total):
             return False
     b, nv = a.shape
-    step = np.empty(nv)
+    step, tau = np.empty(nv), np.empty(nv)
     for i in range(b):
         if solved:
             for j in range(nv):
@@ -181,12 +183,8 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index:
                 for k in range(len(free)):
                     a[i, free[k]] = a_free[i, k]
         for j in range(nv):
-            step[j] = a[i, j] - a_known[i, j]
-        for c in range(nv):
-            value = 0.0
-            for j in range(nv):
-                value += step[j] * mass[i, j, c]
-            residual[i, c] = bias[i, c] + value - (joint_tau[i, c] + friction_tau[i, c])
+            tau[j] = joint_tau[i, j] + friction_tau[i, j]
+        residual_state(bias[i], a[i], a_known[i], mass[i], tau, step, residual[i])
         for k in range(len(prescribed)):
             drive_load[i, k] = residual[i, prescribed[k]]
     return True

@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .cuts.reactions import loop_wrench_state, multipliers_state
+from .derivative import residual_state
 from .elements.friction import (
     Bristles,
     bristle_state,
@@ -43,6 +45,7 @@ from .elements.friction import (
     viscous_torque_value,
 )
 from .jit import kernel
+from .linalg import lu_solve_inplace
 from .solve import cholesky_solve_state
 from .state import EvaluationStats
 
@@ -302,28 +305,13 @@ def loop_trials(layout: np.ndarray, bias: np.ndarray, a_known: np.ndarray, mass:
     trial_a, trial_wrench, trial_tau, cut_reactions = fields[2], fields[3], fields[4], fields[5]
     b, count, nv = trial_tau.shape[0], trial_tau.shape[1], trial_tau.shape[2]
     n_rows = loop_solve.shape[1]
-    residual, multipliers = np.empty(nv), np.empty(n_rows)
+    residual, step, multipliers = np.empty(nv), np.empty(nv), np.empty(n_rows)
     for s in range(b):
         for t in range(count):
             row = s * count + t
-            residual[:] = 0.0
-            for i in range(nv):
-                step = trial_a[row, i] - a_known[s, i]
-                for j in range(nv):
-                    residual[j] += step * mass[s, i, j]
-            for j in range(nv):
-                residual[j] = (bias[s, j] + residual[j]) - trial_tau[s, t, j]
-            multipliers[:] = 0.0
-            for i in range(len(dependent)):
-                r = residual[dependent[i]]
-                for j in range(n_rows):
-                    multipliers[j] += r * loop_solve[s, i, j]
-            for w in range(wrench.shape[1]):
-                for c in range(6):
-                    acc = 0.0
-                    for j in range(n_rows):
-                        acc += loop_wrench_matrix[s, w, c, j] * multipliers[j]
-                    trial_wrench[row, w, c] = wrench[s, w, c] + acc
+            residual_state(bias[s], trial_a[row], a_known[s], mass[s], trial_tau[s, t], step, residual)
+            multipliers_state(residual, loop_solve[s], dependent, multipliers)
+            loop_wrench_state(wrench[s], loop_wrench_matrix[s], multipliers, trial_wrench[row])
             for k in range(cut_reaction_matrix.shape[1]):
                 for c in range(6):
                     acc = 0.0
@@ -347,11 +335,11 @@ def _max_nan(values: np.ndarray) -> float:
 
 
 @kernel
-def _max_abs_difference(a: np.ndarray, b: np.ndarray, index: np.ndarray, every: bool) -> float:
-    """The largest |a_i - b_i| over i (every) or |a_index_i - b_i| (not every), NaN if any is NaN."""
+def _max_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest |a_i - b_i| over i, NaN if any is NaN."""
     out = 0.0
-    for i in range(len(a) if every else len(index)):
-        x = abs(a[i] - b[i]) if every else abs(a[index[i]] - b[i])
+    for i in range(len(a)):
+        x = abs(a[i] - b[i])
         if x != x:
             return x
         if x > out:
@@ -395,37 +383,6 @@ def _gather(values: np.ndarray, index: np.ndarray, out: np.ndarray) -> None:
 
 
 @kernel
-def _solve_linear(matrix: np.ndarray, rhs: np.ndarray) -> bool:
-    """Solve matrix x = rhs in place (rhs becomes x; matrix is overwritten), False if the matrix is singular.
-
-    Gaussian elimination with partial pivoting, as LAPACK's dgesv: singular means a pivot that is exactly zero.
-    """
-    m = len(rhs)
-    for j in range(m):
-        pivot = j
-        for i in range(j + 1, m):
-            if abs(matrix[i, j]) > abs(matrix[pivot, j]):
-                pivot = i
-        if matrix[pivot, j] == 0.0:
-            return False
-        if pivot != j:
-            for c in range(m):
-                matrix[j, c], matrix[pivot, c] = matrix[pivot, c], matrix[j, c]
-            rhs[j], rhs[pivot] = rhs[pivot], rhs[j]
-        for i in range(j + 1, m):
-            factor = matrix[i, j] / matrix[j, j]
-            for c in range(j + 1, m):
-                matrix[i, c] -= factor * matrix[j, c]
-            rhs[i] -= factor * rhs[j]
-    for i in range(m - 1, -1, -1):
-        acc = rhs[i]
-        for c in range(i + 1, m):
-            acc -= matrix[i, c] * rhs[c]
-        rhs[i] = acc / matrix[i, i]
-    return True
-
-
-@kernel
 def _iterate_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: np.ndarray,
                    frictionless: np.ndarray, tol: float, max_iter: int, alone: bool, normal: np.ndarray,
                    x: np.ndarray, u: np.ndarray, updated: np.ndarray) -> tuple[int, float, bool]:
@@ -446,7 +403,7 @@ def _iterate_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active:
         iteration += 1
         _gather(normal, active, x)
         _split_at(params, u0, gain, x, u, updated)
-        difference = _max_abs_difference(updated, normal, active, True)
+        difference = _max_abs_difference(updated, normal)
         change = difference * scale if alone else difference / (_max_abs(normal) + 1.0)
         growing = change > 0.5 * previous
         _copy(updated, normal)
@@ -485,7 +442,7 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
                     matrix[i, j] += d * gain[k, c, j]
             for j in range(m):
                 matrix[i, j] = (1.0 if i == j else 0.0) - matrix[i, j]
-        if not _solve_linear(matrix, step):
+        if not lu_solve_inplace(matrix, step):
             break
         finite = True
         for i in range(m):
@@ -499,7 +456,8 @@ def _newton_state(params: np.ndarray, u0: np.ndarray, gain: np.ndarray, active: 
         _copy(step, x)
         steps += 1
         _split_at(params, u0, gain, x, u, normal)
-        residual = _max_abs_difference(normal, x, active, False) / (_max_abs(normal) + 1.0)
+        _gather(normal, active, step)  # step is free until the next iteration
+        residual = _max_abs_difference(step, x) / (_max_abs(normal) + 1.0)
         if residual <= tol:
             break
     return steps, residual
@@ -608,6 +566,7 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
         matrix = scratch[at : at + n_active * n_active].reshape((n_active, n_active))
         batch_iterations = 0
         largest = 0.0
+        alone = b == 1  # a bool variable, not a literal: one compiled _iterate_state serves both
         for s in range(b):
             _projected(params, friction_q, source, q, joint_reactions, cut_reactions, s, qf, projection, reactions,
                        column, u0, gain)
@@ -615,16 +574,16 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
             if n_active == 0:
                 _copy(frictionless, normal[s])
                 continue
-            if b == 1:  # one state alone runs its own iteration first; the batch's takes over if it does not converge
-                iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
-                                                               True, normal[s], x, u, updated)
-                counts[0] += iterations
-                if not stalled:
-                    counts[1], counts[3] = iterations, residual
-                    break
             iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
-                                                           False, normal[s], x, u, updated)
+                                                           alone, normal[s], x, u, updated)
             counts[0] += iterations
+            if alone and not stalled:
+                counts[1], counts[3] = iterations, residual
+                break
+            if alone:  # one state alone runs its own iteration first; the batch's takes over if it does not converge
+                iterations, residual, stalled = _iterate_state(params, u0, gain, active, frictionless, tol, max_iter,
+                                                               not alone, normal[s], x, u, updated)
+                counts[0] += iterations
             batch_iterations = max(batch_iterations, iterations)
             if stalled:
                 steps, residual = _newton_state(params, u0, gain, active, tol, max_iter, normal[s], residual, x, u,
