@@ -32,13 +32,15 @@ def _run(argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, 
     return code, captured.out, captured.err
 
 
-def _assert_one_line_error(code: int, err: str, *parts: str) -> None:
-    """Exit code 2 and exactly one line on stderr that contains every part (file, element, value)."""
-    assert code == 2
+def _assert_one_line_error(code: int, err: str, *parts: str) -> str:
+    """Exit code 2 and exactly one line on stderr that contains every part (file, element, value); returns it."""
+    assert code == 2, err
     lines = err.splitlines()
     assert len(lines) == 1, err
     for part in parts:
         assert part in lines[0], (part, lines[0])
+    assert "Traceback" not in err
+    return lines[0]
 
 
 def _urdf_variant(forest_urdf_text: str, old: str, new: str) -> str:

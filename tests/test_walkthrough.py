@@ -8,39 +8,18 @@ import stat
 import subprocess
 import sys
 import warnings
-from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import CaseWriter, pendulum_urdf
+from test_cli import _assert_one_line_error as _one_line
+from test_cli import _run
 
-from crane_pin.cli import main
 from crane_pin.errors import SolverError
 from crane_pin.results import Results, ResultsWriter, partial_path
 from crane_pin.scenario import scenario_path
 from crane_pin.simulate import build_system, initial_state, simulate
-
-
-def _run(argv: Sequence[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """Run the CLI in this process. Returns (exit code, stdout, stderr)."""
-    try:
-        code = main(list(argv))
-    except SystemExit as stop:
-        code = int(stop.code) if isinstance(stop.code, int) else 1
-    captured = capsys.readouterr()
-    return code, captured.out, captured.err
-
-
-def _one_line(code: int, err: str, *parts: str) -> str:
-    """Exit code 2 and one line on stderr holding every part; returns the line."""
-    assert code == 2, err
-    lines = err.splitlines()
-    assert len(lines) == 1, err
-    for part in parts:
-        assert part in lines[0], (part, lines[0])
-    assert "Traceback" not in err
-    return lines[0]
 
 
 # ------------------------------------------------------------------------------------------------ the run's size
