@@ -196,7 +196,7 @@ def _process_gone(pid: int) -> bool:
 
 
 def remove_stale_temporaries(target: Path) -> list[Path]:
-    """Remove the temporary files of ``target`` that a killed writer left behind (``out.h5.<host>-<pid>.XXXX.tmp``).
+    """Remove the temporary files of ``target`` that a killed writer left behind (``out.h5.<host>-<pid>.<random>.tmp``).
 
     A writer killed by SIGKILL (or a power cut) cannot remove its temporary file; the next writer of the same target
     does, but only those whose writing process is gone: written on this host, by a process id that no longer runs.
