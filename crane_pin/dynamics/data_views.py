@@ -68,6 +68,8 @@ class DataViews:
         rotation: (njoints, 3, 3) world rotation of each joint frame (oMi).
         translation: (njoints, 3) world position of each joint frame [m].
         frame_rotation, frame_translation: the same for the frames (oMf), after updateFramePlacements.
+        relative: (njoints, 12) the liMi buffer (each joint's placement in its parent's frame, which rnea updates;
+            laid out as placement).
         placement: (njoints, 12) the oMi buffer itself, C-contiguous, for the kernels: R[r, c] = placement[j, 3 c + r]
             (column-major), t[r] = placement[j, 9 + r].
         mass_transposed: (nv, nv) data.M transposed (C-contiguous): M[r, c] = mass_transposed[c, r]; crba fills the
@@ -93,6 +95,7 @@ class DataViews:
         self.v = _buffer_view(data.v[0].vector, nj, 6)
         self.a = _buffer_view(data.a[0].vector, nj, 6)
         self.placement = _buffer_view(data.oMi[0].rotation, nj, 12)
+        self.relative = _buffer_view(data.liMi[0].rotation, nj, 12)
         placements = self.placement.reshape(nj, 4, 3)
         self.rotation = placements[:, :3, :].transpose(0, 2, 1)  # column-major storage
         self.translation = placements[:, 3, :]
@@ -118,16 +121,20 @@ class DataViews:
             _contiguous([data.v[j].vector for j in range(nj)], 48),
             _contiguous([data.a[j].vector for j in range(nj)], 48),
             _contiguous([data.oMi[j].rotation for j in range(nj)], 96),
+            _contiguous([data.liMi[j].rotation for j in range(nj)], 96),
             _contiguous([data.oMf[k].rotation for k in range(nf)], 96),
         ]
         if not all(checks):
             return False
         placements = _buffer_view(data.oMi[0].rotation, nj, 12).reshape(nj, 4, 3)
+        relative = _buffer_view(data.liMi[0].rotation, nj, 12).reshape(nj, 4, 3)
         frames = _buffer_view(data.oMf[0].rotation, nf, 12).reshape(nf, 4, 3)
         f = _buffer_view(data.f[0].vector, nj, 6)
         return bool(
             all(np.array_equal(placements[j, :3].T, data.oMi[j].rotation) for j in range(nj))
             and all(np.array_equal(placements[j, 3], data.oMi[j].translation) for j in range(nj))
+            and all(np.array_equal(relative[j, :3].T, data.liMi[j].rotation) for j in range(nj))
+            and all(np.array_equal(relative[j, 3], data.liMi[j].translation) for j in range(nj))
             and all(np.array_equal(frames[k, :3].T, data.oMf[k].rotation) for k in range(nf))
             and all(np.array_equal(f[j], data.f[j].vector) for j in range(nj))
         )

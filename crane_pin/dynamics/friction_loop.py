@@ -676,7 +676,7 @@ class FrictionLoop:
         self._none = np.zeros((0, 0, 6))
         self._forward: dict[int, _Buffers] = {}
         self._inverse: dict[int, _Buffers] = {}
-        self._state_rows: dict[tuple[int, int], np.ndarray] = {}  # (b, trials) -> the state of each trial
+        self._friction_joints = np.asarray(assembly.friction_joints, dtype=np.int64)
 
     def _buffers(self, b: int, inverse: bool) -> _Buffers:
         """The kernels' buffer of batch size b, made on first use."""
@@ -695,7 +695,7 @@ class FrictionLoop:
 
     # ------------------------------------------------------------------------------------------------ reactions
     def _joint_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-        """data.f of the friction joints after rnea per trial, shape (b T, n_joint_friction, 6).
+        """data.f of the friction joints per trial, shape (b T, n_joint_friction, 6) (RigidBody.trial_reactions).
 
         Args:
             record: The evaluation (q, v).
@@ -704,14 +704,7 @@ class FrictionLoop:
         """
         if not self._has_joints:
             return self._none
-        b = record.batch
-        trials = len(a) // b
-        rows = self._state_rows.get((b, trials))
-        if rows is None:
-            if len(self._state_rows) > 8:
-                self._state_rows.clear()
-            rows = self._state_rows[b, trials] = np.repeat(np.arange(b), trials)
-        return self.rigid.rnea(record, a, wrench, rows=rows, joints=self.assembly.friction_joints)
+        return self.rigid.trial_reactions(record, a, wrench, self._friction_joints, self._loops)
 
     # ------------------------------------------------------------------------------------------------ forward
     def forward(self, record: Evaluation, iterate: bool = True) -> np.ndarray:

@@ -24,6 +24,7 @@ from .cuts.loops import Placements, placement_pass, solve_closure_batch
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
+from .reaction_increments import TreeTables, constant_subspaces, reaction_increments
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -204,6 +205,9 @@ class RigidBody:
         span = (int(joints.min()), int(joints.max()) + 1) if len(joints) else (0, 0)
         self._wrench_span = (*span, bool(np.array_equal(joints, np.arange(*span))))
         self._every: dict[int, np.ndarray] = {}  # b -> arange(b)
+        subspace = constant_subspaces(model)
+        self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
+        self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def _rows(self, b: int) -> np.ndarray:
         rows = self._every.get(b)
@@ -395,16 +399,63 @@ class RigidBody:
         forces = None if joints is None else np.empty((n, model.njoints, 6))
         fext_rows, source = self._wrench_source(wrench)
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
-        q, v = list(record.q), list(record.v)  # the states' rows, once (trials repeat them)
-        index = range(n) if rows is None else rows.tolist()
-        for k, (i, a_k, wrench_k) in enumerate(zip(index, a, source, strict=True)):
-            fext_view[fext_rows] = wrench_k  # one basic copy each way around rnea: its buffers are the views' memory
-            pin.rnea(model, data, q[i], v[i], a_k, fext)
+        q, v = record.q, record.v
+        index = None if rows is None else rows.tolist()
+        for k in range(n):  # (indexing: iterating numpy rows through zip costs microseconds)
+            i = k if index is None else index[k]
+            fext_view[fext_rows] = source[k]  # one basic copy each way around rnea: its buffers are the views' memory
+            pin.rnea(model, data, q[i], v[i], a[k], fext)
             if want_tau:
                 tau[k] = tau_data
             if forces is not None:
                 forces[k] = f
         return tau, None if forces is None else forces[:, joints]
+
+    def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
+                        varying_wrench: bool) -> np.ndarray:
+        """data.f of the joints for the trials of each state: rnea of trial 0, the others as its increments.
+
+        The trials of a state share its q and v (:mod:`.reaction_increments`); without constant motion subspaces,
+        one rnea per trial.
+
+        Args:
+            record: The evaluation (q, v).
+            a: The trials' accelerations, (b T, nv), state by state.
+            wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
+            joints: The joints whose reactions to return.
+            varying_wrench: Whether the trials' wrenches differ (loops).
+
+        Returns:
+            Reactions (b T, len(joints), 6) [f, m] in joint frames.
+        """
+        b = record.batch
+        trials = len(a) // b
+        tables = self._tables
+        if tables is None:
+            rows = np.repeat(np.arange(b), trials)
+            return self.rnea(record, a, wrench, rows=rows, joints=joints)
+        key = (b, trials)
+        buffers = self._trial_buffers.get(key)
+        if buffers is None:
+            if len(self._trial_buffers) > 8:
+                self._trial_buffers.clear()
+            nj = self.model.njoints
+            buffers = self._trial_buffers[key] = (np.empty((b, nj, 12)), np.empty((b, nj, 6)),
+                                                  np.empty((b * trials, len(joints), 6)))
+        placement, first_forces, out = buffers
+        model, data, fext, views = self.model, self.data, self.fext, self.views
+        fext_rows, source = self._wrench_source(wrench)
+        fext_view, f, relative = self._fext_view, views.f, views.relative
+        q, v = record.q, record.v
+        for s in range(b):
+            first = s * trials
+            fext_view[fext_rows] = source[first]
+            pin.rnea(model, data, q[s], v[s], a[first], fext)
+            placement[s] = relative  # liMi of this state (rnea does not update oMi)
+            first_forces[s] = f
+        reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
+                            self.wrench_joints, varying_wrench, joints, trials, out)
+        return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice, np.ndarray]:
         """The rows of the external force vector that the wrench joints span, and each trial's values for them.

@@ -1,0 +1,235 @@
+"""Joint reactions of trial motions as exact increments of one rnea (the friction loop's trials).
+
+The friction loop needs the joint reactions of 1 + n trials per state that share q and v and differ only in the
+accelerations and, with loops, in the external wrenches (PHYSICS.md, the friction-reaction loop). rnea is affine in
+(a, f_ext) at fixed (q, v): with the velocity terms unchanged, the increments of a trial against trial 0 follow the
+tree without them,
+
+    da_i = da_parent(i) + S_i dqdd_i                      (world axes, spatial accelerations about the origin)
+    dF_i = I_i da_i - df_ext,i + sum over the children c of dF_c
+
+with S_i the joint's motion subspace and I_i the body's spatial inertia, both carried to the world axes by oMi.
+data.f[i] of a trial is then data.f[i] of trial 0 plus dF_i in the joint's own axes. So one pinocchio rnea per
+state (trial 0) and one kernel for all increments replace one rnea per trial.
+
+This holds for the joints whose motion subspace S is constant in their own axes (revolute, prismatic, free-flyer,
+translation, spherical: every joint of the shipped cranes); :func:`constant_subspaces` tells, and the friction loop
+keeps one rnea per trial otherwise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .jit import kernel
+
+__all__ = ["TreeTables", "constant_subspaces", "reaction_increments"]
+
+
+def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
+    """The joints' motion subspaces in their own axes, rows S^T per velocity coordinate, shape (nv, 6) [v, w].
+
+    Returns:
+        None if any joint's S depends on its configuration (checked at random configurations).
+    """
+    data = model.createData()
+    rng = np.random.default_rng(seed)
+    subspace: np.ndarray | None = None
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)  # (free bodies: +-DBL_MAX)
+    lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
+    for _ in range(trials):
+        q = pin.normalize(model, lower + (upper - lower) * rng.random(model.nq))
+        pin.forwardKinematics(model, data, q)
+        rows = np.zeros((model.nv, 6))
+        for i in range(1, model.njoints):
+            joint = model.joints[i]
+            rows[joint.idx_v : joint.idx_v + joint.nv] = np.asarray(data.joints[i].S).T
+        if subspace is not None and not np.array_equal(rows, subspace):
+            return None
+        subspace = rows
+    return subspace
+
+
+class TreeTables:
+    """The kernel's constant tables of a model: the tree, the subspaces and the bodies' inertias.
+
+    Attributes:
+        tree: (njoints, 3) int64: parent, idx_v, nv of each joint (joint 0, the universe, has nv = 0).
+        subspace: (nv, 6) S^T rows in the joints' own axes [v, w].
+        inertia: (njoints, 10): mass [kg], centre of mass c [m] (3), rotational inertia about c [kg m^2] (xx, xy,
+            xz, yy, yz, zz), in the joint's axes.
+    """
+
+    def __init__(self, model: pin.Model, subspace: np.ndarray) -> None:
+        """Tabulate the model."""
+        nj = model.njoints
+        self.tree = np.zeros((nj, 3), dtype=np.int64)
+        self.inertia = np.zeros((nj, 10))
+        for i in range(1, nj):
+            joint, body = model.joints[i], model.inertias[i]
+            self.tree[i] = (model.parents[i], joint.idx_v, joint.nv)
+            moment = np.asarray(body.inertia)
+            self.inertia[i] = (body.mass, *np.asarray(body.lever), moment[0, 0], moment[0, 1], moment[0, 2],
+                               moment[1, 1], moment[1, 2], moment[2, 2])
+        self.subspace = np.ascontiguousarray(subspace, dtype=float)
+
+
+@kernel
+def _inertia_times(inertia: np.ndarray, j: int, placement: np.ndarray, motion: np.ndarray, out: np.ndarray) -> None:
+    """The spatial inertia I_j of body j (its own axes, placed by oMj) times a world motion m [v, w]: out = I_j m.
+
+    In the body's axes (R, p = oMj): w' = R^T w, v' = R^T (v - p x w), f' = mass (v' - c x w'), n' = c x f' + I_c w';
+    back in world axes f = R f', n = R n' + p x f.
+    """
+    m, cx, cy, cz = inertia[j, 0], inertia[j, 1], inertia[j, 2], inertia[j, 3]
+    ixx, ixy, ixz, iyy, iyz, izz = inertia[j, 4], inertia[j, 5], inertia[j, 6], inertia[j, 7], inertia[j, 8], \
+        inertia[j, 9]
+    px, py, pz = placement[j, 9], placement[j, 10], placement[j, 11]
+    vx, vy, vz, wx, wy, wz = motion[0], motion[1], motion[2], motion[3], motion[4], motion[5]
+    # v - p x w (world), then R^T (R[r, c] = placement[j, 3 c + r])
+    ux, uy, uz = vx - (py * wz - pz * wy), vy - (pz * wx - px * wz), vz - (px * wy - py * wx)
+    r = placement[j]
+    lvx = r[0] * ux + r[1] * uy + r[2] * uz
+    lvy = r[3] * ux + r[4] * uy + r[5] * uz
+    lvz = r[6] * ux + r[7] * uy + r[8] * uz
+    lwx = r[0] * wx + r[1] * wy + r[2] * wz
+    lwy = r[3] * wx + r[4] * wy + r[5] * wz
+    lwz = r[6] * wx + r[7] * wy + r[8] * wz
+    fx = m * (lvx - (cy * lwz - cz * lwy))
+    fy = m * (lvy - (cz * lwx - cx * lwz))
+    fz = m * (lvz - (cx * lwy - cy * lwx))
+    nx = cy * fz - cz * fy + ixx * lwx + ixy * lwy + ixz * lwz
+    ny = cz * fx - cx * fz + ixy * lwx + iyy * lwy + iyz * lwz
+    nz = cx * fy - cy * fx + ixz * lwx + iyz * lwy + izz * lwz
+    _force_to_world(r, fx, fy, fz, nx, ny, nz, px, py, pz, out)
+
+
+@kernel
+def _force_to_world(r: np.ndarray, fx: float, fy: float, fz: float, nx: float, ny: float, nz: float, px: float,
+                    py: float, pz: float, out: np.ndarray) -> None:
+    """A wrench (f, n) in the axes of a frame (R, p), into world axes about the origin: out = (R f, R n + p x R f)."""
+    gx = r[0] * fx + r[3] * fy + r[6] * fz
+    gy = r[1] * fx + r[4] * fy + r[7] * fz
+    gz = r[2] * fx + r[5] * fy + r[8] * fz
+    out[0], out[1], out[2] = gx, gy, gz
+    out[3] = r[0] * nx + r[3] * ny + r[6] * nz + py * gz - pz * gy
+    out[4] = r[1] * nx + r[4] * ny + r[7] * nz + pz * gx - px * gz
+    out[5] = r[2] * nx + r[5] * ny + r[8] * nz + px * gy - py * gx
+
+
+@kernel
+def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
+    """The placements oMi from liMi, in place, parents first: R_i = R_p R_li, p_i = p_p + R_p p_li.
+
+    A joint whose parent is the universe (0) has oMi = liMi.
+    """
+    rotation, translation = np.empty(9), np.empty(3)
+    for i in range(1, tree.shape[0]):
+        parent = tree[i, 0]
+        if parent == 0:
+            continue
+        p, r = placement[parent], placement[i]
+        for c in range(3):  # column c of R_p R_li: R_p times column c of R_li
+            for row in range(3):
+                rotation[3 * c + row] = p[row] * r[3 * c] + p[3 + row] * r[3 * c + 1] + p[6 + row] * r[3 * c + 2]
+        for row in range(3):
+            translation[row] = p[9 + row] + p[row] * r[9] + p[3 + row] * r[10] + p[6 + row] * r[11]
+        for k in range(9):
+            r[k] = rotation[k]
+        for row in range(3):
+            r[9 + row] = translation[row]
+
+
+@kernel
+def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
+                        first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
+                        with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray) -> None:
+    """The reactions data.f of the trials of each state: trial 0's, and the others from it by increments.
+
+    Args:
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        inertia: TreeTables.inertia.
+        placement: Each state's liMi buffer after its trial-0 rnea, (b, njoints, 12); overwritten with oMi.
+        first: Each state's data.f after its trial-0 rnea, (b, njoints, 6).
+        a: The trials' accelerations, (b count, nv), state by state.
+        wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
+        wrench_joints: The joints of the wrenches, (nW,).
+        with_wrench: Whether the trials' wrenches differ (with loops); else only the accelerations do.
+        joints: The joints whose reactions are wanted, (nJ,).
+        count: Trials per state.
+        out: (b count, nJ, 6) [f, m] in the joints' axes, written.
+    """
+    nj, nv = tree.shape[0], a.shape[1]
+    accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
+    local, dq = np.zeros(6), np.zeros(nv)
+    for s in range(placement.shape[0]):
+        oM = placement[s]
+        head = s * count
+        for k in range(joints.shape[0]):
+            for c in range(6):
+                out[head, k, c] = first[s, joints[k], c]
+        if count == 1:
+            continue
+        _compose(tree, oM)
+        for t in range(1, count):
+            row = head + t
+            for i in range(nv):
+                dq[i] = a[row, i] - a[head, i]
+            for i in range(1, nj):  # forward: da_i = da_parent + Ad(oMi) S_i dqdd_i
+                parent, start, width = tree[i, 0], tree[i, 1], tree[i, 2]
+                for c in range(6):
+                    local[c] = 0.0
+                for k in range(start, start + width):
+                    d = dq[k]
+                    if d != 0.0:
+                        for c in range(6):
+                            local[c] += subspace[k, c] * d
+                r = oM[i]
+                wx = r[0] * local[3] + r[3] * local[4] + r[6] * local[5]
+                wy = r[1] * local[3] + r[4] * local[4] + r[7] * local[5]
+                wz = r[2] * local[3] + r[5] * local[4] + r[8] * local[5]
+                vx = r[0] * local[0] + r[3] * local[1] + r[6] * local[2]
+                vy = r[1] * local[0] + r[4] * local[1] + r[7] * local[2]
+                vz = r[2] * local[0] + r[5] * local[1] + r[8] * local[2]
+                px, py, pz = r[9], r[10], r[11]
+                accel[i, 0] = accel[parent, 0] + vx + py * wz - pz * wy
+                accel[i, 1] = accel[parent, 1] + vy + pz * wx - px * wz
+                accel[i, 2] = accel[parent, 2] + vz + px * wy - py * wx
+                accel[i, 3] = accel[parent, 3] + wx
+                accel[i, 4] = accel[parent, 4] + wy
+                accel[i, 5] = accel[parent, 5] + wz
+            for i in range(1, nj):
+                _inertia_times(inertia, i, oM, accel[i], force[i])
+            if with_wrench:  # - d f_ext, carried to world axes
+                for w in range(wrench_joints.shape[0]):
+                    j = wrench_joints[w]
+                    r = oM[j]
+                    _force_to_world(r, wrench[row, w, 0] - wrench[head, w, 0], wrench[row, w, 1] - wrench[head, w, 1],
+                                    wrench[row, w, 2] - wrench[head, w, 2], wrench[row, w, 3] - wrench[head, w, 3],
+                                    wrench[row, w, 4] - wrench[head, w, 4], wrench[row, w, 5] - wrench[head, w, 5],
+                                    r[9], r[10], r[11], local)
+                    for c in range(6):
+                        force[j, c] -= local[c]
+            for i in range(nj - 1, 0, -1):  # backward: the subtrees' sums
+                parent = tree[i, 0]
+                if parent > 0:
+                    for c in range(6):
+                        force[parent, c] += force[i, c]
+            for k in range(joints.shape[0]):  # into each joint's axes: R^T f, R^T (n - p x f)
+                j = joints[k]
+                r = oM[j]
+                fx, fy, fz = force[j, 0], force[j, 1], force[j, 2]
+                px, py, pz = r[9], r[10], r[11]
+                mx = force[j, 3] - (py * fz - pz * fy)
+                my = force[j, 4] - (pz * fx - px * fz)
+                mz = force[j, 5] - (px * fy - py * fx)
+                base, target = out[head, k], out[row, k]
+                target[0] = base[0] + r[0] * fx + r[1] * fy + r[2] * fz
+                target[1] = base[1] + r[3] * fx + r[4] * fy + r[5] * fz
+                target[2] = base[2] + r[6] * fx + r[7] * fy + r[8] * fz
+                target[3] = base[3] + r[0] * mx + r[1] * my + r[2] * mz
+                target[4] = base[4] + r[3] * mx + r[4] * my + r[5] * mz
+                target[5] = base[5] + r[6] * mx + r[7] * my + r[8] * mz
