@@ -457,18 +457,14 @@ class RigidBody:
                             self.wrench_joints, varying_wrench, joints, trials, out)
         return out
 
-    def _wrench_source(self, wrench: np.ndarray) -> tuple[slice, np.ndarray]:
-        """The rows of the external force vector that the wrench joints span, and each trial's values for them.
+    def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
+        """The rows of the external force vector to write each state's wrenches into, and the wrenches.
 
-        The wrench joints lo..hi-1 in a row (the points of one body): the wrenches as they are; else their span,
-        zero at the other joints (one scatter per call, then one basic copy per trial).
+        The wrench joints lo..hi-1 in a row (the points of one body): a slice (a basic copy per state); else the
+        joints themselves (a scatter per state; the vector's other rows stay zero, as nothing writes them).
         """
         lo, hi, contiguous = self._wrench_span
-        if contiguous:
-            return slice(lo, hi), wrench
-        source = np.zeros((len(wrench), hi - lo, 6))
-        source[:, self.wrench_joints - lo] = wrench
-        return slice(lo, hi), source
+        return (slice(lo, hi) if contiguous else self.wrench_joints), wrench
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
