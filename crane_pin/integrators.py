@@ -194,6 +194,42 @@ class RK4Stepper:
         return {"method": "rk4", "dt": self.dt, "steps": self.steps, "evaluations": self.evaluations}
 
 
+def lapack_lu(solver: Any) -> None:
+    """Give a scipy Radau or BDF solver LU factorizations that call LAPACK directly (getrf, getrs).
+
+    scipy's lu_factor and lu_solve wrap each call in several layers of argument handling: 16-17 us for the 25
+    states of the forest crane, against 2-7 us for the LAPACK routines themselves, and BDF solves 2-3 times per
+    step. The results are LAPACK's, the same as scipy's; so are the checks: a non-finite matrix or right-hand side
+    raises scipy's ValueError, and the factorizations are counted in the solver's nlu.
+    """
+    from scipy.linalg.lapack import get_lapack_funcs
+
+    routines: dict[Any, tuple[Any, Any]] = {}
+
+    def functions(array: np.ndarray) -> tuple[Any, Any]:
+        pair = routines.get(array.dtype)
+        if pair is None:
+            pair = routines[array.dtype] = get_lapack_funcs(("getrf", "getrs"), (array,))
+        return pair
+
+    def lu(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        solver.nlu += 1
+        if not np.isfinite(matrix).all():
+            raise ValueError("array must not contain infs or NaNs")
+        factor, pivots, _ = functions(matrix)[0](matrix, overwrite_a=1)  # (info > 0: singular, as lu_factor)
+        return factor, pivots
+
+    def solve_lu(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+        if not np.isfinite(rhs).all():
+            raise ValueError("array must not contain infs or NaNs")
+        x, _ = functions(factors[0])[1](factors[0], factors[1], rhs, overwrite_b=1)
+        return np.asarray(x)
+
+    if not isinstance(getattr(solver, "I", None), np.ndarray):  # (a sparse Jacobian's solver keeps splu)
+        return
+    solver.lu, solver.solve_lu = lu, solve_lu
+
+
 class ScipyStepper:
     """A scipy OdeSolver (RK45, DOP853, Radau, BDF, LSODA) stepped by hand."""
 
@@ -268,6 +304,8 @@ class ScipyStepper:
         else:
             cls = getattr(sp_integrate, SCIPY_METHODS[method])
             self.solver = cls(counted, t0, np.array(x0, dtype=float), t_bound, **options)
+        if method in ("radau", "bdf"):
+            lapack_lu(self.solver)
         self._dense: Any = None
 
     @property

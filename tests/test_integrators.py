@@ -181,3 +181,35 @@ def test_stage_batched_radau_steps_like_scipy_radau() -> None:
     assert stages.stats()["evaluations"] == one_by_one.stats()["evaluations"] - 1  # each state counts as one
     exact = expm(a * t_end) @ x0
     assert np.max(np.abs(stages.x[:2] - exact[:2])) < 100 * rtol * np.max(np.abs(x0[:2]))
+
+
+@pytest.mark.parametrize("method", ["BDF", "Radau"])
+def test_lapack_lu_gives_scipy_s_steps_to_the_bit(method: str) -> None:
+    """The LAPACK-direct LU of the stiff solvers: the same steps and solution as scipy's lu_factor and lu_solve
+    (the same LAPACK routines), the factorizations counted, and the solution of the linear stiff system is
+    exp(A t) x0 to the tolerance's order; a non-finite Newton matrix raises scipy's ValueError."""
+    import scipy.integrate as sp_integrate
+    from scipy.linalg import expm
+
+    from crane_pin.integrators import lapack_lu
+
+    a, fun = _stiff_oscillator()
+    x0, t_end = np.array([0.01, 0.0, 1.0]), 2.0
+    runs = []
+    for lean in (False, True):
+        solver = getattr(sp_integrate, method)(fun, 0.0, x0, t_end, rtol=1e-6, atol=1e-12, jac=lambda t, x: a)
+        if lean:
+            lapack_lu(solver)
+        times = []
+        while solver.status == "running":
+            solver.step()
+            times.append(solver.t)
+        runs.append((times, solver.y.copy(), solver.nlu))
+    assert runs[0][0] == runs[1][0] and np.array_equal(runs[0][1], runs[1][1]) and runs[0][2] == runs[1][2] > 0
+    exact = expm(a * t_end) @ x0  # (BDF's global error over the oscillator's periods: 6e-4 of its amplitude)
+    bound = (1e3 if method == "BDF" else 1e2) * 1e-6 * np.max(np.abs(x0[:2]))
+    assert np.max(np.abs(runs[1][1][:2] - exact[:2])) < bound
+    solver = getattr(sp_integrate, method)(fun, 0.0, x0, t_end, jac=lambda t, x: a)
+    lapack_lu(solver)
+    with pytest.raises(ValueError, match="infs or NaNs"):
+        solver.lu(np.full((3, 3), np.nan))
