@@ -24,6 +24,7 @@ if TYPE_CHECKING:  # the verbs import their modules on use: crane-pin --version 
 __all__ = ["main"]
 
 DEFAULT_SCENARIO = "forest-crane"
+EXIT_TIPPED = 3  # simulate: the crane tipped over (docs/running.md)
 
 
 class UsageError(CranePinError):
@@ -107,7 +108,13 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("simulate", help="run a scenario and write its results (HDF5)")
+    p = sub.add_parser(
+        "simulate", help="run a scenario and write its results (HDF5)",
+        description="Run a scenario and write its results (HDF5). Exit codes: 0 the run is complete; 2 bad input or "
+        "a solver failure (what was computed is kept in OUT.partial.h5); 3 the crane tipped over (the results up "
+        "to the tip-over are in OUT.h5, attribute ended = \"tipped\"; docs/contact.md); 130, 143, 129 stopped by "
+        "Ctrl-C, SIGTERM, SIGHUP.",
+    )
     _add_scenario(p)
     p.add_argument("-o", "--output", type=Path, help="results file (default: SCENARIO-NAME.h5)")
     p.add_argument("--method", choices=METHODS, help="integrator (default: the scenario's [solver] method)")
@@ -205,6 +212,7 @@ def _parser() -> argparse.ArgumentParser:
 def _simulate(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
     from .simulate import SimulationInterrupted, simulate, termination_as_interrupt
+    from .stability import TippedOver
 
     scenario = load_scenario(args.scenario, args.overrides)
     output = args.output or Path(f"{scenario.name}.h5")
@@ -212,6 +220,9 @@ def _simulate(args: argparse.Namespace) -> int:
         with termination_as_interrupt():  # SIGTERM and SIGHUP save like Ctrl-C
             results = simulate(scenario, method=args.method, progress=not args.no_progress, output=output,
                                memory_limit=0)
+    except TippedOver as tipped:  # exit 3: the results up to the event (or marked after it) are in the output
+        print(f"crane-pin: {tipped}; {len(tipped.results)} samples written to {tipped.path}", file=sys.stderr)
+        return EXIT_TIPPED
     except SimulationInterrupted as stop:
         kept = f"; {len(stop.results)} samples written to {stop.path}" if stop.path is not None else ""
         print(f"crane-pin: {stop}{kept}", file=sys.stderr)
@@ -379,8 +390,9 @@ def _sweep(args: argparse.Namespace) -> int:
     with stop_on_signals():
         summary = sweep(study, args.output, workers=args.workers, scheduler=args.scheduler, gather=args.gather,
                         progress=not args.no_progress, plots=args.plots)
-    failed = summary.count("failed")
-    print(f"{summary.study}: {len(summary.rows)} cases, {summary.count('ok')} ok, {failed} failed, "
+    failed, tipped = summary.count("failed"), summary.count("tipped")
+    print(f"{summary.study}: {len(summary.rows)} cases, {summary.count('ok')} ok, "
+          + (f"{tipped} tipped over, " if tipped else "") + f"{failed} failed, "
           f"{sum(bool(row['reused']) for row in summary.rows)} from disk, {summary.wall_time:.1f} s wall "
           f"-> {', '.join(str(path) for path in summary.files)}"
           + (f", {len(summary.plots)} plots in {summary.plots[0].parent}" if summary.plots else ""))
@@ -400,7 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: Arguments (default: sys.argv[1:]).
 
     Returns:
-        The exit code: 0 on success, 2 on bad input, 130 when interrupted, 141 when stdout's reader went away.
+        The exit code: 0 on success, 2 on bad input, 3 when simulate's crane tipped over, 130 when interrupted, 141
+        when stdout's reader went away.
     """
     parser = _parser()
     try:

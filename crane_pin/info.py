@@ -221,6 +221,13 @@ def describe_results(results: Results) -> str:
     span = f"{len(time)} samples, t = {float(time[0]):.6g} .. {float(time[-1]):.6g} s" if len(time) else "no samples"
     if "loads_mode" in attrs:
         lines.append(f"  inverse dynamics (crane-pin loads, mode {attrs['loads_mode']}): {span}")
+    elif attrs.get("ended") == "tipped":  # docs/contact.md, "Tip-over"
+        after = attrs.get("unphysical_after")
+        rest = ("up to the event" if after is None else
+                f"run on to the end (on_tipping = \"continue\"): nothing after t = {float(after):.3f} s is physical")
+        when, since = float(attrs.get("tipping_time", "nan")), float(attrs.get("tipping_margin_since", "nan"))
+        lines.append(f"  tipped over about {attrs.get('tipping_line', '?')} at t = {when:.3f} s (margin < 1 since "
+                     f"t = {since:.3f} s): {span}, {rest}")
     elif attrs.get("complete", True):
         lines.append(f"  complete: {span}")
     else:

@@ -54,6 +54,7 @@ from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
 from crane_pin.resources import models_dir, shipped_scenario_files
+from crane_pin.stability import ON_TIPPING
 
 __all__ = [
     "Scenario",
@@ -250,6 +251,8 @@ class Scenario:
         payload_body: ``[outputs] payload_body``: the link whose centre of mass the payload figure plots, or None for
             the default ``"trunk"`` (used if the model has it).
         solver: Solver settings.
+        on_tipping: ``[contact] on_tipping``: ``"stop"`` (a tip-over ends the run, the default) or ``"continue"``
+            (the run goes on, its results marked unphysical after the tip-over; docs/contact.md).
         text: The effective scenario as TOML (see the module docstring).
         overrides: The ``key=value`` overrides applied, in order.
     """
@@ -270,6 +273,7 @@ class Scenario:
     comfort_point: str | None = None
     payload_body: str | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
+    on_tipping: str = "stop"
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
 
@@ -392,6 +396,7 @@ _SCHEMA: dict[str, Any] = {
         "hook_mass": None,
     },
     "outputs": {"points": None, "comfort_point": None, "payload_body": None},
+    "contact": {"on_tipping": None},
     "solver": {
         "method": None,
         "rtol": None,
@@ -750,6 +755,12 @@ def _solver(top: _Section) -> SolverSpec:
     )
 
 
+def _on_tipping(top: _Section) -> str:
+    """``[contact] on_tipping``: ``"stop"`` (default) or ``"continue"``."""
+    section = top.table("contact")
+    return "stop" if section is None else str(section.string("on_tipping", "stop", ON_TIPPING))
+
+
 def _check_output_grid(top: _Section, duration: float, rate: float) -> None:
     """The output samples over the run can be held and written, and there is one after the start.
 
@@ -793,6 +804,7 @@ def _build(
         comfort_point=_output_names(top)[0],
         payload_body=_output_names(top)[1],
         solver=_solver(top),
+        on_tipping=_on_tipping(top),
         text=tomli_w.dumps(data),
         overrides=overrides,
     )

@@ -28,6 +28,7 @@ from .integrators import make_stepper
 from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
+from .stability import TippedOver, TippingMonitor, tipping_monitor
 from .system import System
 from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits, check_payload_mass
 
@@ -587,7 +588,8 @@ def simulate(
         keep = _check_room(writer, len(times), recorder.row_bytes(), memory_limit, str(scenario.path or scenario.name))
         if keep:
             recorder.keep_in_memory()
-        failure, signum, wall = _run(scenario, chosen, system, stepper, times, recorder, progress)
+        monitor = tipping_monitor(system, float(t_start), x0)  # the margin's crossing of 1, a tip-over
+        failure, signum, wall = _run(scenario, chosen, system, stepper, times, recorder, progress, monitor)
         if failure is not None and signum is None and chosen == "rk4":
             diagnosis = rk4_diagnosis(system, float(t_start), x0, solver.dt)  # a limit or NaN of a too large dt
             failure = failure if diagnosis is None else f"{diagnosis} ({failure})"
@@ -600,7 +602,9 @@ def simulate(
         stats = stepper.stats()
         stats.update({f"system_{k}" if k == "evaluations" else k: v for k, v in system.stats.as_dict().items()})
         stats["wall_time"] = wall
-        stats["simulated_time"] = float(min(stepper.t, scenario.duration) - t_start)
+        tipped = monitor.event if monitor is not None else None
+        end = tipped.time if tipped is not None and scenario.on_tipping == "stop" else stepper.t
+        stats["simulated_time"] = float(min(end, scenario.duration) - t_start)
         stats["real_time_factor"] = stats["simulated_time"] / wall if wall > 0 else float("inf")
         attrs.update(
             {
@@ -616,6 +620,8 @@ def simulate(
         )
         if failure is not None:
             attrs["stopped"] = failure
+        elif tipped is not None:  # written to the output itself, marked (docs/results.md, "Tip-over")
+            attrs.update(tipped.attrs(scenario.on_tipping), complete=False)
         if system.pad_names:
             attrs["support_events"] = system.describe_events(getattr(stepper, "events", []))
         body = payload_body(scenario, system.crane)
@@ -636,6 +642,8 @@ def simulate(
             results = Results.open(path)
     if failure is not None:
         raise SimulationInterrupted(failure, results, path, signum)
+    if tipped is not None:
+        raise TippedOver(str(results.attrs["stopped"]), results, path, tipped)
     return results
 
 
@@ -647,8 +655,12 @@ def _run(
     times: np.ndarray,
     recorder: _Recorder,
     progress: bool | Callable[[float, int], None],
+    monitor: TippingMonitor | None = None,
 ) -> tuple[str | None, int | None, float]:
-    """The step loop: steps, samples, progress. Returns (failure message or None, stopping signal, wall time [s])."""
+    """The step loop: steps, samples, progress. Returns (failure message or None, stopping signal, wall time [s]).
+
+    With a ``monitor``, a tip-over ends the loop at its time (``[contact] on_tipping = "stop"``).
+    """
     bar = _Progress(scenario, chosen) if progress is True else None
     callback = progress if callable(progress) else None
     start = time.perf_counter()
@@ -662,10 +674,15 @@ def _run(
                 x = stepper.x.copy()
                 x[system.layout.normal] = system.lagged_normal_forces(stepper.t, x)
                 stepper.reset(x)
-            due = int(np.searchsorted(times, stepper.t + 1e-12, side="right"))
+            tipped = monitor.check(stepper) if monitor is not None else None
+            stop = tipped is not None and scenario.on_tipping == "stop"
+            end = tipped if tipped is not None and stop else stepper.t
+            due = int(np.searchsorted(times, end + 1e-12, side="right"))
             if due > next_sample:
                 recorder.add(stepper.interpolate(times[next_sample:due]))
                 next_sample = due
+            if stop:
+                break
             if bar is not None:
                 bar.update(stepper.t, stepper.steps)
             if callback is not None:

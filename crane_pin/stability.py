@@ -19,9 +19,17 @@ forces balance about the edge), which says nothing more.
 
 from __future__ import annotations
 
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
-__all__ = ["SupportPolygon"]
+from .errors import CranePinError
+
+__all__ = ["ON_TIPPING", "TIPPING_TILT", "SupportPolygon", "TipOver", "TippedOver", "TippingMonitor", "tipping_monitor"]
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -95,3 +103,220 @@ class SupportPolygon:
             ratio = np.where(overturning > 0.0, restoring / np.where(overturning > 0.0, overturning, 1.0), np.inf)
         edge = np.argmin(ratio, axis=1)
         return ratio[np.arange(len(ratio)), edge], edge
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# The tip-over event (docs/contact.md, "Tip-over")
+
+TIPPING_TILT = math.radians(5.0)
+"""Tilt about the critical tipping line past which a crane in its tipping phase has tipped over [rad] (5 deg)."""
+
+TIME_TOL = 1e-6
+"""How closely the margin's crossing of 1 and the tilt's crossing of :data:`TIPPING_TILT` are located [s]."""
+
+ON_TIPPING = ("stop", "continue")
+"""``[contact] on_tipping``: a tip-over stops the run (the default), or the run goes on, marked unphysical after it."""
+
+
+@dataclass(frozen=True)
+class TipOver:
+    """A located tip-over.
+
+    Attributes:
+        time: When the tilt about the line passed :data:`TIPPING_TILT` [s].
+        line: The critical tipping line, e.g. ``"o4-o2"`` (the two supports at its ends).
+        margin_since: Since when the static margin has been below 1 without a break [s].
+        lifted_since: Since when every support off the line has been lifted off [s].
+        margin: The static margin at the event [-].
+    """
+
+    time: float
+    line: str
+    margin_since: float
+    lifted_since: float
+    margin: float
+
+    def message(self) -> str:
+        """The one line a run prints: ``tips over about LINE at t = ... s (margin < 1 since t = ... s)``."""
+        return f"tips over about {self.line} at t = {self.time:.3f} s (margin < 1 since t = {self.margin_since:.3f} s)"
+
+    def attrs(self, on_tipping: str) -> dict[str, Any]:
+        """The results attributes of the event (docs/results.md): ``ended``, ``tipping_time``, ``tipping_line`` ...
+
+        With ``on_tipping = "continue"`` the samples after the event are kept and ``unphysical_after`` says from
+        when they are not physical.
+        """
+        out: dict[str, Any] = {
+            "ended": "tipped",
+            "tipping_time": self.time,
+            "tipping_line": self.line,
+            "tipping_margin_since": self.margin_since,
+            "tipping_lifted_since": self.lifted_since,
+            "stopped": self.message(),
+        }
+        if on_tipping == "continue":
+            out["unphysical_after"] = self.time
+            out["stopped"] = (f"{self.message()}; the run went on (on_tipping = \"continue\"): nothing after "
+                              f"t = {self.time:.3f} s is physical, the chassis has no contact with the ground")
+        return out
+
+
+class TippedOver(CranePinError):
+    """The crane tipped over (:class:`TipOver`); ``results`` holds the samples (to the event, or to the end).
+
+    Attributes:
+        results: The samples written (``attrs["ended"] == "tipped"``).
+        path: The results file, or None for a run without ``output``.
+        event: The tip-over.
+    """
+
+    def __init__(self, message: str, results: Any, path: Path | None, event: TipOver) -> None:
+        super().__init__(message)
+        self.results = results
+        self.path = path
+        self.event = event
+
+
+class TippingMonitor:
+    """Watches a run's accepted steps for the margin's first crossing of 1 and for a tip-over.
+
+    A tip-over about the critical tipping line L (the edge of the support polygon with the smallest static margin)
+    is the first time t at which, in one tipping phase,
+
+    1. every unilateral support off L has lifted off, and none has landed again since (the phase starts when the
+       last of them lifts off: a pad that lands again ends the phase, so a rocking crane never tips);
+    2. the static margin about L is below 1 (the weights in the current configuration, load included, turn the
+       crane further over L);
+    3. the tilt theta of the supports' body about L, relative to its start orientation R0,
+       theta = u_L . log3(R R0^T) [rad] (> 0 over L), grew over the last accepted step and passes
+       :data:`TIPPING_TILT` (about 0.4 m of lift at the far outriggers of the loader crane: far beyond any rocking).
+
+    Contacts change only at the integrator's located events (``stepper.events``), so the pads' states are read from
+    them; margin and tilt are evaluated at the end of each accepted step, and the crossings (margin 1, tilt
+    :data:`TIPPING_TILT`) are located on the step's dense output by Brent's method to :data:`TIME_TOL`.
+
+    Args:
+        system: The system of the run.
+        t0: The start time [s].
+        x0: The start state.
+        warn: Called once with a line when the margin first falls below 1.
+    """
+
+    def __init__(self, system: Any, t0: float, x0: np.ndarray, warn: Any = None) -> None:
+        import pinocchio as pin
+
+        asm = system.assembly
+        self.system, self.warn = system, warn
+        model = asm.model
+        self.data = model.createData()
+        supports = asm.supports
+        self.polygon = SupportPolygon(supports.anchors[supports.pads], model.gravity.linear)
+        self.n_pads = supports.n_pads
+        self.pad_names = tuple(supports.names[k] for k in supports.pads)
+        self.pad_joints = np.asarray(asm.points.joints[asm.support_rows.rows])[supports.pads]
+        heavy = [j for j in range(1, model.njoints) if model.inertias[j].mass > 0.0]
+        self.body_joints = heavy
+        self.body_mass = np.array([model.inertias[j].mass for j in heavy])
+        self.body_lever = np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3)
+        self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
+        self._pin = pin
+        pin.forwardKinematics(model, self.data, system.configuration(t0, x0))
+        self.start_rotation = {int(j): self.data.oMi[int(j)].rotation.copy() for j in set(self.pad_joints.tolist())}
+        self.contact = np.asarray(system.contact_function(t0, x0)) > 0.0
+        self.seen = 0  # events of the stepper read so far
+        self.t_old = float(t0)
+        self.warned: float | None = None  # when the margin first fell below 1
+        self.below_since: float | None = None
+        self.margin_old = self._state(t0, x0)[0]
+        if self.margin_old < 1.0:  # (an explicit start past the tipping load)
+            self.below_since = self.warned = float(t0)
+        self.phase: tuple[int, float, float] | None = None  # (edge, all off it lifted since [s], last tilt [rad])
+        self.event: TipOver | None = None
+        self.valid = self.polygon.valid
+
+    def _state(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[float, int, float]:
+        """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge."""
+        model, data = self.system.model, self.data
+        self._pin.forwardKinematics(model, data, self.system.configuration(t, x))
+        centres = np.array([data.oMi[j].act(lever) for j, lever in zip(self.body_joints, self.body_lever,
+                                                                           strict=True)])
+        moments = self.polygon.moments(self.body_mass, centres[None], np.zeros_like(centres)[None])[0]
+        restoring = np.clip(moments, 0.0, None).sum(axis=-1)
+        overturning = np.clip(-moments, 0.0, None).sum(axis=-1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(overturning > 0.0, restoring / np.where(overturning > 0.0, overturning, 1.0), np.inf)
+        k = int(np.argmin(ratio)) if edge is None else edge
+        joint = int(self.pad_joints[self.polygon.edges[k][0]])
+        turn = self._pin.log3(data.oMi[joint].rotation @ self.start_rotation[joint].T)
+        return float(ratio[k]), k, float(self.polygon.direction[k] @ turn)
+
+    def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:
+        """The time in [t_old, t] where value(t, x(t)) - level changes sign, on the step's dense output."""
+        from scipy.optimize import brentq
+
+        def f(s: float) -> float:
+            return value(s, stepper.interpolate(np.array([s]))[0]) - level
+
+        a, b = f(t_old), f(t)
+        if a * b > 0.0 or t <= t_old:
+            return t
+        return float(brentq(f, t_old, t, xtol=TIME_TOL))
+
+    def check(self, stepper: Any) -> float | None:
+        """After an accepted step: the pads' events, the margin, the phase; the tip-over time, if it came.
+
+        Returns:
+            The time of the tip-over inside this step [s], or None (also after an earlier one).
+        """
+        if self.event is not None or not self.valid:
+            return None
+        t, x = float(stepper.t), np.asarray(stepper.x)
+        events = getattr(stepper, "events", [])
+        for _, k, direction in events[self.seen :]:
+            if k < self.n_pads:
+                self.contact[k] = direction > 0
+        self.seen = len(events)
+        margin, edge, tilt = self._state(t, x)
+        t_old = self.t_old
+        if margin < 1.0 and self.margin_old >= 1.0:
+            crossing = self._crossing(stepper, t_old, t, lambda s, y: self._state(s, y)[0], 1.0)
+            self.below_since = crossing
+            if self.warned is None:
+                self.warned = crossing
+                if self.warn is not None:
+                    self.warn(f"t = {crossing:.3f} s: the static stability margin fell below 1 about "
+                              f"{self.lines[edge]} (the crane's weight turns it over that line)")
+        elif margin >= 1.0:
+            self.below_since = None
+        self.t_old, self.margin_old = t, margin
+        off_line = np.ones(self.n_pads, dtype=bool)
+        off_line[list(self.polygon.edges[edge])] = False
+        if np.any(self.contact[off_line]):
+            self.phase = None
+            return None
+        if self.phase is None or self.phase[0] != edge:
+            self.phase = (edge, t, tilt)
+            return None
+        _, lifted, last = self.phase
+        self.phase = (edge, lifted, tilt)
+        if tilt <= last or margin >= 1.0 or tilt < TIPPING_TILT or self.below_since is None:
+            return None
+        when = self._crossing(stepper, t_old, t, lambda s, y: self._state(s, y, edge)[2], TIPPING_TILT)
+        when = max(when, self.below_since)  # the tilt may pass first, on a crane thrown over by its motion
+        self.event = TipOver(when, self.lines[edge], self.below_since, lifted, margin)
+        return when
+
+
+def tipping_monitor(system: Any, t0: float, x0: np.ndarray) -> TippingMonitor | None:
+    """The monitor of a run on three or more unilateral supports (None without a support polygon).
+
+    The margin's first crossing of 1 is printed on stderr when it happens: ``crane-pin: warning: t = ... s: ...``.
+    """
+    if system.assembly.supports.n_pads < 3:
+        return None
+
+    def warn(line: str) -> None:
+        print(f"crane-pin: warning: {line}", file=sys.stderr, flush=True)
+
+    monitor = TippingMonitor(system, t0, x0, warn)
+    return monitor if monitor.valid else None

@@ -87,7 +87,7 @@ WORKER_PRELOAD = ("crane_pin.simulate", "crane_pin.sweep", "crane_pin.plots")  #
 CONNECT_TIMEOUT = "10s"  # to reach a Dask scheduler
 POOL_ATTEMPTS = 3  # broken process pools a case may be unfinished in before it fails
 _FIXED_COLUMNS = ("case", "key", "label", "scenario")
-_ROW_COLUMNS = ("overrides", "status", "error", "reused", "wall_time", "cpu_time", "worker", "file")
+_ROW_COLUMNS = ("overrides", "status", "error", "tipping_time", "reused", "wall_time", "cpu_time", "worker", "file")
 
 
 class SweepError(CranePinError):
@@ -126,8 +126,10 @@ class CaseOutcome:
 
     Attributes:
         key: The case key.
-        status: ``"ok"`` or ``"failed"``.
-        error: The one-line error of a failed case ("" if ok).
+        status: ``"ok"``, ``"tipped"`` (the crane tipped over: the case file holds the samples up to the event;
+            docs/contact.md) or ``"failed"``.
+        error: The one-line error of a failed case, or the tip-over's line ("" if ok).
+        tipping_time: When a tipped case tipped over [s] (NaN for the others).
         wall_time: Wall time of loading and simulating [s] (NaN if it did not run).
         cpu_time: CPU time of the thread that loaded and simulated it [s] (NaN if it did not run): without BLAS
             helper threads and, on Dask, without the worker's event loop.
@@ -141,6 +143,7 @@ class CaseOutcome:
     key: str
     status: str
     error: str = ""
+    tipping_time: float = math.nan
     wall_time: float = math.nan
     cpu_time: float = math.nan
     worker: str = ""
@@ -183,17 +186,23 @@ def run_case(task: CaseTask) -> CaseOutcome:
     """
     from crane_pin.scenario import load_scenario
     from crane_pin.simulate import SimulationInterrupted, simulate
+    from crane_pin.stability import TippedOver
 
     start, cpu_start = time.perf_counter(), time.thread_time()
     worker = f"{socket.gethostname()}:{os.getpid()}"
 
     def failed(error: str) -> CaseOutcome:
         return CaseOutcome(
-            task.key, "failed", error, time.perf_counter() - start, time.thread_time() - cpu_start, worker
+            task.key, "failed", error, wall_time=time.perf_counter() - start,
+            cpu_time=time.thread_time() - cpu_start, worker=worker,
         )
 
+    tipped: TippedOver | None = None
     try:
-        results = simulate(load_scenario(task.scenario, task.overrides))
+        try:
+            results = simulate(load_scenario(task.scenario, task.overrides))
+        except TippedOver as stop:  # a result up to the event: written, and its row says so
+            tipped, results = stop, stop.results
         wall_time, cpu_time = time.perf_counter() - start, time.thread_time() - cpu_start
         case = _case_results(results, task, wall_time, cpu_time)
         metrics = case_metrics(case, task.metrics)
@@ -210,8 +219,9 @@ def run_case(task: CaseTask) -> CaseOutcome:
     except Exception as exc:  # a case's failure, whatever it is, must not stop the others
         return failed(one_line(exc))
     return CaseOutcome(
-        task.key, "ok", wall_time=wall_time, cpu_time=cpu_time, worker=worker,
-        solver_stats=dict(case.attrs["solver_stats"]), metrics=metrics, data=data,
+        task.key, "ok" if tipped is None else "tipped", "" if tipped is None else one_line(tipped),
+        tipping_time=math.nan if tipped is None else tipped.event.time, wall_time=wall_time, cpu_time=cpu_time,
+        worker=worker, solver_stats=dict(case.attrs["solver_stats"]), metrics=metrics, data=data,
     )
 
 
@@ -224,12 +234,15 @@ def _reused(task: CaseTask) -> CaseOutcome | None:
         results = Results.read(path)
     except ResultsError:
         return None
-    if results.attrs.get("sweep_case") != task.key or results.attrs.get("complete") is not True:
+    tipped = results.attrs.get("ended") == "tipped"
+    if results.attrs.get("sweep_case") != task.key or (results.attrs.get("complete") is not True and not tipped):
         return None
     wall, cpu = results.attrs.get("sweep_wall_time"), results.attrs.get("sweep_cpu_time")
     return CaseOutcome(
         task.key,
-        "ok",
+        "tipped" if tipped else "ok",
+        str(results.attrs.get("stopped", "")) if tipped else "",
+        tipping_time=float(results.attrs["tipping_time"]) if tipped else math.nan,
         wall_time=float(wall) if isinstance(wall, (int, float)) else math.nan,
         cpu_time=float(cpu) if isinstance(cpu, (int, float)) else math.nan,
         solver_stats=dict(results.attrs.get("solver_stats", {})),
@@ -465,10 +478,10 @@ class _Progress:
     def case_done(self, case: Case, outcome: CaseOutcome) -> None:
         """Count a finished case (and each further case that shares its file)."""
         self.count += 1
-        self.failed += outcome.status != "ok"
+        self.failed += outcome.status == "failed"
         if self.bar is not None:
             if outcome.status != "ok":
-                self.note(f"case {case.index} ({case.label}) failed: {outcome.error}")
+                self.note(f"case {case.index} ({case.label}) {outcome.status}: {outcome.error}")
             self.bar.set_postfix_str(f"{self.failed} failed", refresh=False)
             self.bar.update(1)
         elif self.enabled:
@@ -508,7 +521,7 @@ class SweepSummary:
     wall_time: float = math.nan
 
     def count(self, status: str) -> int:
-        """Number of rows with that status (``ok``, ``failed``, ``pending``)."""
+        """Number of rows with that status (``ok``, ``tipped``, ``failed``, ``pending``)."""
         return sum(row["status"] == status for row in self.rows)
 
 
@@ -522,10 +535,12 @@ def _row(case: Case, outcome: CaseOutcome | None, task: CaseTask | None, directo
         row.update({"status": "failed" if case.error else "pending", "error": case.error or "", "reused": False})
         return row
     row.update({"status": outcome.status, "error": outcome.error, "reused": outcome.reused})
+    if outcome.status == "tipped":
+        row["tipping_time"] = outcome.tipping_time
     row["wall_time"] = outcome.wall_time
     row["cpu_time"] = outcome.cpu_time
     row["worker"] = outcome.worker
-    if outcome.status == "ok" and task is not None:
+    if outcome.status in ("ok", "tipped") and task is not None:
         row["file"] = os.path.relpath(task.path, directory)
     row.update({f"solver.{name}": value for name, value in outcome.solver_stats.items()})
     row.update(outcome.metrics)
@@ -640,10 +655,11 @@ def _plot_cases(rows: Sequence[Mapping[str, Any]], directory: Path) -> list[Path
     """The comparison figures of the cases that ran: every case on the axes of the first (crane_pin.plots)."""
     from crane_pin.plots import plot
 
-    files = dict.fromkeys(row["file"] for row in rows if row.get("status") == "ok" and row.get("file"))
+    files = dict.fromkeys(row["file"] for row in rows if row.get("status") in ("ok", "tipped") and row.get("file"))
     labels: dict[Any, str] = {}
-    for row in rows:
-        labels.setdefault(row.get("file"), str(row["label"]))
+    for row in rows:  # a tipped case is drawn up to its tip-over, and its legend says so
+        tipped = f" (tipped over at t = {float(row['tipping_time']):.2f} s)" if row.get("status") == "tipped" else ""
+        labels.setdefault(row.get("file"), f"{row['label']}{tipped}")
     runs = [Results.read(directory / name) for name in files]
     if not runs:
         return []
@@ -739,7 +755,8 @@ def sweep(
                 outcome = replace(outcome, data=None)
             except ResultsError as exc:
                 outcome = CaseOutcome(
-                    task.key, "failed", one_line(exc), outcome.wall_time, outcome.cpu_time, outcome.worker
+                    task.key, "failed", one_line(exc), wall_time=outcome.wall_time, cpu_time=outcome.cpu_time,
+                    worker=outcome.worker,
                 )
         outcomes[task.key] = outcome
         for case in by_key[task.key]:
