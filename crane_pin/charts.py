@@ -63,6 +63,7 @@ import pinocchio as pin
 
 from crane_pin.dynamics.cuts import Loops, solve_closure
 from crane_pin.dynamics.data_views import DataViews
+from crane_pin.equilibrium import PlatformSupports, platform_equilibria
 from crane_pin.errors import CranePinError, NotSupportedError, ScenarioError, SolverError
 from crane_pin.model import CraneModel, load_model
 from crane_pin.results import atomic_output
@@ -72,6 +73,9 @@ from crane_pin.urdf_ext import LOAD_BODIES
 
 __all__ = [
     "DEFAULT_TIPPING_FACTOR",
+    "SUPPORTS",
+    "TIPPING_RESOLUTION",
+    "flexible_limits",
     "GridAxis",
     "LoadChart",
     "load_chart",
@@ -80,6 +84,8 @@ __all__ = [
 ]
 
 DEFAULT_TIPPING_FACTOR = 0.75  # [-] rated load = 75 % of the tipping load
+SUPPORTS = ("flexible", "rigid")  # --supports: the equilibrium on the supports' springs, or rigid statics
+TIPPING_RESOLUTION = 1.0  # [kg] the flexible tipping and lift-off loads are bracketed to this width
 CLOSURE_TOL = 1e-11  # [m] or [rad]: loop residual at which the closure stops
 CLOSURE_MAX_ITER = 30
 LIMIT_TOL = 1e-12  # grid values this far outside a joint limit still count as inside
@@ -253,13 +259,17 @@ class _Statics:
             )
         self.down = self.gravity / g_norm
 
-        # the reference configuration: neutral, with the scenario's start values and assembly guesses
+        # the reference configuration: neutral, with the scenario's start values and assembly guesses, and the drives
+        # at their start values, those of the simulator's assembled configuration (a stroke the loops close, not
+        # its Newton guess)
         q0 = pin.neutral(model)
         for values in (scenario.initial.q, scenario.initial.guess):
             for name, value in values.items():
                 joint_ref = joints.get(name)
                 if joint_ref is not None and joint_ref.nq == 1:
                     q0[joint_ref.idx_q] = float(value)
+        for name, value in _drive_starts(crane, scenario).items():
+            q0[joints[name].idx_q] = value
         self.q0 = q0
         if len(self.loops):  # the closure rows independent in the passive joints (a planar loop's redundant ones go)
             pin.computeJointJacobians(model, self.data, q0)
@@ -357,6 +367,19 @@ class _Statics:
                 )
 
 
+def _drive_starts(crane: CraneModel, scenario: Scenario) -> dict[str, float]:
+    """The 1-DOF drives' start values [rad or m]: the assembled configuration of the simulator (its loops closed)."""
+    from crane_pin.dynamics.assembly import Assembly
+
+    assembly = Assembly(crane, scenario)
+    model = assembly.model
+    starts = {}
+    for name in scenario.drives:
+        if name in crane.joints and crane.joints[name].nq == 1 and model.existJointName(name):
+            starts[name] = float(assembly.q_ref[model.joints[model.getJointId(name)].idx_q])
+    return starts
+
+
 # ---------------------------------------------------------------------------------------------------------------------
 # The chart
 
@@ -380,7 +403,10 @@ class LoadChart:
         support_per_kg: Their growth per kg of payload [N/kg], ``S + (n_supports, 3)``.
         radius: Outreach of the load point [m], shape ``S``.
         load_point: Load point in the world [m], shape ``S + (3,)``.
-        tipping_load: Payload at which the crane tips [kg] (inf: it never does), shape ``S``.
+        tipping_load: Payload at which the crane tips [kg] (inf: it never does), shape ``S``: on flexible supports
+            the largest payload with a static equilibrium on the supports' springs (to :data:`TIPPING_RESOLUTION`),
+            on rigid ones the moment balance about the tipping lines.
+        liftoff_load: Payload at which the first support lifts off [kg] (inf: none does), shape ``S``.
         capacity_load: Largest payload within every drive's capacity [kg] (inf: no capacity limits it), ``S``.
         rated_load: ``min(capacity_load, tipping_factor * tipping_load)`` [kg], shape ``S``.
         limit: What limits the rated load at each point: ``"tipping"``, ``"drive <joint>"`` or ``"none"``, ``S``.
@@ -389,6 +415,9 @@ class LoadChart:
         dependent: The loop joints closed per configuration, shape ``S + (n_dependent,)`` [rad or m].
         dependent_names: Their names.
         attrs: The model's URDF and the scenario's TOML text (written into the HDF5 table).
+        supports: ``"flexible"`` or ``"rigid"`` (:data:`SUPPORTS`).
+        support_table: Flexible supports: the support forces at each payload of the tables, from the equilibrium
+            [N], ``S + (n_m, n_supports, 3)`` (NaN past the tipping load); None on rigid supports (linear in m).
     """
 
     scenario: str
@@ -412,6 +441,9 @@ class LoadChart:
     dependent: np.ndarray
     dependent_names: tuple[str, ...]
     attrs: Mapping[str, str]
+    liftoff_load: np.ndarray | None = None
+    supports: str = "rigid"
+    support_table: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -426,7 +458,13 @@ class LoadChart:
         return self.load_empty + np.asarray(mass, dtype=float)[..., None] * self.load_per_kg
 
     def support_forces(self, mass: float) -> np.ndarray:
-        """Support forces with payload ``mass`` [kg] [N], shape ``S + (n_supports, 3)``."""
+        """Support forces with payload ``mass`` [kg] [N], shape ``S + (n_supports, 3)``.
+
+        On flexible supports ``mass`` must be one of :attr:`payloads` (the equilibrium at each was solved).
+        """
+        if self.support_table is not None:
+            k = int(np.flatnonzero(self.payloads == float(mass))[0])
+            return self.support_table[..., k, :, :]
         return self.support_empty + float(mass) * self.support_per_kg
 
     def configurations(self) -> dict[str, np.ndarray]:
@@ -439,22 +477,24 @@ class LoadChart:
 
         Returns:
             ``(columns, rows)``. Columns: the grid joints, ``radius``, ``payload``, ``drives/<j>/load`` per drive,
-            ``supports/<s>/force[i]`` per support and axis, ``tipping_load``, ``capacity_load``, ``rated_load``,
-            ``limit``.
+            ``supports/<s>/force[i]`` per support and axis, ``tipping_load``, ``liftoff_load``, ``capacity_load``,
+            ``rated_load``, ``limit``.
         """
         columns = [axis.joint for axis in self.axes] + ["radius", "payload"]
         columns += [f"drives/{name}/load" for name in self.drive_names]
         columns += [f"supports/{name}/force[{i}]" for name in self.support_names for i in range(3)]
-        columns += ["tipping_load", "capacity_load", "rated_load", "limit"]
+        columns += ["tipping_load", "liftoff_load", "capacity_load", "rated_load", "limit"]
         grid = self.configurations()
         rows: list[list[Any]] = []
         for index in np.ndindex(*self.shape):
             head = [float(grid[axis.joint][index]) for axis in self.axes] + [float(self.radius[index])]
-            tail = [float(self.tipping_load[index]), float(self.capacity_load[index]), float(self.rated_load[index]),
-                    str(self.limit[index])]
-            for mass in self.payloads:
+            liftoff = float(self.liftoff_load[index]) if self.liftoff_load is not None else math.nan
+            tail = [float(self.tipping_load[index]), liftoff, float(self.capacity_load[index]),
+                    float(self.rated_load[index]), str(self.limit[index])]
+            for k, mass in enumerate(self.payloads):
                 loads = self.load_empty[index] + mass * self.load_per_kg[index]
-                forces = self.support_empty[index] + mass * self.support_per_kg[index]
+                forces = (self.support_table[index][k] if self.support_table is not None else
+                          self.support_empty[index] + mass * self.support_per_kg[index])
                 rows.append(head + [float(mass)] + loads.tolist() + forces.reshape(-1).tolist() + tail)
         return columns, rows
 
@@ -497,6 +537,8 @@ class LoadChart:
             h5.attrs["crane_pin_format_version"] = 1
             h5.attrs["scenario_name"] = self.scenario
             h5.attrs["tipping_factor"] = self.tipping_factor
+            h5.attrs["supports"] = self.supports
+            h5.attrs["tipping_resolution"] = TIPPING_RESOLUTION if self.supports == "flexible" else 0.0
             h5.attrs["grid_joints"] = [axis.joint for axis in self.axes]
             for key, text in self.attrs.items():
                 h5.attrs[key] = text
@@ -517,13 +559,17 @@ class LoadChart:
                     h5[f"drives/{name}/load"].attrs["min_load"], h5[f"drives/{name}/load"].attrs["max_load"] = (
                         self.capacities[name]
                     )
-            forces = self.support_empty[..., None, :, :] + self.payloads[:, None, None] * self.support_per_kg[
-                ..., None, :, :
-            ]
+            forces = self.support_table
+            if forces is None:
+                forces = self.support_empty[..., None, :, :] + self.payloads[:, None, None] * self.support_per_kg[
+                    ..., None, :, :
+                ]
             for k, name in enumerate(self.support_names):
                 h5[f"supports/{name}/force"] = forces[..., k, :]
             for name in ("radius", "load_point", "tipping_load", "capacity_load", "rated_load"):
                 h5[name] = getattr(self, name)
+            if self.liftoff_load is not None:
+                h5["liftoff_load"] = self.liftoff_load
             h5.create_dataset("limit", data=self.limit.astype(object), dtype=h5py.string_dtype())
         return path
 
@@ -575,6 +621,7 @@ def load_chart(
     tipping_factor: float = DEFAULT_TIPPING_FACTOR,
     overrides: Sequence[str] = (),
     crane: CraneModel | None = None,
+    supports: str = "flexible",
 ) -> LoadChart:
     """Compute the load chart of a scenario's crane over a grid of its driven joints (see the module docstring).
 
@@ -585,6 +632,8 @@ def load_chart(
         tipping_factor: Rated load as a fraction of the tipping load, in (0, 1].
         overrides: ``key=value`` overrides of the scenario (a name or path only).
         crane: The model, if already loaded (default: the scenario's model file).
+        supports: ``"flexible"``: the tipping and lift-off loads from the static equilibrium of the whole crane on
+            its supports' springs (:func:`flexible_limits`); ``"rigid"``: rigid statics (the module docstring).
 
     Returns:
         The chart.
@@ -613,6 +662,8 @@ def load_chart(
     ).reshape(-1)
     if masses.size == 0 or not np.all(np.isfinite(masses)) or np.any(masses < 0.0):
         raise CranePinError(f"{source}: chart --payload {masses.tolist()}: masses must be finite and >= 0")
+    if supports not in SUPPORTS:
+        raise CranePinError(f"{source}: chart --supports {supports!r}: must be one of {', '.join(SUPPORTS)}")
     if not (math.isfinite(tipping_factor) and 0.0 < tipping_factor <= 1.0):
         raise CranePinError(f"{source}: chart --tipping-factor {tipping_factor!r}: must be in (0, 1]")
     shape = tuple(len(axis.values) for axis in axes)
@@ -676,7 +727,7 @@ def load_chart(
     drive_cols = [position[crane.joints[name].idx_v] for name in statics.drive_names]
     load_empty, load_per_kg = u_empty[:, drive_cols], u_unit[:, drive_cols]
 
-    supports, split, polygon = _supports(statics, crane)
+    support_names, split, polygon = _supports(statics, crane)
     if split is not None:
         base_cols = [position[v] for v in range(statics.base_v, statics.base_v + 6)]
         support_empty = np.einsum("svw,nw->nsv", split, u_empty[:, base_cols])
@@ -685,6 +736,14 @@ def load_chart(
         support_empty = support_per_kg = np.zeros((n, 0, 3))
 
     tipping = _tipping_load(polygon, statics.gravity, crane_mass, com, load_point)
+    liftoff = _rigid_liftoff(support_empty, support_per_kg)
+    table = None
+    if supports == "flexible" and split is not None and polygon.shape[0] >= 3:
+        specs = crane.tags.supports
+        platform = PlatformSupports(polygon, np.array([sp.stiffness for sp in specs], dtype=float).reshape(-1, 3),
+                                    np.array([sp.mu for sp in specs], dtype=float), np.ones(len(specs), dtype=bool))
+        tipping, liftoff, table = flexible_limits(platform, statics.gravity, crane_mass, com, load_point, tipping,
+                                                  masses)
     capacities = {spec.joint: (spec.min_load, spec.max_load) for spec in crane.tags.drives}
     capacity, limiting = _capacity_load(statics.drive_names, capacities, load_empty, load_per_kg)
     scaled = tipping_factor * tipping
@@ -707,7 +766,7 @@ def load_chart(
         drive_units=tuple("N" if crane.joints[name].kind == "prismatic" else "N m" for name in statics.drive_names),
         load_empty=grid_shaped(load_empty),
         load_per_kg=grid_shaped(load_per_kg),
-        support_names=supports,
+        support_names=support_names,
         support_empty=grid_shaped(support_empty),
         support_per_kg=grid_shaped(support_per_kg),
         radius=grid_shaped(radius),
@@ -721,6 +780,9 @@ def load_chart(
         dependent=grid_shaped(dependent),
         dependent_names=statics.dependent_names,
         attrs={"model": crane.urdf_text, "scenario": scenario.text},
+        liftoff_load=grid_shaped(liftoff),
+        supports=supports,
+        support_table=None if table is None else grid_shaped(table),
     )
 
 
@@ -778,6 +840,95 @@ def _tipping_load(
     with np.errstate(divide="ignore", invalid="ignore"):
         per_edge = np.where(unit < 0.0, crane / -unit, np.inf)
     return np.where(np.any(crane <= 0.0, axis=1), 0.0, per_edge.min(axis=1))
+
+
+def _rigid_liftoff(empty: np.ndarray, per_kg: np.ndarray) -> np.ndarray:
+    """Payload at which a support's vertical force, linear in the payload, first falls to zero [kg], (n,)."""
+    if empty.shape[1] == 0:
+        return np.full(empty.shape[0], np.inf)
+    f0, f1 = empty[..., 2], per_kg[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per_support = np.where(f1 < 0.0, f0 / -f1, np.inf)
+    return np.where(np.any(f0 <= 0.0, axis=1), 0.0, per_support.min(axis=1))
+
+
+def flexible_limits(
+    supports: PlatformSupports,
+    gravity: np.ndarray,
+    crane_mass: float,
+    com: np.ndarray,
+    load_point: np.ndarray,
+    rigid_tipping: np.ndarray,
+    payloads: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tipping and lift-off loads of n configurations on the supports' springs, and the forces at the payloads.
+
+    Every support is taken as standing on the ground: it never pulls (as the rigid chart's tipping lines take it).
+    The tipping load is the largest payload m for which the crane (mass ``crane_mass`` at ``com``, the payload at
+    ``load_point``) has a static equilibrium on the springs (:func:`crane_pin.equilibrium.platform_equilibria`);
+    the lift-off load the largest for which every support still carries load. Both are bracketed by bisection on
+    all configurations at once, to :data:`TIPPING_RESOLUTION` (the lower end is reported), each Newton starting from
+    the equilibrium of the bracket's lower end at the same configuration (continuation in the payload); the upper
+    bracket starts at 1.05 times the rigid tipping load (the springs let the crane lean out over its tipping line,
+    so the flexible load is the lower) and doubles while an equilibrium is found there.
+
+    Args:
+        supports: The supports' law.
+        gravity: Gravity [m/s^2], shape (3,).
+        crane_mass: The crane's mass with the rigging at the load point [kg].
+        com: Its centre of gravity per configuration [m], shape (n, 3).
+        load_point: The load point per configuration [m], shape (n, 3).
+        rigid_tipping: The rigid tipping loads [kg], shape (n,) (inf: no tipping line has the load outside).
+        payloads: The tables' payloads [kg], shape (n_m,).
+
+    Returns:
+        (tipping load [kg], (n,); lift-off load [kg], (n,); support forces at each payload [N], (n, n_m, s, 3), NaN
+        where there is no equilibrium).
+    """
+    n = len(com)
+    points = np.stack([com, load_point], axis=1)
+
+    def solve(mass: np.ndarray, rows: np.ndarray, guess: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        masses = np.stack([np.full(len(rows), crane_mass), mass], axis=1)
+        return platform_equilibria(supports, gravity, masses, points[rows], guess)
+
+    every = np.arange(n)
+    x0, force0, empty_ok = solve(np.zeros(n), every, None)
+    contact0 = empty_ok & np.all(force0[..., 2] > 0.0, axis=1)
+
+    def bracket(holds: Any, low_ok: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """The largest m in [0, high) with holds(equilibrium found, forces) true, per row (0 if not at 0)."""
+        lo, hi, x_lo = np.zeros(n), high.copy(), x0.copy()
+        for _ in range(8):  # an upper end without an equilibrium
+            rows = np.flatnonzero(low_ok & np.isfinite(hi))
+            if not len(rows):
+                break
+            x, force, ok = solve(hi[rows], rows, x_lo[rows])
+            good = holds(ok, force)
+            if not good.any():
+                break
+            lo[rows[good]], x_lo[rows[good]] = hi[rows[good]], x[good]
+            hi[rows[good]] *= 2.0
+        while True:
+            rows = np.flatnonzero(low_ok & np.isfinite(hi) & (hi - lo > TIPPING_RESOLUTION))
+            if not len(rows):
+                break
+            mid = 0.5 * (lo[rows] + hi[rows])
+            x, force, ok = solve(mid, rows, x_lo[rows])
+            good = holds(ok, force)
+            lo[rows[good]], x_lo[rows[good]] = mid[good], x[good]
+            hi[rows[~good]] = mid[~good]
+        return np.where(low_ok, np.where(np.isfinite(hi), lo, np.inf), 0.0)
+
+    start = np.where(np.isfinite(rigid_tipping), 1.05 * rigid_tipping + TIPPING_RESOLUTION, np.inf)
+    tipping = bracket(lambda ok, force: ok, empty_ok, start)
+    liftoff = bracket(lambda ok, force: ok & np.all(force[..., 2] > 0.0, axis=1), contact0,
+                      np.where(np.isfinite(tipping), tipping + TIPPING_RESOLUTION, np.inf))
+    table = np.full((n, len(payloads), len(supports.anchors), 3), np.nan)
+    for k, mass in enumerate(payloads):
+        _, force, ok = solve(np.full(n, float(mass)), every, x0)
+        table[ok, k] = force[ok]
+    return tipping, liftoff, table
 
 
 def _capacity_load(

@@ -169,6 +169,9 @@ def _parser() -> argparse.ArgumentParser:
                    "(default: 0 and the scenario's payload)")
     p.add_argument("--tipping-factor", type=float, default=0.75,
                    help="rated load as a fraction of the tipping load (default 0.75: the 75 %% rule)")
+    p.add_argument("--supports", choices=("flexible", "rigid"), default="flexible",
+                   help="flexible: the tipping and lift-off loads from the static equilibrium of the whole crane on "
+                   "its supports' springs (the default); rigid: rigid statics about the tipping lines")
     p.add_argument("-o", "--output", type=Path, default=Path("chart"), help="output folder (default: chart)")
 
     p = sub.add_parser("plot", help="write the seed's figures of a results file as PNG")
@@ -335,14 +338,15 @@ def _chart(args: argparse.Namespace) -> int:
     axes = [parse_grid(text) for text in args.grid]
     payloads = None if args.payload is None else parse_values(args.payload, label=f"--payload {args.payload!r}")
     chart = load_chart(
-        args.scenario, axes, payloads=payloads, tipping_factor=args.tipping_factor, overrides=args.overrides
+        args.scenario, axes, payloads=payloads, tipping_factor=args.tipping_factor, overrides=args.overrides,
+        supports=args.supports,
     )
     for path in chart.write(args.output):
         print(path)
     finite = chart.rated_load[chart.rated_load < float("inf")]
     if finite.size:
         print(f"{chart.scenario}: {chart.rated_load.size} configurations, rated load {finite.min():.6g} .. "
-              f"{finite.max():.6g} kg (tipping factor {chart.tipping_factor:g})")
+              f"{finite.max():.6g} kg (tipping factor {chart.tipping_factor:g}, {chart.supports} supports)")
     return 0
 
 

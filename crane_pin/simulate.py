@@ -28,7 +28,7 @@ from .integrators import make_stepper
 from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
-from .stability import TippedOver, TippingMonitor, tipping_monitor
+from .stability import TippedOver, TippingMonitor, start_past_tipping, tipping_monitor
 from .system import System
 from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits, check_payload_mass
 
@@ -184,7 +184,10 @@ def initial_state(system: System) -> tuple[np.ndarray, dict[str, Any]]:
         x0 = system.initial_state()
         _check_start_limits(system, x0)
         return x0, {"initial_mode": "explicit"}
-    equilibrium = static_equilibrium(system)
+    try:
+        equilibrium = static_equilibrium(system)
+    except SolverError as exc:  # a payload past the pose's tipping load says so (crane_pin/stability.py)
+        raise (start_past_tipping(system) or exc) from None
     _check_start_limits(system, equilibrium.x)
     return equilibrium.x, {
         "initial_mode": "equilibrium",

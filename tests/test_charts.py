@@ -26,6 +26,7 @@ from crane_pin import cli
 from crane_pin.charts import GridAxis, LoadChart, load_chart, parse_grid
 from crane_pin.model import load_model, load_model_text
 from crane_pin.scenario import load_scenario, loads_scenario
+from crane_pin.simulate import build_system
 
 G = 9.81  # [m/s^2]
 M_P = 2000.0  # [kg] platform
@@ -86,8 +87,9 @@ def boom_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def boom_chart(folder: Path, angles: list[float], payloads: list[float] | None = None) -> LoadChart:
+    """The chart by rigid statics (the hand moment balances below); tests/test_flexible_charts.py has the springs."""
     scenario = loads_scenario(BOOM_SCENARIO, name="boom.toml", base_dir=folder)
-    return load_chart(scenario, {"j2": angles}, payloads=payloads, tipping_factor=FACTOR)
+    return load_chart(scenario, {"j2": angles}, payloads=payloads, tipping_factor=FACTOR, supports="rigid")
 
 
 def hand_tipping(theta: float) -> float:
@@ -182,9 +184,10 @@ def test_lift_cylinder_force_is_the_virtual_work_of_the_weights() -> None:
     data = model.createData()
     scenario = load_scenario("mobile-crane")
     potential = []
+    held = build_system(scenario).q_ref[crane.joints["fold_stroke"].idx_q]  # the fold's start value (loops closed)
     for i, stroke in enumerate((s - h, s, s + h)):
         q = pin.neutral(model)
-        for name, value in {**scenario.initial.q, "fold_stroke": scenario.initial.guess["fold_stroke"]}.items():
+        for name, value in {**scenario.initial.q, "fold_stroke": held}.items():
             q[crane.joints[name].idx_q] = value
         q[crane.joints["lift_stroke"].idx_q] = stroke
         for k, name in enumerate(chart.dependent_names):
