@@ -81,6 +81,7 @@ __all__ = [
     "load_chart",
     "parse_grid",
     "parse_values",
+    "start_past_tipping",
 ]
 
 DEFAULT_TIPPING_FACTOR = 0.75  # [-] rated load = 75 % of the tipping load
@@ -949,6 +950,37 @@ def _capacity_load(
         return np.full(n, np.inf), np.full(n, "", dtype=object).astype(str)
     worst = np.argmin(limits, axis=1)
     return limits[np.arange(n), worst], np.asarray(names)[worst]
+
+
+def start_past_tipping(system: Any) -> Exception | None:
+    """Why a start pose has no static equilibrium, when the payload exceeds the pose's tipping load; else None.
+
+    The tipping load is the load chart's on flexible supports (:func:`load_chart`, the pose's
+    drive values as a one-point grid): the largest payload with an equilibrium on the supports' springs.
+
+    Returns:
+        A ScenarioError naming the payload and the tipping load, or None (the pose stands, or has no chart).
+    """
+    scenario = system.scenario
+    key, mass = (("load", scenario.load.mass) if scenario.load is not None else
+                 ("payload", scenario.payload.mass) if scenario.payload is not None else (None, 0.0))
+    joints = system.crane.joints
+    drives = [name for name in scenario.drives if name in joints and joints[name].nq == 1]
+    if key is None or not drives or system.assembly.supports.n_pads < 3:
+        return None
+    start = float(system.q_ref[joints[drives[0]].idx_q])
+    try:
+        chart = load_chart(scenario, {drives[0]: [start]}, payloads=[float(mass)], supports="flexible")
+    except CranePinError:
+        return None
+    tipping = float(chart.tipping_load.reshape(-1)[0])
+    if not float(mass) > tipping:
+        return None
+    return ScenarioError(
+        f"{scenario.source_of(key, 'mass')}: [{key}] mass={float(mass):g} kg exceeds the tipping load of the start "
+        f"pose, {tipping:.0f} kg on the supports' springs (the crane cannot stand there: no static equilibrium; "
+        f"crane-pin chart --supports flexible gives it)"
+    )
 
 
 # ---------------------------------------------------------------------------------------------------------------------

@@ -54,7 +54,6 @@ from crane_pin.errors import ScenarioError
 from crane_pin.integrators import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
 from crane_pin.resources import models_dir, shipped_scenario_files
-from crane_pin.stability import ON_TIPPING
 
 __all__ = [
     "Scenario",
@@ -77,6 +76,7 @@ __all__ = [
     "LOAD_MODELS",
     "SOLVER_METHODS",
     "FRICTION_LOOPS",
+    "ON_TIPPING",
 ]
 
 DEFAULT_COMFORT_POINT = "seat"
@@ -88,6 +88,8 @@ INITIAL_MODES = ("equilibrium", "explicit")
 LOAD_MODELS = ("point", "rigid", "none")
 SOLVER_METHODS = METHODS  # one list of integrators: crane_pin.integrators
 FRICTION_LOOPS = ("iterate", "lagged")
+ON_TIPPING = ("stop", "continue")
+"""``[contact] on_tipping``: a tip-over stops the run (the default), or the run goes on, marked unphysical after it."""
 _AXES = ("x", "y", "z")
 _SLINGS = (1, 4)
 

@@ -28,7 +28,7 @@ from .integrators import make_stepper
 from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
-from .stability import TippedOver, TippingMonitor, start_past_tipping, tipping_monitor
+from .stability import TippedOver, TippingMonitor, tipping_monitor
 from .system import System
 from .validation import LIMIT_TOLERANCE, check_drive_limits, check_initial_limits, check_payload_mass
 
@@ -186,7 +186,9 @@ def initial_state(system: System) -> tuple[np.ndarray, dict[str, Any]]:
         return x0, {"initial_mode": "explicit"}
     try:
         equilibrium = static_equilibrium(system)
-    except SolverError as exc:  # a payload past the pose's tipping load says so (crane_pin/stability.py)
+    except SolverError as exc:  # a payload past the pose's tipping load says so (crane_pin/charts.py)
+        from .charts import start_past_tipping
+
         raise (start_past_tipping(system) or exc) from None
     _check_start_limits(system, equilibrium.x)
     return equilibrium.x, {

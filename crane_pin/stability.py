@@ -30,13 +30,11 @@ import numpy as np
 from .errors import CranePinError
 
 __all__ = [
-    "ON_TIPPING",
     "TIPPING_TILT",
     "SupportPolygon",
     "TipOver",
     "TippedOver",
     "TippingMonitor",
-    "start_past_tipping",
     "tipping_monitor",
 ]
 
@@ -122,9 +120,6 @@ TIPPING_TILT = math.radians(5.0)
 
 TIME_TOL = 1e-6
 """How closely the margin's crossing of 1 and the tilt's crossing of :data:`TIPPING_TILT` are located [s]."""
-
-ON_TIPPING = ("stop", "continue")
-"""``[contact] on_tipping``: a tip-over stops the run (the default), or the run goes on, marked unphysical after it."""
 
 
 @dataclass(frozen=True)
@@ -330,36 +325,3 @@ def tipping_monitor(system: Any, t0: float, x0: np.ndarray) -> TippingMonitor | 
     monitor = TippingMonitor(system, t0, x0, warn)
     return monitor if monitor.valid else None
 
-
-def start_past_tipping(system: Any) -> Exception | None:
-    """Why a start pose has no static equilibrium, when the payload exceeds the pose's tipping load; else None.
-
-    The tipping load is the load chart's on flexible supports (:func:`crane_pin.charts.load_chart`, the pose's
-    drive values as a one-point grid): the largest payload with an equilibrium on the supports' springs.
-
-    Returns:
-        A ScenarioError naming the payload and the tipping load, or None (the pose stands, or has no chart).
-    """
-    from .charts import load_chart
-    from .errors import ScenarioError
-
-    scenario = system.scenario
-    key, mass = (("load", scenario.load.mass) if scenario.load is not None else
-                 ("payload", scenario.payload.mass) if scenario.payload is not None else (None, 0.0))
-    joints = system.crane.joints
-    drives = [name for name in scenario.drives if name in joints and joints[name].nq == 1]
-    if key is None or not drives or system.assembly.supports.n_pads < 3:
-        return None
-    start = float(system.q_ref[joints[drives[0]].idx_q])
-    try:
-        chart = load_chart(scenario, {drives[0]: [start]}, payloads=[float(mass)], supports="flexible")
-    except CranePinError:
-        return None
-    tipping = float(chart.tipping_load.reshape(-1)[0])
-    if not float(mass) > tipping:
-        return None
-    return ScenarioError(
-        f"{scenario.source_of(key, 'mass')}: [{key}] mass={float(mass):g} kg exceeds the tipping load of the start "
-        f"pose, {tipping:.0f} kg on the supports' springs (the crane cannot stand there: no static equilibrium; "
-        f"crane-pin chart --supports flexible gives it)"
-    )
