@@ -105,7 +105,7 @@ def static_equilibrium(
 
 PLATFORM_TOL = 1e-10
 """Newton's stop on the scaled residual: forces over the total weight, moments over weight x the supports' span."""
-PLATFORM_MAX_ITER = 40
+PLATFORM_MAX_ITER = 25
 PLATFORM_MAX_TILT = 0.5
 """A Newton iterate tilted further than this [rad] has left the crane's standing branch: no equilibrium."""
 
@@ -228,25 +228,24 @@ def platform_equilibria(
         try:
             step = np.linalg.solve(jac, -ra[..., None])[..., 0]
         except np.linalg.LinAlgError:  # a crane on fewer than three supports somewhere in the batch
-            step = np.stack([np.linalg.lstsq(m, -b, rcond=1e-12)[0] for m, b in zip(jac, ra, strict=True)])
+            step = -np.einsum("nij,nj->ni", np.linalg.pinv(jac, rcond=1e-12), ra)
         factor = np.ones(len(active))
-        best_x, best_r, best_f = xa, ra, force[active]
-        best_norm = norm[active]
-        for _ in range(12):  # backtracking: each row keeps its first step that lowers its residual
-            trial = xa + factor[:, None] * step
-            rt, ft = residual(trial, active)
+        improved = np.zeros(len(active), dtype=bool)
+        waiting = np.arange(len(active))
+        for _ in range(8):  # backtracking: each row takes its first step that lowers its residual
+            rows = active[waiting]
+            trial = xa[waiting] + factor[waiting, None] * step[waiting]
+            rt, ft = residual(trial, rows)
             nt = np.abs(rt).max(axis=1)
-            better = (nt < best_norm) & (best_norm == norm[active])
-            best_x = np.where(better[:, None], trial, best_x)
-            best_r = np.where(better[:, None], rt, best_r)
-            best_f = np.where(better[:, None, None], ft, best_f)
-            best_norm = np.where(better, nt, best_norm)
-            waiting = best_norm == norm[active]
-            if not waiting.any():
+            better = nt < norm[rows]
+            took = rows[better]
+            x[took], r[took], force[took], norm[took] = trial[better], rt[better], ft[better], nt[better]
+            improved[waiting[better]] = True
+            waiting = waiting[~better]
+            if not len(waiting):
                 break
-            factor = np.where(waiting, 0.5 * factor, factor)
-        stalled = best_norm >= norm[active]
-        x[active], r[active], force[active], norm[active] = best_x, best_r, best_f, best_norm
+            factor[waiting] *= 0.5
+        stalled = ~improved
         tilted = np.linalg.norm(x[active, 3:], axis=1) > PLATFORM_MAX_TILT
         active = active[(norm[active] > PLATFORM_TOL) & ~stalled & ~tilted]
     converged = (norm <= PLATFORM_TOL) & (np.linalg.norm(x[:, 3:], axis=1) <= PLATFORM_MAX_TILT)
