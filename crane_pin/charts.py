@@ -40,6 +40,19 @@ other drives stay at the scenario's start values):
   (EN 12999 / ISO 4305 as the issue names them); 1.0 rates at the tipping load itself. (A restoring-over-overturning
   moment ratio of at least 1 / 0.75, as :mod:`crane_pin.stability` reports for a run, is stricter when the booms
   themselves overturn.) A point where the empty crane already violates a limit is rated 0.
+* **Flexible supports** (``--supports flexible``, the default). The tipping load is the largest payload for which
+  the whole crane, at the point's configuration, has a static equilibrium on its supports' springs (every support
+  standing on the ground: it never pulls), the support law of the simulator at rest (docs/contact.md):
+  :func:`flexible_limits`, with :func:`crane_pin.equilibrium.platform_equilibria` solving all grid points at once,
+  bracketed by bisection to :data:`TIPPING_RESOLUTION`. On the springs the crane leans out over its tipping line
+  before it tips, so this is lower than the rigid moment balance (``--supports rigid``, the bullets above): at the
+  loader crane's start pose with the telescope in (z4 = 0) 10,683 kg against 11,657 kg, inside the bracket
+  [10,500, 10,750] kg in which ``crane-pin simulate`` finds its own static equilibrium and then none. The
+  lift-off load (``liftoff_load``) is where the first support's force falls to zero (rigid: by the linear split
+  above). The support forces of the tables are those of the equilibrium (NaN past the tipping load); the drive
+  loads stay those of the base at its reference placement (the tilt on the springs, a few mrad, is neglected there).
+* **Held drives.** Drives not on the grid are held at the scenario's start values, those of the simulator's
+  assembled configuration (the loader's fold cylinder at 0.208963 m, where its loop closes at psi3 = -0.6 rad).
 * **Outreach.** The radius of a point is the horizontal distance of the load point from the slewing axis (the first
   driven revolute joint whose axis is vertical), or from the base's origin without one.
 
