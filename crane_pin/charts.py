@@ -515,9 +515,10 @@ class LoadChart:
     def write(self, directory: str | Path, *, plots: bool = True) -> list[Path]:
         """Write the table (``chart.csv``, ``chart.h5``) and the figures (PNG) into ``directory``, each atomically.
 
-        Figures: ``load_chart.png`` (rated load over outreach, one curve per value of the other grid axes) and
-        ``load_<joint>.png`` per drive (heat map of its static load over the first two grid axes, empty and with the
-        largest payload; a line plot for a one-axis grid).
+        Figures (:mod:`crane_pin.chart_plots`): ``load_chart.png`` (rated load over outreach, one curve per value of
+        the other grid axes, joined in order of outreach, the governing limit marked) and ``load_<joint>.png`` per
+        drive (heat map of its static load over the first two grid axes, empty and with the largest payload; a line
+        plot for a one-axis grid).
 
         Args:
             directory: The folder (created if missing).
@@ -533,7 +534,9 @@ class LoadChart:
         folder.mkdir(parents=True, exist_ok=True)
         written = [self._write_csv(folder / "chart.csv"), self._write_h5(folder / "chart.h5")]
         if plots:
-            written += _plot_chart(self, folder)
+            from crane_pin.chart_plots import write_chart_figures  # matplotlib only when figures are asked for
+
+            written += write_chart_figures(self, folder)
         return written
 
     def _write_csv(self, path: Path) -> Path:
@@ -994,62 +997,3 @@ def start_past_tipping(system: Any) -> Exception | None:
         f"pose, {tipping:.0f} kg on the supports' springs (the crane cannot stand there: no static equilibrium; "
         f"crane-pin chart --supports flexible gives it)"
     )
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# Figures
-
-
-def _plot_chart(chart: LoadChart, folder: Path) -> list[Path]:
-    """The load-chart plot and one heat map per drive (matplotlib, PNG, each written atomically)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    written: list[Path] = []
-    shape = chart.shape
-    first, rest = chart.axes[0], chart.axes[1:]
-    figure, ax = plt.subplots(figsize=(7.0, 4.5))
-    for index in np.ndindex(*shape[1:]):
-        rated = chart.rated_load[(slice(None), *index)]
-        radius = chart.radius[(slice(None), *index)]
-        label = ", ".join(f"{axis.joint} = {axis.values[i]:.3g}" for axis, i in zip(rest, index, strict=True))
-        # in grid order: a boom angle sweep may pass the same radius twice (two heights)
-        ax.plot(radius, np.where(np.isfinite(rated), rated, np.nan), marker=".", label=label or None)
-    ax.set_xlabel("outreach radius [m]")
-    ax.set_ylabel("rated load [kg]")
-    ax.set_title(f"{chart.scenario}: rated load (tipping factor {chart.tipping_factor:g}) over {first.joint}")
-    ax.grid(True, alpha=0.3)
-    if rest:
-        ax.legend(fontsize="small")
-    written.append(_save(figure, folder / "load_chart.png"))
-    plt.close(figure)
-
-    masses = sorted({float(chart.payloads.min()), float(chart.payloads.max())})
-    for k, name in enumerate(chart.drive_names):
-        figure, axs = plt.subplots(1, len(masses), figsize=(5.5 * len(masses), 4.2), squeeze=False)
-        for ax, mass in zip(axs[0], masses, strict=True):
-            loads = chart.load_empty[..., k] + mass * chart.load_per_kg[..., k]
-            if len(shape) == 1:
-                ax.plot(first.values, loads)
-                ax.set_xlabel(first.joint)
-                ax.set_ylabel(f"{name} static load [{chart.drive_units[k]}]")
-            else:
-                second = chart.axes[1]
-                plane = loads.reshape(shape[0], shape[1], -1)[:, :, 0]
-                mesh = ax.pcolormesh(second.values, first.values, plane, shading="auto", cmap="viridis")
-                figure.colorbar(mesh, ax=ax, label=f"{name} static load [{chart.drive_units[k]}]")
-                ax.set_xlabel(second.joint)
-                ax.set_ylabel(first.joint)
-            ax.set_title(f"{name}, payload {mass:g} kg")
-        figure.tight_layout()
-        written.append(_save(figure, folder / f"load_{name}.png"))
-        plt.close(figure)
-    return written
-
-
-def _save(figure: Any, path: Path) -> Path:
-    with atomic_output(path) as tmp:
-        figure.savefig(tmp, format="png", dpi=110)
-    return path
