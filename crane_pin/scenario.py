@@ -76,6 +76,7 @@ __all__ = [
     "LOAD_MODELS",
     "SOLVER_METHODS",
     "FRICTION_LOOPS",
+    "ON_TIPPING",
 ]
 
 DEFAULT_COMFORT_POINT = "seat"
@@ -87,6 +88,8 @@ INITIAL_MODES = ("equilibrium", "explicit")
 LOAD_MODELS = ("point", "rigid", "none")
 SOLVER_METHODS = METHODS  # one list of integrators: crane_pin.integrators
 FRICTION_LOOPS = ("iterate", "lagged")
+ON_TIPPING = ("stop", "continue")
+"""``[contact] on_tipping``: a tip-over stops the run (the default), or the run goes on, marked unphysical after it."""
 _AXES = ("x", "y", "z")
 _SLINGS = (1, 4)
 
@@ -250,6 +253,8 @@ class Scenario:
         payload_body: ``[outputs] payload_body``: the link whose centre of mass the payload figure plots, or None for
             the default ``"trunk"`` (used if the model has it).
         solver: Solver settings.
+        on_tipping: ``[contact] on_tipping``: ``"stop"`` (a tip-over ends the run, the default) or ``"continue"``
+            (the run goes on, its results marked unphysical after the tip-over; docs/contact.md).
         text: The effective scenario as TOML (see the module docstring).
         overrides: The ``key=value`` overrides applied, in order.
     """
@@ -270,6 +275,7 @@ class Scenario:
     comfort_point: str | None = None
     payload_body: str | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
+    on_tipping: str = "stop"
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
 
@@ -392,6 +398,7 @@ _SCHEMA: dict[str, Any] = {
         "hook_mass": None,
     },
     "outputs": {"points": None, "comfort_point": None, "payload_body": None},
+    "contact": {"on_tipping": None},
     "solver": {
         "method": None,
         "rtol": None,
@@ -750,6 +757,12 @@ def _solver(top: _Section) -> SolverSpec:
     )
 
 
+def _on_tipping(top: _Section) -> str:
+    """``[contact] on_tipping``: ``"stop"`` (default) or ``"continue"``."""
+    section = top.table("contact")
+    return "stop" if section is None else str(section.string("on_tipping", "stop", ON_TIPPING))
+
+
 def _check_output_grid(top: _Section, duration: float, rate: float) -> None:
     """The output samples over the run can be held and written, and there is one after the start.
 
@@ -793,6 +806,7 @@ def _build(
         comfort_point=_output_names(top)[0],
         payload_body=_output_names(top)[1],
         solver=_solver(top),
+        on_tipping=_on_tipping(top),
         text=tomli_w.dumps(data),
         overrides=overrides,
     )
