@@ -11,6 +11,7 @@ __all__ = [
     "ModelError",
     "ScenarioError",
     "SolverError",
+    "ControlError",
     "NotSupportedError",
     "ResultsError",
     "where",
@@ -31,6 +32,10 @@ class ScenarioError(CranePinError):
 
 class SolverError(CranePinError):
     """An integrator or a nonlinear solve diverged or failed to converge."""
+
+
+class ControlError(CranePinError):
+    """A controller in the loop failed or returned a command the drives cannot take (crane_pin/control)."""
 
 
 class NotSupportedError(CranePinError):

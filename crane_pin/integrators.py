@@ -61,6 +61,10 @@ class Stepper(Protocol):
     def reset(self, x: np.ndarray) -> None:
         """Replace the current state (after an update of the lagged states)."""
 
+    @property
+    def proposed_step(self) -> float:
+        """The step the method would take next [s] (where a restart can start)."""
+
 
 def phi_functions(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """phi_1, phi_2, phi_3 of z (elementwise), phi_k(z) = sum_j z^j / (j + k)!.
@@ -127,6 +131,11 @@ class RK4Stepper:
         """Replace the current state."""
         self.x = np.array(x, dtype=float)
         self._f_now = None
+
+    @property
+    def proposed_step(self) -> float:
+        """The fixed step dt [s]."""
+        return self.dt
 
     def step(self) -> None:
         """Advance one step of dt (shortened to hit t_bound)."""
@@ -295,6 +304,11 @@ class ScipyStepper:
         self.solver.f = self.solver.fun(self.solver.t, self.solver.y)
         self._dense = None
 
+    @property
+    def proposed_step(self) -> float:
+        """The step size scipy proposes for the next step [s] (h_abs; nan before the first step of LSODA)."""
+        return float(getattr(self.solver, "h_abs", math.nan) or math.nan)
+
     def step(self) -> None:
         """Advance one adaptive step."""
         message = self.solver.step()
@@ -355,6 +369,7 @@ def make_stepper(
     on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
     names: list[str] | None = None,
     fun_batch: BatchRhs | None = None,
+    first_step: float | None = None,
 ) -> Stepper:
     """Create the stepper of a method by name.
 
@@ -377,6 +392,8 @@ def make_stepper(
         names: Names of the state components, for the message of a failed step (the fastest component).
         fun_batch: f of a batch of states, (times (k,), states (k, n)) -> (k, n): radau evaluates its three
             stages per Newton iteration as one batch.
+        first_step: First step of the adaptive methods [s] (a restart that keeps the step size it had), or None
+            for scipy's choice; the steppers of later event restarts choose their own.
 
     Returns:
         The stepper, positioned at (t0, x0).
@@ -384,13 +401,13 @@ def make_stepper(
     if method not in METHODS:
         raise ScenarioError(f"[solver] method={method!r}: unknown method (methods: {', '.join(METHODS)})")
 
-    def start(t: float, x: np.ndarray) -> Stepper:
+    def start(t: float, x: np.ndarray, first: float | None = None) -> Stepper:
         if method == "rk4":
             return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
         return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
-                            names=names, fun_batch=fun_batch)
+                            names=names, fun_batch=fun_batch, first_step=first)
 
-    stepper = start(t0, x0)
+    stepper = start(t0, x0, first_step)
     if events is None:
         return stepper
     return EventStepper(start, stepper, events, on_event)  # type: ignore[return-value]
@@ -479,6 +496,11 @@ class EventStepper:
         """Replace the current state."""
         self._stepper.reset(x)
         self._x = np.array(x)
+
+    @property
+    def proposed_step(self) -> float:
+        """The step the current stepper proposes [s]."""
+        return self._stepper.proposed_step
 
     def stats(self) -> dict[str, Any]:
         """Counters summed over the restarts, and the number of events."""

@@ -384,6 +384,26 @@ class ResultsWriter:
         if self._pending_rows >= self.WRITE_ROWS:
             self._write_pending()
 
+    def add_whole(self, arrays: Mapping[str, np.ndarray]) -> None:
+        """Write datasets whole, over every sample appended so far (the held commands of a controller, at the end).
+
+        Args:
+            arrays: Dataset path -> array whose first axis is the samples appended.
+
+        Raises:
+            ResultsError: An array's first axis is not the number of samples, or the name is taken.
+        """
+        assert self._h5 is not None, "add_whole after finish/abandon/discard"
+        self._write_pending()
+        for name, values in arrays.items():
+            array = np.asarray(values, dtype=np.float64)
+            if array.shape[:1] != (self.rows,) or name in self._datasets:
+                raise ResultsError(f"{self.given}: dataset {name!r}: not a new series of the {self.rows} samples")
+            shape = array.shape[1:]
+            self._datasets[name] = self._h5.create_dataset(
+                name, data=array, maxshape=(None, *shape), chunks=(max(1, min(self.CHUNK_ROWS, self.rows)), *shape)
+            )
+
     def _write_pending(self) -> None:
         """Write the buffered samples: one resize and one write per dataset (h5py costs ~0.1 ms a call)."""
         if not self._pending:

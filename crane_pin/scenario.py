@@ -62,6 +62,7 @@ __all__ = [
     "PayloadSpec",
     "LoadSpec",
     "SolverSpec",
+    "ControlSpec",
     "load_scenario",
     "loads_scenario",
     "shipped_scenarios",
@@ -202,6 +203,20 @@ class LoadSpec:
 
 
 @dataclass(frozen=True)
+class ControlSpec:
+    """``[control]``: a controller in the loop (docs/control.md).
+
+    Attributes:
+        controller: ``FILE.py:NAME``, FILE resolved against the scenario file's folder (absolute), or None (a
+            controller given to :func:`crane_pin.simulate` or on the command line).
+        rate: Control rate [Hz] > 0, or None for the controller's own ``rate``.
+    """
+
+    controller: str | None = None
+    rate: float | None = None
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """Integrator and friction-loop settings (PHYSICS.md sections 4 and 8).
 
@@ -250,6 +265,7 @@ class Scenario:
         payload_body: ``[outputs] payload_body``: the link whose centre of mass the payload figure plots, or None for
             the default ``"trunk"`` (used if the model has it).
         solver: Solver settings.
+        control: ``[control]``: the controller in the loop and its rate, or None.
         text: The effective scenario as TOML (see the module docstring).
         overrides: The ``key=value`` overrides applied, in order.
     """
@@ -270,6 +286,7 @@ class Scenario:
     comfort_point: str | None = None
     payload_body: str | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
+    control: ControlSpec | None = None
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
 
@@ -402,6 +419,7 @@ _SCHEMA: dict[str, Any] = {
         "friction_tol": None,
         "friction_max_iter": None,
     },
+    "control": {"controller": None, "rate": None},
 }
 
 
@@ -750,6 +768,23 @@ def _solver(top: _Section) -> SolverSpec:
     )
 
 
+def _control(top: _Section, base_dir: Path) -> ControlSpec | None:
+    """[control] controller (``FILE.py:NAME``, FILE relative to the scenario file) and rate [Hz]."""
+    section = top.table("control")
+    if section is None:
+        return None
+    controller = section.string("controller", None)
+    if controller is not None:
+        file, sep, name = controller.rpartition(":")
+        if not sep or not file.endswith(".py") or not name.isidentifier():
+            section.fail("controller", "must be FILE.py:NAME (a Python file and the name of a class or object in it)")
+        resolved = (base_dir / file).resolve()
+        if not resolved.is_file():
+            section.fail("controller", f"file not found: {resolved}")
+        controller = f"{resolved}:{name}"
+    return ControlSpec(controller, section.number("rate", None, minimum=0.0))
+
+
 def _check_output_grid(top: _Section, duration: float, rate: float) -> None:
     """The output samples over the run can be held and written, and there is one after the start.
 
@@ -793,6 +828,7 @@ def _build(
         comfort_point=_output_names(top)[0],
         payload_body=_output_names(top)[1],
         solver=_solver(top),
+        control=_control(top, base_dir),
         text=tomli_w.dumps(data),
         overrides=overrides,
     )

@@ -17,14 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
-from .checks import output_grid_problem, size_text, step_count_problem
+from .checks import size_text, step_count_problem
 from .comfort import SeatComfort
-from .divergence import rk4_diagnosis
 from .dynamics.jit import compile_notice
 from .equilibrium import static_equilibrium
 from .errors import CranePinError, ResultsError, ScenarioError, SolverError
-from .integrators import make_stepper
 from .model import CraneModel, load_model
 from .results import Results, ResultsWriter, check_output, deferred_signals
 from .scenario import DEFAULT_COMFORT_POINT, DEFAULT_PAYLOAD_BODY, Scenario, load_scenario
@@ -504,6 +501,7 @@ def simulate(
     t_start: float = 0.0,
     output: str | Path | None = None,
     memory_limit: float = DEFAULT_MEMORY_LIMIT,
+    controller: Any = None,
 ) -> Results:
     """Run a scenario and return its time series.
 
@@ -515,6 +513,9 @@ def simulate(
     The returned Results holds its arrays in memory when they fit in ``memory_limit`` bytes; a longer run with
     ``output`` returns the file-backed :meth:`Results.open` of the output (arrays read on access), and one without
     ``output`` is refused before it starts. Memory thus stays flat in the run's length whenever ``output`` is given.
+
+    With a controller (the argument, or the scenario's ``[control] controller``), the drives take its commands at
+    its rate, held between the instants (docs/control.md, :mod:`crane_pin.control`).
 
     Args:
         scenario: A Scenario, a scenario file, or the name of a shipped scenario.
@@ -528,135 +529,54 @@ def simulate(
             profiles are functions of absolute time.
         output: HDF5 file to stream the samples into, or None.
         memory_limit: Largest size of the samples kept in memory [bytes] (0: none, with ``output``).
+        controller: An object with ``rate`` [Hz] and ``__call__(t, sensors) -> commands`` (optionally
+            ``reset()``), or ``"FILE.py:NAME"``; None: the scenario's ``[control] controller``, if any.
 
     Returns:
         The results (time series by dataset name, see docs/results.md).
 
     Raises:
-        SimulationInterrupted: On Ctrl-C, SIGTERM/SIGHUP (see :func:`termination_as_interrupt`) or a solver
-            failure mid-run; its ``results`` holds the samples so far, its ``path`` the partial file.
+        SimulationInterrupted: On Ctrl-C, SIGTERM/SIGHUP (see :func:`termination_as_interrupt`), a solver failure
+            mid-run or a controller's bad command; its ``results`` holds the samples so far, its ``path`` the
+            partial file.
         CranePinError: On bad input before the run starts (the output path, the disk space included).
     """
+    from .control.loop import resolve_controller, run_controller  # here: crane_pin.control builds on this module
+    from .control.session import Session
+
     if output is not None:
         check_output(output)  # before the scenario's work: a bad path fails at once
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, overrides)
-    system = build_system(scenario, crane)
-    solver = scenario.solver
-    chosen = method or solver.method
-    _check_step_limit(scenario, chosen, float(t_start))
-    if system.layout.lagged and chosen in ("bdf", "lsoda"):
-        raise ScenarioError(
-            f"{scenario.source_of('solver', 'friction_loop')}: [solver] friction_loop='lagged' with method={chosen!r}: "
-            "these methods predict from their history and would ignore the once-per-step updates (use rk4, dopri, "
-            "dop853 or radau)"
-        )
-    attrs: dict[str, Any] = {}
-    if x0 is None:
-        x0, attrs = initial_state(system)
-    if system.layout.lagged:  # the lagged normal forces of the start state
-        x0 = x0.copy()
-        x0[system.layout.normal] = system.lagged_normal_forces(float(t_start), x0)
-    if not 0.0 <= t_start < scenario.duration:
-        raise SolverError(f"t_start={t_start!r}: must be in [0, duration={scenario.duration:g}) s")
-    window = output_grid_problem(scenario.duration - t_start, scenario.output_rate)
-    if window is not None:  # (a run from t = 0 was checked with the scenario)
-        raise SolverError(f"t_start={t_start!r}: the window to duration={scenario.duration:g} s: {window}")
-    times = sample_times(scenario.duration, scenario.output_rate, t_start)
-    linear = system.bristle_linear_part if system.friction.n else None
-    jac = system.jacobian if chosen in ("radau", "bdf", "lsoda") else None
-    stepper = make_stepper(
-        chosen, system.evaluate, float(t_start), x0, float(scenario.duration), dt=solver.dt, rtol=solver.rtol,
-        atol=tolerances(system, solver.atol), max_step=solver.max_step, jac=jac, linear=linear,
-        events=system.switching_functions if system.has_events else None,  # contacts, limits, charts
-        on_event=system.on_event, names=system.state_names(), fun_batch=system.evaluate_batch,
-    )
-    point = comfort_point(scenario, system.crane)
-    writer = ResultsWriter(output) if output is not None else None
-    try:
-        recorder = _Recorder(system, times, writer, point, float(scenario.output_rate))
-        recorder.add(x0[None, :])
-        try:
-            recorder.flush()
-        except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
-            message = " ".join(str(exc).split())
-            raise SolverError(
-                f"t={t_start:.6g} s: the outputs of the initial state cannot be computed: {type(exc).__name__}: "
-                f"{message}"
-            ) from None
-        keep = _check_room(writer, len(times), recorder.row_bytes(), memory_limit, str(scenario.path or scenario.name))
-        if keep:
-            recorder.keep_in_memory()
-        failure, signum, wall = _run(scenario, chosen, system, stepper, times, recorder, progress)
-        if failure is not None and signum is None and chosen == "rk4":
-            diagnosis = rk4_diagnosis(system, float(t_start), x0, solver.dt)  # a limit or NaN of a too large dt
-            failure = failure if diagnosis is None else f"{diagnosis} ({failure})"
-    except BaseException:
-        if writer is not None:
-            writer.discard()
-        raise
-    with deferred_signals():  # a finished run is written, whatever signal comes now (it is delivered afterwards)
-        recorder.finish()
-        stats = stepper.stats()
-        stats.update({f"system_{k}" if k == "evaluations" else k: v for k, v in system.stats.as_dict().items()})
-        stats["wall_time"] = wall
-        stats["simulated_time"] = float(min(stepper.t, scenario.duration) - t_start)
-        stats["real_time_factor"] = stats["simulated_time"] / wall if wall > 0 else float("inf")
-        attrs.update(
-            {
-                "crane_pin_version": __version__,
-                "model": system.crane.urdf_text,
-                "model_source": system.crane.source,
-                "scenario": scenario.text,
-                "scenario_name": scenario.name,
-                "method": chosen,
-                "solver_stats": stats,
-                "complete": failure is None,
-            }
-        )
-        if failure is not None:
-            attrs["stopped"] = failure
-        if system.pad_names:
-            attrs["support_events"] = system.describe_events(getattr(stepper, "events", []))
-        body = payload_body(scenario, system.crane)
-        if body is not None:
-            attrs["payload_body"] = body
-        if point is not None and recorder.comfort is not None and recorder.comfort.count > 1:
-            # ISO 2631-1 weighted accelerations in the comfort point's own axes (x fore-aft, y lateral, z vertical)
-            attrs["comfort_point"] = point
-            attrs["seat_comfort"] = recorder.comfort.values()
-        dataset_attrs = output_dataset_attrs(system, list(recorder.shapes))
-        path: Path | None = None
-        if writer is not None:
-            path = writer.finish(attrs, dataset_attrs) if failure is None else writer.abandon(attrs, dataset_attrs)
-        if recorder.arrays is not None:
-            results = Results(recorder.in_memory(), attrs, dataset_attrs, source=path)
-        else:
-            assert path is not None
-            results = Results.open(path)
-    if failure is not None:
-        raise SimulationInterrupted(failure, results, path, signum)
-    return results
+    loop = resolve_controller(controller, scenario)
+    session = Session(scenario, method=method, output=output, crane=crane, progress=progress, x0=x0,
+                      t_start=t_start, memory_limit=memory_limit, commands=loop is not None)
+    if loop is not None:
+        return run_controller(session, loop)
+    session.advance(session.duration)
+    return session.finish()
 
 
 def _run(
-    scenario: Scenario,
-    chosen: str,
     system: System,
     stepper: Any,
+    t_end: float,
     times: np.ndarray,
+    next_sample: int,
     recorder: _Recorder,
-    progress: bool | Callable[[float, int], None],
-) -> tuple[str | None, int | None, float]:
-    """The step loop: steps, samples, progress. Returns (failure message or None, stopping signal, wall time [s])."""
-    bar = _Progress(scenario, chosen) if progress is True else None
-    callback = progress if callable(progress) else None
-    start = time.perf_counter()
+    bar: _Progress | None,
+    callback: Callable[[float, int], None] | None,
+    steps_before: int = 0,
+) -> tuple[str | None, int | None, int]:
+    """The step loop to t_end: steps, samples, progress.
+
+    Returns:
+        (failure message or None, stopping signal, the index of the next sample time not yet recorded).
+    """
     failure: str | None = None
     signum: int | None = None
-    next_sample = 1
     try:
-        while stepper.t < scenario.duration and next_sample < len(times):
+        while stepper.t < t_end and next_sample < len(times):
             stepper.step()
             if system.layout.lagged:
                 x = stepper.x.copy()
@@ -667,9 +587,9 @@ def _run(
                 recorder.add(stepper.interpolate(times[next_sample:due]))
                 next_sample = due
             if bar is not None:
-                bar.update(stepper.t, stepper.steps)
+                bar.update(stepper.t, steps_before + stepper.steps)
             if callback is not None:
-                callback(stepper.t, stepper.steps)
+                callback(stepper.t, steps_before + stepper.steps)
     except KeyboardInterrupt as exc:
         signum = int(getattr(exc, "signum", signal.SIGINT))
         by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
@@ -678,10 +598,7 @@ def _run(
         failure = str(exc)
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:  # a diverged or singular state
         failure = f"t={stepper.t:.6g} s: the solver failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
-    finally:
-        if bar is not None:
-            bar.close()
-    return failure, signum, time.perf_counter() - start
+    return failure, signum, next_sample
 
 
 class _Progress:

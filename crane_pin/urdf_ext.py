@@ -270,11 +270,17 @@ class DriveLimitSpec:
         joint: The revolute or prismatic joint the drive moves.
         max_load: The largest load the drive delivers [N or N m], > 0.
         min_load: The most negative load [N or N m], < max_load; default ``-max_load``.
+        max_rate: The largest speed of the drive [m/s or rad/s], > 0, or None: a controller's rate command
+            (crane_pin/control) is clipped to +-max_rate; None leaves it unlimited.
+        max_acceleration: The largest rate of change of that speed [m/s^2 or rad/s^2], > 0, or None: the drive
+            ramps its speed towards a new rate command at this acceleration; None steps the speed at the instant.
     """
 
     joint: str
     max_load: float
     min_load: float
+    max_rate: float | None = None
+    max_acceleration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -769,7 +775,8 @@ def _parse_loop(ctx: _Context, el: ET.Element) -> LoopSpec:
 
 
 def _parse_drive(ctx: _Context, el: ET.Element) -> DriveLimitSpec:
-    tag = _Tag(ctx.source, el, _label("crane:drive", el, "joint"), ("joint", "max_load"), ("min_load",))
+    tag = _Tag(ctx.source, el, _label("crane:drive", el, "joint"), ("joint", "max_load"),
+               ("min_load", "max_rate", "max_acceleration"))
     joint = ctx.joints.get(tag.text("joint"))
     if joint is None:
         raise tag.error("joint", tag.text("joint"), "no such joint in the URDF")
@@ -779,7 +786,9 @@ def _parse_drive(ctx: _Context, el: ET.Element) -> DriveLimitSpec:
     min_load = tag.number("min_load", -max_load)
     if not min_load < max_load:
         raise tag.error("min_load", tag.text("min_load"), f"must be < max_load={max_load:g}")
-    return DriveLimitSpec(joint.name, max_load, min_load)
+    max_rate = tag.optional_number("max_rate", minimum=0.0, strict=True)
+    max_acceleration = tag.optional_number("max_acceleration", minimum=0.0, strict=True)
+    return DriveLimitSpec(joint.name, max_load, min_load, max_rate, max_acceleration)
 
 
 _JOURNAL_KEYS = ("a", "a_A", "a_B", "d_A", "d_B", "d_C")

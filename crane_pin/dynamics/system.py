@@ -136,6 +136,10 @@ class System:
         """The state of a configuration q (nq,), velocities v (nv,) and bristle states z (nf,) (:func:`state_from`)."""
         return state_from(self.assembly, q, v, z)
 
+    def profiles_changed(self) -> None:
+        """Forget the memo of the prescribed motion: a drive's profile was extended (crane_pin/control)."""
+        self._motion_time = np.nan
+
     def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False) -> Evaluation:
         """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses).
 
