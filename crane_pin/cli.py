@@ -112,6 +112,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, help="results file (default: SCENARIO-NAME.h5)")
     p.add_argument("--method", choices=METHODS, help="integrator (default: the scenario's [solver] method)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--controller", metavar="FILE.py:NAME",
+                   help="a controller in the loop: the class (instantiated without arguments) or object NAME of "
+                   "FILE.py, run at its rate or the scenario's [control] rate (docs/control.md)")
 
     p = sub.add_parser(
         "loads", help="drive loads, joint reactions, normal forces and friction by inverse dynamics (docs/loads.md)",
@@ -211,7 +214,7 @@ def _simulate(args: argparse.Namespace) -> int:
     try:
         with termination_as_interrupt():  # SIGTERM and SIGHUP save like Ctrl-C
             results = simulate(scenario, method=args.method, progress=not args.no_progress, output=output,
-                               memory_limit=0)
+                               memory_limit=0, controller=args.controller)
     except SimulationInterrupted as stop:
         kept = f"; {len(stop.results)} samples written to {stop.path}" if stop.path is not None else ""
         print(f"crane-pin: {stop}{kept}", file=sys.stderr)

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import STANDARD_GRAVITY, CaseWriter, pendulum_urdf
+
 import crane_pin
+from crane_pin.cli import main
 from crane_pin.control import Session
-from crane_pin.scenario import load_scenario
+from crane_pin.errors import ScenarioError
+from crane_pin.results import Results
+from crane_pin.scenario import Scenario, load_scenario
 
 WINDOW = ("duration=2",)  # the boom's lift (cycloidal, t = 1..4 s) under way, the rest held
 TIGHT = (*WINDOW, "solver.rtol=1e-9", "solver.atol=1e-11")  # the integrator's error below the hold's
@@ -98,3 +104,233 @@ def test_session_api_shares_the_run(open_loop) -> None:
     results = session.finish()
     np.testing.assert_allclose(results["q"], open_loop["q"], rtol=0, atol=1e-12)
     np.testing.assert_array_equal(results["control/sensors/drives/j2/load"], np.full(len(results), load))
+
+
+# --------------------------------------------------------------------------------------------------- the pendulum
+MASS, COM, INERTIA = 2.0, 1.0, 0.01  # [kg], [m], [kg m^2]
+PIVOT_INERTIA = INERTIA + MASS * COM**2  # [kg m^2] about the pivot
+GRAVITY_MOMENT = MASS * STANDARD_GRAVITY * COM  # [N m] at 90 degrees
+CONTROLLERS = '''
+import math
+
+
+class Step:
+    """A rate step: 1 rad/s from t = 0 on."""
+
+    rate = 100.0
+
+    def __call__(self, t, sensors):
+        return {"swing": 1.0}
+
+
+class Fast:
+    """A rate step beyond the speed limit."""
+
+    rate = 100.0
+
+    def __call__(self, t, sensors):
+        return {"swing": 5.0}
+
+
+class Reads:
+    """Reads the swing angle and commands a rate that depends on it."""
+
+    rate = 50.0
+
+    def __call__(self, t, sensors):
+        return {"swing": 0.5 - sensors["joints/swing/position"]}
+
+
+class Late:
+    """A good rate until t = 0.05 s, then the bad command of its kind (the attribute ``bad``)."""
+
+    rate = 100.0
+    bad = None
+
+    def __call__(self, t, sensors):
+        if t >= 0.05 - 1e-9:
+            return self.bad(t)
+        return {"swing": 0.5}
+
+
+class Raises(Late):
+    def bad(self, t):
+        raise RuntimeError("valve model diverged")
+
+
+class ReturnsNan(Late):
+    def bad(self, t):
+        return {"swing": math.nan}
+
+
+class UnknownDrive(Late):
+    def bad(self, t):
+        return {"slew": 0.1}
+
+
+class WrongKind(Late):
+    def bad(self, t):
+        return {"swing": (0.1, 0.2)}
+
+
+class NotAMapping(Late):
+    def bad(self, t):
+        return [0.1]
+'''
+
+
+def _pendulum(write_case: CaseWriter, drive: str, kind: str = "prescribed", control: str = "",
+              name: str = "controlled") -> Scenario:
+    """The pendulum of conftest with the <crane:drive> tag ``drive`` and a drive of ``kind``, 0.3 s at 1 kHz."""
+    urdf = pendulum_urdf(mass=MASS, com=COM, inertia=INERTIA).replace("</robot>", f"  {drive}\n</robot>")
+    gains = 'stiffness = 400.0\ndamping = 20.0\n' if kind == "flexible" else ""
+    return write_case(urdf, f"""
+model = "model.urdf"
+duration = 0.3
+output_rate = 1000.0
+[initial]
+mode = "explicit"
+[drives.swing]
+kind = "{kind}"
+{gains}profile = [{{ type = "hold" }}]
+[solver]
+method = "radau"
+rtol = 1e-10
+atol = 1e-12
+{control}""", name=name, files={"controllers.py": CONTROLLERS})
+
+
+def _controller(scenario: Scenario, name: str) -> str:
+    assert scenario.path is not None
+    return f"{scenario.path.parent / 'controllers.py'}:{name}"
+
+
+LIMITED = '<crane:drive joint="swing" max_load="1e4" max_rate="2.0" max_acceleration="5.0"/>'
+A_MAX = 5.0  # [rad/s^2]
+
+
+def test_a_rate_step_under_an_acceleration_limit_is_the_ramp_a_max_t(write_case: CaseWriter) -> None:
+    """1 rad/s commanded from rest: the speed ramps at a_max to 1 rad/s (t = 0.2 s), then holds; the drive load
+    is that of the pendulum's equation of motion, tau = I_O a + m g c sin(q)."""
+    scenario = _pendulum(write_case, LIMITED)
+    results = crane_pin.simulate(scenario, controller=_controller(scenario, "Step"))
+    t = results["time"]
+    reach = 1.0 / A_MAX
+    np.testing.assert_allclose(results["joints/swing/velocity"], np.minimum(A_MAX * t, 1.0), atol=1e-12)
+    position = np.where(t <= reach, 0.5 * A_MAX * t**2, 0.5 * A_MAX * reach**2 + (t - reach))
+    np.testing.assert_allclose(results["joints/swing/position"], position, atol=1e-12)
+    ramp = (t > 0.0) & (t < reach - 1e-9)
+    expected = PIVOT_INERTIA * A_MAX + GRAVITY_MOMENT * np.sin(position)
+    np.testing.assert_allclose(results["drives/swing/load"][ramp], expected[ramp], rtol=1e-8)
+    np.testing.assert_array_equal(results["control/commands/swing"][1:], 1.0)
+
+
+def test_a_rate_command_beyond_the_speed_limit_is_clipped(write_case: CaseWriter) -> None:
+    """5 rad/s commanded, max_rate 2 rad/s: the speed ramps at a_max to 2 rad/s (t = 0.4 s > the run) ..."""
+    scenario = _pendulum(write_case, LIMITED.replace('max_acceleration="5.0"', 'max_acceleration="50.0"'))
+    results = crane_pin.simulate(scenario, controller=_controller(scenario, "Fast"))
+    t = results["time"]
+    np.testing.assert_allclose(results["joints/swing/velocity"], np.minimum(50.0 * t, 2.0), atol=1e-12)
+    np.testing.assert_array_equal(results["control/commands/swing"][1:], 5.0)  # the command as returned
+
+
+def test_without_an_acceleration_limit_the_speed_ramps_over_the_hold(write_case: CaseWriter) -> None:
+    """No max_acceleration: the speed reaches the command at the next instant (10 ms at 100 Hz), linearly."""
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>')
+    results = crane_pin.simulate(scenario, controller=_controller(scenario, "Step"))
+    t = results["time"]
+    np.testing.assert_allclose(results["joints/swing/velocity"], np.minimum(100.0 * t, 1.0), atol=1e-12)
+
+
+def test_sensors_read_are_recorded_with_their_units(write_case: CaseWriter) -> None:
+    """A 50 Hz controller reading the angle: control/sensors/joints/swing/position holds, at each output sample,
+    the angle at the last instant, and the command is 0.5 rad/s minus it (no max_acceleration: ramps)."""
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>')
+    results = crane_pin.simulate(scenario, controller=_controller(scenario, "Reads"))
+    t, angle = results["time"], results["joints/swing/position"]
+    last = np.minimum(np.floor(t * 50.0 + 1e-9), 14) / 50.0  # the latest instant (none at the run's end, 0.3 s)
+    instants = np.searchsorted(t, last - 1e-9)  # the sample at it
+    np.testing.assert_allclose(results["control/sensors/joints/swing/position"], angle[instants], atol=1e-12)
+    np.testing.assert_allclose(results["control/commands/swing"], 0.5 - angle[instants], atol=1e-12)
+    assert results.dataset_attrs("control/sensors/joints/swing/position")["units"] == "rad"
+
+
+# --------------------------------------------------------------------------------------------------- bad input
+def _run_cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = main(argv)
+    return code, capsys.readouterr().err
+
+
+BAD = {  # controller class: what the line names besides the controller and t
+    "Raises": "raised RuntimeError: valve model diverged",
+    "ReturnsNan": "'swing'=nan",
+    "UnknownDrive": "'slew'=0.1: no such drive",
+    "WrongKind": "'swing'=(0.1, 0.2): a rate drive takes",
+    "NotAMapping": "commands=[0.1]: must be a mapping",
+}
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_controller_output_stops_the_run_with_one_line_and_keeps_the_samples(
+    name: str, write_case: CaseWriter, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """At t = 0.05 s the controller goes bad: exit 2, one line naming the controller, t and the value, and the
+    samples to t = 0.05 s in out.partial.h5 (complete = False), the drive having moved at 0.5 rad/s until then."""
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>', name=f"bad_{name}")
+    out = tmp_path / "out.h5"
+    spec = _controller(scenario, name)
+    code, err = _run_cli(["simulate", str(scenario.path), "--no-progress", "-o", str(out), "--controller", spec],
+                         capsys)
+    assert code == 2, err
+    lines = err.splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    for part in (f"controller {spec}", "t=0.05 s", BAD[name], "out.partial.h5"):
+        assert part in lines[0], (part, lines[0])
+    assert not out.exists()
+    partial = Results.read(tmp_path / "out.partial.h5")
+    assert not partial.attrs["complete"]
+    np.testing.assert_allclose(partial["time"], np.arange(51) / 1000.0, atol=1e-12)
+    t = partial["time"]
+    position = np.where(t <= 0.01, 0.5 * 50.0 * t**2, 0.5 * 50.0 * 0.01**2 + 0.5 * (t - 0.01))  # ramp, then 0.5
+    np.testing.assert_allclose(partial["joints/swing/position"], position, atol=1e-12)
+
+
+def test_the_scenario_names_its_controller_and_rate(write_case: CaseWriter, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """[control] controller (relative to the scenario file) and rate = 20 Hz (over the class's 100 Hz): the speed
+    ramps to 1 rad/s over the first hold, 50 ms."""
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>',
+                         control='[control]\ncontroller = "controllers.py:Step"\nrate = 20.0\n', name="in_file")
+    out = tmp_path / "out.h5"
+    code, err = _run_cli(["simulate", str(scenario.path), "--no-progress", "-o", str(out)], capsys)
+    assert code == 0, err
+    results = Results.read(out)
+    t = results["time"]
+    np.testing.assert_allclose(results["joints/swing/velocity"], np.minimum(20.0 * t, 1.0), atol=1e-12)
+
+
+@pytest.mark.parametrize(("control", "parts"), [
+    ('controller = "missing.py:Step"', ("[control] controller='missing.py:Step'", "file not found")),
+    ('controller = "controllers.py"', ("[control] controller='controllers.py'", "must be FILE.py:NAME")),
+    ('controller = "controllers.py:Nothing"', ("controllers.py:Nothing", "has no 'Nothing'", "Step")),
+    ('controller = "controllers.py:Step"\nrate = -5.0', ("[control] rate=-5.0", "must be > 0")),
+    ('controller = "controllers.py:Step"\nrate = 300.0', ("rate=300 Hz", "must divide output_rate=1000 Hz")),
+    ('rate = 50.0', ("[control] rate=50 Hz", "no controller")),
+    ('controler = "controllers.py:Step"', ("[control] controler=", "did you mean 'controller'")),
+])
+def test_a_bad_control_table_is_one_line_with_exit_2(control: str, parts: tuple[str, ...], write_case: CaseWriter,
+                                                      tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Each bad [control] key: exit 2, one line naming the file, the key and the value, nothing integrated."""
+    try:
+        scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>',
+                             control=f"[control]\n{control}\n", name="bad_table")
+    except ScenarioError as exc:  # found when the scenario is read (the CLI reads it too: same line)
+        message = str(exc)
+    else:
+        code, err = _run_cli(["simulate", str(scenario.path), "--no-progress", "-o", str(tmp_path / "x.h5")],
+                             capsys)
+        assert code == 2 and len(err.splitlines()) == 1, err
+        message = err
+    for part in parts:
+        assert part in message, (part, message)
+    assert not (tmp_path / "x.partial.h5").exists()

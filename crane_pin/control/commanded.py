@@ -38,7 +38,7 @@ COMMAND_KINDS = {"prescribed": "rate", "flexible": "servo", "force": "force"}
 class Hold:
     """The drive function over one hold, from its instant t0 [s] on.
 
-    value(t) = q0 + v0 tau + a tau^2 / 2 for tau = t - t0 < t_reach, then q_reach + rate (tau - t_reach).
+    value(t) = q0 + v0 tau + a tau^2 / 2 for tau = t - t0 <= t_reach, then q_reach + rate (tau - t_reach).
     """
 
     t0: float
@@ -54,6 +54,16 @@ class Hold:
     rate: float
     """The rate held after t_reach."""
 
+    def extremes(self, until: float) -> tuple[float, float]:
+        """The smallest and the largest value over [t0, until] (at the ends, or where the ramp's rate is 0)."""
+        times = [self.t0, until]
+        if self.acceleration != 0.0:
+            turn = self.t0 - self.v0 / self.acceleration
+            if self.t0 < turn < min(until, self.t0 + self.t_reach):
+                times.append(turn)
+        values = [self(t)[0] for t in times]
+        return min(values), max(values)
+
     @property
     def q_reach(self) -> float:
         """Value at t0 + t_reach."""
@@ -63,7 +73,7 @@ class Hold:
     def __call__(self, t: float) -> Triple:
         """Value, rate and acceleration at t >= t0."""
         tau = t - self.t0
-        if tau < self.t_reach:
+        if tau <= self.t_reach:  # (the end of a ramp belongs to it: a step ending there sees no jump)
             return self.q0 + (self.v0 + 0.5 * self.acceleration * tau) * tau, self.v0 + self.acceleration * tau, (
                 self.acceleration)
         return self.q_reach + self.rate * (tau - self.t_reach), self.rate, 0.0
@@ -71,7 +81,7 @@ class Hold:
     def evaluate(self, t: np.ndarray) -> ArrayTriple:
         """Vectorized :meth:`__call__`."""
         tau = t - self.t0
-        ramp = tau < self.t_reach
+        ramp = tau <= self.t_reach
         after = np.maximum(tau - self.t_reach, 0.0)
         value = np.where(ramp, self.q0 + (self.v0 + 0.5 * self.acceleration * tau) * tau,
                          self.q_reach + self.rate * after)
@@ -118,30 +128,32 @@ class CommandedProfile(Profile):
             value[mask], rate[mask], acceleration[mask] = self.holds[int(k)].evaluate(times[mask])
         return value, rate, acceleration
 
-    def command(self, t: float, command: float | tuple[float, float], until: float) -> Hold | Held:
-        """Hold a new command from the instant t [s] on (later than every earlier instant).
+    def hold(self, t: float, command: float | tuple[float, float], until: float) -> Hold | Held:
+        """The hold a command at the instant t [s] would start (nothing changes: :meth:`append` it).
 
         Args:
             t: The control instant [s].
             command: The rate (prescribed), the (position, rate) pair (flexible) or the force (force drive).
             until: The next instant [s] (> t): where a rate command without an acceleration limit is reached.
-
-        Returns:
-            The new hold.
         """
-        if self.instants and t <= self.instants[-1]:  # a repeated instant replaces its hold
-            while self.instants and t <= self.instants[-1]:
-                self.instants.pop()
-                self.holds.pop()
-        hold: Hold | Held
         if isinstance(command, tuple):  # flexible
-            hold = Held(t, float(command[0]), float(command[1]))
-        elif self.kind == "force":
-            hold = Held(t, float(command), 0.0)
-        else:
-            hold = self._rate_hold(t, float(command), until)
-        self.instants.append(t)
+            return Held(t, float(command[0]), float(command[1]))
+        if self.kind == "force":
+            return Held(t, float(command), 0.0)
+        return self._rate_hold(t, float(command), until)
+
+    def append(self, hold: Hold | Held) -> None:
+        """Hold it from its instant on; a hold at an instant already held replaces the holds from there."""
+        while self.instants and hold.t0 <= self.instants[-1]:
+            self.instants.pop()
+            self.holds.pop()
+        self.instants.append(hold.t0)
         self.holds.append(hold)
+
+    def command(self, t: float, command: float | tuple[float, float], until: float) -> Hold | Held:
+        """Hold a new command from the instant t [s] on: :meth:`hold`, then :meth:`append`."""
+        hold = self.hold(t, command, until)
+        self.append(hold)
         return hold
 
     def _rate_hold(self, t: float, rate: float, until: float) -> Hold:

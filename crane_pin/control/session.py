@@ -45,14 +45,21 @@ from ..simulate import (
     sample_times,
     tolerances,
 )
-from .commanded import COMMAND_KINDS, CommandedProfile
+from ..validation import LIMIT_TOLERANCE, joint_limits
+from .commanded import COMMAND_KINDS, CommandedProfile, Hold
 from .log import COMMANDS, SENSORS, ControlLog
 from .sensors import Sensors
 
-__all__ = ["Session", "Command"]
+__all__ = ["Session", "Command", "MULTISTEP"]
 
 Command = float | tuple[float, float]
 """A drive command: a rate or a force (float), or a servo drive's (position, rate)."""
+
+MULTISTEP = ("bdf", "lsoda")
+"""Methods that step from their history, which a restart at each control instant throws away (order 1 again):
+a commanded session runs the scenario's bdf or lsoda as radau, a one-step method that restarts at no cost (an
+explicit ``method`` is kept). bench/control.py: bdf restarted at 100 Hz takes 4.3x the open-loop wall time of the
+forest cycle, radau 1.4x."""
 
 _RESTART_TOLERANCE = 1e-12  # [s] relative: an advance this close to the current time is no advance
 
@@ -107,7 +114,8 @@ class Session:
     Args:
         scenario: A Scenario, a scenario file, or the name of a shipped scenario.
         overrides: ``key=value`` overrides (only when the scenario is given by name or path).
-        method: Integrator, overriding the scenario's [solver] method.
+        method: Integrator, overriding the scenario's [solver] method (with commands, a scenario's bdf or lsoda
+            runs as radau: :data:`MULTISTEP`).
         output: HDF5 file the samples stream into (written atomically by :meth:`finish`; a run stopped early
             writes ``<stem>.partial.h5``), or None.
         crane: An already loaded model (else the scenario's URDF is loaded).
@@ -144,7 +152,12 @@ class Session:
         crane = crane if crane is not None else load_model(scenario.model)
         self.system = system = build_system(_commandable(scenario, crane) if commands else scenario, crane)
         solver = scenario.solver
-        self.method = chosen = method or solver.method
+        chosen = method or solver.method
+        self._attrs: dict[str, Any] = {}
+        if commands and method is None and chosen in MULTISTEP:
+            self._attrs["method_scenario"] = chosen  # the results say which method the scenario asked for
+            chosen = "radau"
+        self.method = chosen
         _check_step_limit(scenario, chosen, float(t_start))
         if system.layout.lagged and chosen in ("bdf", "lsoda"):
             raise ScenarioError(
@@ -152,9 +165,9 @@ class Session:
                 f"method={chosen!r}: these methods predict from their history and would ignore the once-per-step "
                 "updates (use rk4, dopri, dop853 or radau)"
             )
-        self._attrs: dict[str, Any] = {}
         if x0 is None:
-            x0, self._attrs = initial_state(system)
+            x0, start = initial_state(system)
+            self._attrs.update(start)
         if system.layout.lagged:  # the lagged normal forces of the start state
             x0 = x0.copy()
             x0[system.layout.normal] = system.lagged_normal_forces(float(t_start), x0)
@@ -276,12 +289,36 @@ class Session:
         if not isinstance(commands, Mapping):
             raise ControlError(f"t={self._t:.6g} s: commands={commands!r}: must be a mapping drive -> command")
         checked = {str(name): self._checked(str(name), value) for name, value in commands.items()}
+        holds = {name: self._profiles[name].hold(self._t, command, until) for name, command in checked.items()}
+        for name, hold in holds.items():
+            if isinstance(hold, Hold):
+                self._check_stroke(name, checked[name], hold, until)
         for name, command in checked.items():
-            self._profiles[name].command(self._t, command, until)
+            self._profiles[name].append(holds[name])
             self._held[name] = command
             self.log.add(f"{COMMANDS}{name}", self._t, command)
         if checked:
             self.system.profiles_changed()
+
+    def _check_stroke(self, name: str, command: Command, hold: Hold, until: float) -> None:
+        """A rate command keeps its prescribed joint within the joint's limits over the hold.
+
+        A drive cannot pass its end stop, and a prescribed motion cannot model the impact on it.
+
+        Raises:
+            ControlError: Naming the drive, the command, where and when the joint would leave its limits.
+        """
+        limits = joint_limits(self.system.crane, name)
+        if limits is None:
+            return
+        low, high = limits
+        smallest, largest = hold.extremes(until)
+        if smallest < low - LIMIT_TOLERANCE or largest > high + LIMIT_TOLERANCE:
+            reached = smallest if smallest < low - LIMIT_TOLERANCE else largest
+            raise ControlError(
+                f"t={self._t:.6g} s: command {name!r}={command!r}: drives joint {name!r} to {reached:.6g} by "
+                f"t={until:.6g} s, outside its limits [{low:g}, {high:g}] ({self.system.crane.source})"
+            )
 
     # ------------------------------------------------------------------------------------------------ running
     def advance(self, t_end: float, commands: Mapping[str, Any] | None = None) -> None:
