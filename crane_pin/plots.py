@@ -25,6 +25,9 @@ Figures (each written only when its datasets are present in the main Results; AR
    y-z planes [deg]), and the load's kinetic energy ``energy/load_kinetic`` [J] (the indicator of seed 000's
    companion paper). Each axes is titled with the peak value of each run: the peak angle of the rope to the
    vertical, theta = arctan(sqrt(tan^2 theta_xz + tan^2 theta_yz)), and the peak kinetic energy.
+8. ``control.png``: a controller's commands ``control/commands/<drive>`` (zero-order held: steps), a rate drive's
+   command with the speed the drive reached (``joints/<drive>/velocity``, dashed), and every sensor the controller
+   read, ``control/sensors/<dataset>`` (docs/control.md).
 
 Every Results in ``compare`` is drawn on the same axes, labelled. The unit of a joint quantity (force or torque)
 is the dataset attribute ``unit`` when present, else it follows from the joint's type in the URDF text of the
@@ -626,6 +629,47 @@ def _loads_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figur
     return _finish(fig, list(axes.ravel()), "Load: rope sway angles and kinetic energy")
 
 
+def _rate_unit(joint: str, joint_types: Mapping[str, str]) -> str:
+    """The unit of a joint's rate from its URDF type (a command without a ``units`` attribute)."""
+    kind = joint_types.get(joint)
+    return "m/s" if kind == "prismatic" else "rad/s" if kind in ("revolute", "continuous") else "m/s or rad/s"
+
+
+def _units(results: Results, name: str) -> str:
+    """The dataset's ``units`` attribute as text (one per column joined), or empty."""
+    units = results.dataset_attrs(name).get("units", "")
+    return ", ".join(dict.fromkeys(units)) if isinstance(units, list | tuple) else str(units)
+
+
+def _control_figure(runs: Sequence[_Run], joint_types: Mapping[str, str]) -> Figure | None:
+    main = runs[0].results
+    commands = [f"control/commands/{drive}" for drive in main.group("control/commands")]
+    sensors = [name for name in main.names() if name.startswith("control/sensors/")]
+    rows = [*commands, *sensors]
+    if not rows:
+        return None
+    fig, axes = _new_figure(len(rows))
+    for ax, name in zip(axes[:, 0], rows, strict=True):
+        width = main.shape(name)[1] if len(main.shape(name)) == 2 else 0  # (sensors are scalars or vectors)
+        columns = list(main.dataset_attrs(name).get("columns", [])) or [str(k) for k in range(width)]
+        if width:
+            for k in range(width):
+                _draw(ax, runs, name, _component(k), series=columns[k], series_index=k)
+            _run_styles(ax, runs)
+        else:
+            _draw(ax, runs, name, _identity, series="command" if name in commands else None)
+        drive = name.removeprefix("control/commands/")
+        speed = f"joints/{drive}/velocity"
+        if name in commands and not width and speed in main and _units(main, name) == _units(main, speed):
+            ax.plot(main.time, main[speed], color="0.3", linestyle="--", linewidth=0.9, label="drive speed")
+        if width or name in commands:
+            ax.legend(loc="best", fontsize="small")
+        unit = _units(main, name) or (_rate_unit(drive, joint_types) if name in commands else "-")
+        ax.set_ylabel(f"{name.removeprefix('control/')} [{unit}]", fontsize="small")
+    _label_time(axes)
+    return _finish(fig, list(axes.ravel()), "Controller: commands (held between instants) and the sensors it read")
+
+
 _FIGURES: tuple[tuple[str, Callable[[Sequence[_Run], Mapping[str, str]], Figure | None]], ...] = (
     ("seat_acceleration.png", _seat_figure),
     ("trunk_cog.png", _trunk_figure),
@@ -636,6 +680,7 @@ _FIGURES: tuple[tuple[str, Callable[[Sequence[_Run], Mapping[str, str]], Figure 
     ("loops.png", _loops_figure),
     ("energy.png", _energy_figure),
     ("loads.png", _loads_figure),
+    ("control.png", _control_figure),
 )
 FIGURE_NAMES = tuple(name for name, _ in _FIGURES)
 

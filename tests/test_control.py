@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import STANDARD_GRAVITY, CaseWriter, pendulum_urdf
 
 import crane_pin

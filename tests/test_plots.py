@@ -73,8 +73,11 @@ def _full() -> Results:
             "energy/load_kinetic": 100.0 * np.cos(omega * t) ** 2,
             "energy/kinetic": 0.5 * t,
             "energy/potential": -t,
+            "control/commands/j4": np.floor(t) * 0.01,  # a controller's held rate command [m/s]
+            "control/sensors/ropes/hoist/sway": 0.05 * np.column_stack([np.sin(np.floor(t) * omega), zeros]),
         },
         {"model": URDF},
+        {"control/sensors/ropes/hoist/sway": {"units": "rad"}},  # (a run's control/ datasets carry their units)
     )
 
 
@@ -88,6 +91,7 @@ ROWS = {
     "loops.png": 1,
     "energy.png": 1,
     "loads.png": 2,
+    "control.png": 2,
 }
 
 

@@ -93,7 +93,11 @@ def _envelope(time: np.ndarray, values: np.ndarray, buckets: int) -> tuple[np.nd
 
 
 def default_plots(results: ResultsLike) -> list[str]:
-    """The seat acceleration (or the first output point's) and the drive load with the largest peak."""
+    """The seat acceleration (or the first output point's), the largest drive load, and a controller's commands.
+
+    The commands are ``control/commands/<drive>`` of a controller in the loop; its sensor reads
+    (``control/sensors/...``) are plotted with ``--plot``.
+    """
     names = list(results.names())
     chosen = []
     points = [n for n in names if n.startswith("points/") and n.endswith("/acceleration")]
@@ -102,6 +106,7 @@ def default_plots(results: ResultsLike) -> list[str]:
     drives = [n for n in names if n.startswith("drives/") and n.endswith("/load")]
     if drives:
         chosen.append(max(drives, key=lambda n: float(np.max(np.abs(results[n]))) if len(results[n]) else 0.0))
+    chosen += [n for n in names if n.startswith("control/commands/")]
     return chosen
 
 
