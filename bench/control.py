@@ -17,28 +17,15 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Mapping
 
 import numpy as np
 
+from crane_pin.control import ProfileRates
 from crane_pin.results import Results
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import simulate
 
 SIGNALS = ("joints/j5/position", "drives/j2/load", "points/seat/acceleration")
-
-
-class ProfileRates:
-    """Commands every prescribed drive with its profile's rate at the next instant [m/s or rad/s]."""
-
-    def __init__(self, scenario: str, overrides: list[str], rate: float) -> None:
-        spec = load_scenario(scenario, overrides)
-        self.rate = rate
-        self.profiles = {name: drive.profile(0.0) for name, drive in spec.drives.items() if drive.kind == "prescribed"}
-
-    def __call__(self, t: float, sensors: Mapping[str, object]) -> dict[str, float]:
-        ahead = t + 1.0 / self.rate
-        return {name: profile(ahead)[1] for name, profile in self.profiles.items()}
 
 
 def timed(scenario: str, overrides: list[str], method: str, controller: ProfileRates | None) -> tuple[Results, float,
@@ -78,7 +65,7 @@ def main() -> None:
         open_loop, wall_open, cpu_open = timed(args.scenario, overrides, method, None)
         if method == own:
             baseline = wall_open
-        controller = ProfileRates(args.scenario, overrides, args.rate)
+        controller = ProfileRates(args.scenario, args.rate, tuple(overrides))
         closed, wall, cpu = timed(args.scenario, overrides, method, controller)
         for label, results, w, c in ((f"{method} open loop", open_loop, wall_open, cpu_open),
                                      (f"{method} {args.rate:g} Hz control", closed, wall, cpu)):

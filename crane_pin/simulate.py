@@ -11,12 +11,13 @@ import sys
 import threading
 import time
 import types
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import __version__
 from .checks import size_text, step_count_problem
 from .comfort import SeatComfort
 from .dynamics.jit import compile_notice
@@ -555,6 +556,70 @@ def simulate(
         return run_controller(session, loop)
     session.advance(session.duration)
     return session.finish()
+
+
+def _write_results(
+    system: System,
+    scenario: Scenario,
+    method: str,
+    recorder: _Recorder,
+    writer: ResultsWriter | None,
+    *,
+    attrs: Mapping[str, Any],
+    stats: Mapping[str, Any],
+    failure: str | None,
+    events: Sequence[tuple[float, int, int]],
+    point: str | None,
+    extra: Mapping[str, np.ndarray],
+    extra_attrs: Mapping[str, Mapping[str, Any]],
+) -> tuple[Results, Path | None]:
+    """Write a run that ended: its attributes, the datasets' attributes, and ``extra`` datasets (a controller's).
+
+    The recorder is finished (every sample processed). With a writer the file is finished (complete) or abandoned
+    (partial, with ``stopped``: the failure); signals are held until it is in place.
+
+    Returns:
+        The results (in memory when the recorder kept them, else read from the file) and the file written.
+    """
+    with deferred_signals():  # a finished run is written, whatever signal comes now (it is delivered afterwards)
+        attrs = dict(attrs)
+        attrs.update(
+            {
+                "crane_pin_version": __version__,
+                "model": system.crane.urdf_text,
+                "model_source": system.crane.source,
+                "scenario": scenario.text,
+                "scenario_name": scenario.name,
+                "method": method,
+                "solver_stats": dict(stats),
+                "complete": failure is None,
+            }
+        )
+        if failure is not None:
+            attrs["stopped"] = failure
+        if system.pad_names:
+            attrs["support_events"] = system.describe_events(list(events))
+        body = payload_body(scenario, system.crane)
+        if body is not None:
+            attrs["payload_body"] = body
+        comfort = recorder.comfort
+        if point is not None and comfort is not None and comfort.count > 1:
+            # ISO 2631-1 weighted accelerations in the comfort point's own axes (x fore-aft, y lateral, z vertical)
+            attrs["comfort_point"] = point
+            attrs["seat_comfort"] = comfort.values()
+        dataset_attrs = output_dataset_attrs(system, list(recorder.shapes))
+        dataset_attrs.update({name: dict(value) for name, value in extra_attrs.items()})
+        path: Path | None = None
+        if writer is not None:
+            if extra:
+                writer.add_whole(extra)
+            path = writer.finish(attrs, dataset_attrs) if failure is None else writer.abandon(attrs, dataset_attrs)
+        if recorder.arrays is not None:
+            results = Results({**recorder.in_memory(), **extra}, attrs, dataset_attrs, source=path)
+        else:
+            assert path is not None
+            results = Results.open(path)
+    return results, path
 
 
 def _run(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -11,36 +10,18 @@ from conftest import STANDARD_GRAVITY, CaseWriter, pendulum_urdf
 
 import crane_pin
 from crane_pin.cli import main
-from crane_pin.control import Session
+from crane_pin.control import ProfileRates, Session
 from crane_pin.errors import ScenarioError
 from crane_pin.results import Results
-from crane_pin.scenario import Scenario, load_scenario
+from crane_pin.scenario import Scenario
 
 WINDOW = ("duration=2",)  # the boom's lift (cycloidal, t = 1..4 s) under way, the rest held
 TIGHT = (*WINDOW, "solver.rtol=1e-9", "solver.atol=1e-11")  # the integrator's error below the hold's
 RATE = 100.0  # [Hz]
 
 
-class ProfileRates:
-    """Commands every prescribed drive with the rate its scenario profile has at the next instant (feed-forward).
-
-    Without max_acceleration the drive ramps its speed over the hold to the command: the drive's speed is then the
-    profile's speed interpolated linearly between the instants, its position off the profile by at most
-    max|d2q/dt2| h^2 / 8 (h = 1 / rate).
-    """
-
-    rate = RATE
-
-    def __init__(self, scenario_name: str, overrides: tuple[str, ...] = WINDOW) -> None:
-        scenario = load_scenario(scenario_name, overrides)
-        self.profiles = {name: spec.profile(0.0) for name, spec in scenario.drives.items()
-                         if spec.kind == "prescribed"}
-        self.returned: list[tuple[float, dict[str, float]]] = []
-
-    def __call__(self, t: float, sensors: Mapping[str, object]) -> dict[str, float]:
-        commands = {name: profile(t + 1.0 / self.rate)[1] for name, profile in self.profiles.items()}
-        self.returned.append((t, commands))
-        return commands
+def _profile_rates(rate: float = RATE) -> ProfileRates:
+    return ProfileRates("forest-crane", rate, WINDOW)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +31,7 @@ def open_loop() -> crane_pin.Results:
 
 @pytest.fixture(scope="module")
 def closed_loop() -> tuple[crane_pin.Results, ProfileRates]:
-    controller = ProfileRates("forest-crane")
+    controller = _profile_rates()
     return crane_pin.simulate("forest-crane", overrides=WINDOW, controller=controller), controller
 
 
@@ -64,8 +45,7 @@ def test_profile_rates_reproduce_the_open_loop_run() -> None:
     open_loop = crane_pin.simulate("forest-crane", overrides=TIGHT)
     errors = {}
     for rate in (RATE, 2.0 * RATE):
-        controller = ProfileRates("forest-crane")
-        controller.rate = rate
+        controller = _profile_rates(rate)
         results = crane_pin.simulate("forest-crane", overrides=TIGHT, controller=controller)
         errors[rate] = {name: np.abs(results[name] - open_loop[name]).max()
                         for name in ("joints/j2/position", "joints/j5/position")}
@@ -93,8 +73,9 @@ def test_recorded_commands_are_the_returned_ones(closed_loop) -> None:
 
 
 def test_session_api_shares_the_run(open_loop) -> None:
-    """A Session advanced in one piece without commands is the plain run, sample for sample."""
-    session = Session("forest-crane", overrides=WINDOW)
+    """A Session advanced in one piece without commands is the plain run, sample for sample (the scenario's bdf
+    named: a commanded session would run it as radau)."""
+    session = Session("forest-crane", overrides=WINDOW, method="bdf")
     assert session.drives == {"j1": "rate", "j2": "rate", "j3": "rate", "j4": "rate", "j7": "rate"}
     load = session.sensors["drives/j2/load"]
     assert load == pytest.approx(open_loop["drives/j2/load"][0], rel=1e-12)

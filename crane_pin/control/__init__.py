@@ -4,12 +4,14 @@
 - :mod:`~crane_pin.control.loop`: a controller object run at its rate (``crane_pin.simulate(..., controller=)``);
 - :mod:`~crane_pin.control.commanded`: the drive functions the commands extend (rate, servo, force);
 - :mod:`~crane_pin.control.sensors`: the read-only sensors mapping; :mod:`~crane_pin.control.log`: the
-  ``control/`` datasets.
+  ``control/`` datasets; :mod:`~crane_pin.control.playback`: :class:`ProfileRates`, the scenario's profiles played
+  back as rate commands.
 """
 
 from .commanded import COMMAND_KINDS, CommandedProfile
 from .log import COMMANDS, SENSORS, ControlLog
 from .loop import ControlLoop, load_controller, resolve_controller, run_controller
+from .playback import ProfileRates
 from .sensors import Sensors
 from .session import Command, Session
 
@@ -17,6 +19,7 @@ __all__ = [
     "Session",
     "Command",
     "Sensors",
+    "ProfileRates",
     "ControlLoop",
     "ControlLog",
     "CommandedProfile",

@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
 from ..checks import output_grid_problem
 from ..divergence import rk4_diagnosis
 from ..errors import ControlError, ScenarioError, SolverError
@@ -37,11 +36,11 @@ from ..simulate import (
     _Progress,
     _Recorder,
     _run,
+    _write_results,
     build_system,
     comfort_point,
     initial_state,
     output_dataset_attrs,
-    payload_body,
     sample_times,
     tolerances,
 )
@@ -429,47 +428,14 @@ class Session:
         system, scenario, recorder, writer = self.system, self.scenario, self.recorder, self.writer
         if self._bar is not None:
             self._bar.close()
-        with deferred_signals():  # a finished run is written, whatever signal comes now (it is delivered afterwards)
+        with deferred_signals():  # the statistics and the control datasets of the run that is written
             recorder.finish()
-            stats = self.stats()
-            attrs = dict(self._attrs)
-            attrs.update(
-                {
-                    "crane_pin_version": __version__,
-                    "model": system.crane.urdf_text,
-                    "model_source": system.crane.source,
-                    "scenario": scenario.text,
-                    "scenario_name": scenario.name,
-                    "method": self.method,
-                    "solver_stats": stats,
-                    "complete": failure is None,
-                }
-            )
-            if failure is not None:
-                attrs["stopped"] = failure
-            if system.pad_names:
-                attrs["support_events"] = system.describe_events(self._all_events())
-            body = payload_body(scenario, system.crane)
-            if body is not None:
-                attrs["payload_body"] = body
-            comfort = recorder.comfort
-            if self._point is not None and comfort is not None and comfort.count > 1:
-                # ISO 2631-1 weighted accelerations in the comfort point's own axes (x fore-aft, y lateral, z vertical)
-                attrs["comfort_point"] = self._point
-                attrs["seat_comfort"] = comfort.values()
-            dataset_attrs = output_dataset_attrs(system, list(recorder.shapes))
             control = self.log.arrays(self.times[: recorder.done])
-            dataset_attrs.update(self.log.dataset_attrs(self._control_units(), self._control_columns()))
-            path: Path | None = None
-            if writer is not None:
-                if control:
-                    writer.add_whole(control)
-                path = writer.finish(attrs, dataset_attrs) if failure is None else writer.abandon(attrs, dataset_attrs)
-            if recorder.arrays is not None:
-                results = Results({**recorder.in_memory(), **control}, attrs, dataset_attrs, source=path)
-            else:
-                assert path is not None
-                results = Results.open(path)
+            control_attrs = self.log.dataset_attrs(self._control_units(), self._control_columns())
+            results, path = _write_results(
+                system, scenario, self.method, recorder, writer, attrs=self._attrs, stats=self.stats(),
+                failure=failure, events=self._all_events(), point=self._point, extra=control, extra_attrs=control_attrs,
+            )
         self._results, self._path = results, path
         return results
 
