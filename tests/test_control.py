@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ from crane_pin.control import ProfileRates, Session
 from crane_pin.errors import ScenarioError
 from crane_pin.results import Results
 from crane_pin.scenario import Scenario
+from crane_pin.simulate import SimulationInterrupted
 
 WINDOW = ("duration=2",)  # the boom's lift (cycloidal, t = 1..4 s) under way, the rest held
 TIGHT = (*WINDOW, "solver.rtol=1e-9", "solver.atol=1e-11")  # the integrator's error below the hold's
@@ -110,6 +113,24 @@ class Fast:
 
     def __call__(self, t, sensors):
         return {"swing": 5.0}
+
+
+class Torque:
+    """Half the pendulum's gravity moment at 90 degrees, held."""
+
+    rate = 100.0
+
+    def __call__(self, t, sensors):
+        return {"swing": 0.5 * 2.0 * 9.81 * 1.0}
+
+
+class Servo:
+    """A servo set-point 0.3 rad with a feed-forward rate 0.1 rad/s, held."""
+
+    rate = 100.0
+
+    def __call__(self, t, sensors):
+        return {"swing": (0.3, 0.1)}
 
 
 class Reads:
@@ -314,3 +335,41 @@ def test_a_bad_control_table_is_one_line_with_exit_2(control: str, parts: tuple[
     for part in parts:
         assert part in message, (part, message)
     assert not (tmp_path / "x.partial.h5").exists()
+
+
+@pytest.mark.parametrize("kind", ["force", "flexible"])
+def test_force_and_servo_commands_enter_the_equation_of_motion(kind: str, write_case: CaseWriter) -> None:
+    """A held torque F: I_O a = F - m g c sin(q). A held servo command (p, r): the drive load is
+    k_d (p - q) + c_d (r - dq/dt), and I_O a = that load - m g c sin(q)."""
+    scenario = _pendulum(write_case, "", kind=kind, name=f"held_{kind}")
+    results = crane_pin.simulate(scenario, controller=_controller(scenario, "Torque" if kind == "force" else "Servo"))
+    q, v, a = (results[f"joints/swing/{leaf}"][1:] for leaf in ("position", "velocity", "acceleration"))
+    if kind == "force":
+        load = np.full_like(q, 0.5 * GRAVITY_MOMENT)
+        np.testing.assert_array_equal(results["control/commands/swing"][1:], load)
+    else:
+        load = 400.0 * (0.3 - q) + 20.0 * (0.1 - v)
+        np.testing.assert_allclose(results["drives/swing/load"][1:], load, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(results["control/commands/swing"][1:], np.tile([0.3, 0.1], (len(q), 1)))
+        assert results.dataset_attrs("control/commands/swing")["units"] == ["rad", "rad/s"]
+    np.testing.assert_allclose(a * PIVOT_INERTIA, load - GRAVITY_MOMENT * np.sin(q), rtol=1e-8, atol=1e-8)
+    assert np.ptp(q) > 0.05  # it moved
+
+
+def test_ctrl_c_in_a_controlled_run_keeps_the_samples(write_case: CaseWriter) -> None:
+    """Ctrl-C inside the controller at t = 0.05 s: SimulationInterrupted (SIGINT) with the samples to 0.05 s."""
+
+    class CtrlC:
+        rate = 100.0
+
+        def __call__(self, t: float, sensors: Mapping[str, object]) -> dict[str, float]:
+            if t >= 0.05 - 1e-9:
+                raise KeyboardInterrupt
+            return {"swing": 0.5}
+
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>', name="ctrl_c")
+    with pytest.raises(SimulationInterrupted, match=r"^interrupted at t=0\.05 s") as stop:
+        crane_pin.simulate(scenario, controller=CtrlC())
+    assert stop.value.signum == signal.SIGINT
+    np.testing.assert_allclose(stop.value.results["time"], np.arange(51) / 1000.0, atol=1e-12)
+    np.testing.assert_array_equal(stop.value.results["control/commands/swing"][1:], 0.5)
