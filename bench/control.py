@@ -3,7 +3,7 @@
 The controller returns the scenario profiles' own rates (the rate each profile has at the next instant; the drives
 ramp to it over the hold), so both runs move the crane the same way and the difference in cost is what the
 control instants cost: one solver restart per instant (crane_pin/control/session.py keeps the step size and the
-Jacobian across it). Columns: wall and CPU time [s] (the machine may be shared: CPU is the steadier figure), steps,
+Jacobian across it). Columns: wall and CPU time [s] (the least of --repeat runs: the machine may be shared), steps,
 restarts, real-time factor (simulated / wall), the ratio of the wall time to the open-loop run of the same method
 and to the scenario's own open-loop run, and the largest deviation of a few signals from the open-loop run of the
 same method, relative to the signal's peak.
@@ -28,12 +28,16 @@ from crane_pin.simulate import simulate
 SIGNALS = ("joints/j5/position", "drives/j2/load", "points/seat/acceleration")
 
 
-def timed(scenario: str, overrides: list[str], method: str, controller: ProfileRates | None) -> tuple[Results, float,
-                                                                                                        float]:
-    """The run, its wall time and its CPU time [s]."""
-    wall, cpu = time.perf_counter(), time.process_time()
-    results = simulate(scenario, overrides=overrides, method=method, controller=controller)
-    return results, time.perf_counter() - wall, time.process_time() - cpu
+def timed(scenario: str, overrides: list[str], method: str, controller: ProfileRates | None,
+          repeat: int) -> tuple[Results, float, float]:
+    """The run, its least wall time and least CPU time [s] over ``repeat`` runs (the machine may be shared)."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        wall, cpu = time.perf_counter(), time.process_time()
+        results = simulate(scenario, overrides=overrides, method=method, controller=controller)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    return results, min(walls), min(cpus)
 
 
 def deviation(results: Results, reference: Results) -> str:
@@ -52,6 +56,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=20.0, help="simulated time [s] (default: the cycle)")
     parser.add_argument("--rate", type=float, default=100.0, help="control rate [Hz] (default 100)")
     parser.add_argument("--methods", nargs="+", help="integrators (default: the scenario's, and radau)")
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each row; the least times count (default 3)")
     args = parser.parse_args()
     overrides = [f"duration={args.duration:g}"]
     own = load_scenario(args.scenario, overrides).solver.method
@@ -62,11 +67,11 @@ def main() -> None:
           f"{'x ' + own:>7}  deviation: {' '.join(f'{name.split(chr(47))[1]:>9}' for name in SIGNALS)}")
     baseline: float | None = None
     for method in methods:
-        open_loop, wall_open, cpu_open = timed(args.scenario, overrides, method, None)
+        open_loop, wall_open, cpu_open = timed(args.scenario, overrides, method, None, args.repeat)
         if method == own:
             baseline = wall_open
         controller = ProfileRates(args.scenario, args.rate, tuple(overrides))
-        closed, wall, cpu = timed(args.scenario, overrides, method, controller)
+        closed, wall, cpu = timed(args.scenario, overrides, method, controller, args.repeat)
         for label, results, w, c in ((f"{method} open loop", open_loop, wall_open, cpu_open),
                                      (f"{method} {args.rate:g} Hz control", closed, wall, cpu)):
             stats = results.attrs["solver_stats"]

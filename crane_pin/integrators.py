@@ -65,6 +65,9 @@ class Stepper(Protocol):
     def proposed_step(self) -> float:
         """The step the method would take next [s] (where a restart can start)."""
 
+    def extend(self, t_bound: float) -> None:
+        """Continue past the end time reached to a later t_bound [s], with all the method's state (no restart)."""
+
 
 def phi_functions(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """phi_1, phi_2, phi_3 of z (elementwise), phi_k(z) = sum_j z^j / (j + k)!.
@@ -136,6 +139,10 @@ class RK4Stepper:
     def proposed_step(self) -> float:
         """The fixed step dt [s]."""
         return self.dt
+
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s]."""
+        self.t_bound = float(t_bound)
 
     def step(self) -> None:
         """Advance one step of dt (shortened to hit t_bound)."""
@@ -309,6 +316,11 @@ class ScipyStepper:
         """The step size scipy proposes for the next step [s] (h_abs; nan before the first step of LSODA)."""
         return float(getattr(self.solver, "h_abs", math.nan) or math.nan)
 
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s]: scipy's solver keeps its step size, history and Jacobian."""
+        self.solver.t_bound = float(t_bound)
+        self.solver.status = "running"
+
     def step(self) -> None:
         """Advance one adaptive step."""
         message = self.solver.step()
@@ -401,10 +413,10 @@ def make_stepper(
     if method not in METHODS:
         raise ScenarioError(f"[solver] method={method!r}: unknown method (methods: {', '.join(METHODS)})")
 
-    def start(t: float, x: np.ndarray, first: float | None = None) -> Stepper:
+    def start(t: float, x: np.ndarray, first: float | None = None, bound: float = t_bound) -> Stepper:
         if method == "rk4":
-            return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
-        return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
+            return RK4Stepper(fun, t, x, bound, dt, linear=linear)
+        return ScipyStepper(fun, t, x, bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
                             names=names, fun_batch=fun_batch, first_step=first)
 
     stepper = start(t0, x0, first_step)
@@ -429,7 +441,7 @@ class EventStepper:
         events: (t [s], component, direction) of every located event; direction +1: g rose through 0.
     """
 
-    def __init__(self, start: Callable[[float, np.ndarray], Stepper], stepper: Stepper,
+    def __init__(self, start: Callable[..., Stepper], stepper: Stepper,
                  functions: Callable[[float, np.ndarray], np.ndarray],
                  on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
         self._start, self._stepper, self._functions = start, stepper, functions
@@ -438,6 +450,7 @@ class EventStepper:
         self._g = np.asarray(functions(stepper.t, stepper.x), dtype=float)
         self._t, self._x = stepper.t, np.array(stepper.x)
         self._done: list[dict[str, Any]] = []
+        self._t_bound: float | None = None  # a later end time than start's own (extend): start(t, x, None, bound)
         self.events: list[tuple[float, int, int]] = []
 
     @property
@@ -486,7 +499,8 @@ class EventStepper:
             right = np.asarray(self._functions(t_event, x_event), dtype=float)
         self._t, self._x, self._g = t_event, np.array(x_event), right
         self._done.append(stepper.stats())
-        self._stepper = self._start(t_event, x_event)
+        self._stepper = self._start(t_event, x_event) if self._t_bound is None else self._start(
+            t_event, x_event, None, self._t_bound)
 
     def interpolate(self, t: np.ndarray) -> np.ndarray:
         """The states at times inside the last (possibly cut) step."""
@@ -501,6 +515,11 @@ class EventStepper:
     def proposed_step(self) -> float:
         """The step the current stepper proposes [s]."""
         return self._stepper.proposed_step
+
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s] (the steppers started at later events end there too)."""
+        self._stepper.extend(t_bound)
+        self._t_bound = float(t_bound)
 
     def stats(self) -> dict[str, Any]:
         """Counters summed over the restarts, and the number of events."""

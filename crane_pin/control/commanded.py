@@ -121,6 +121,8 @@ class CommandedProfile(Profile):
         times = np.asarray(t, dtype=float)
         if not self.instants:
             return self.base.evaluate(times)
+        if times.size and float(times.min()) >= self.instants[-1]:  # inside the last hold (the solver's batches)
+            return self.holds[-1].evaluate(times)
         value, rate, acceleration = (np.array(a, dtype=float) for a in self.base.evaluate(times))
         which = np.searchsorted(np.asarray(self.instants), times, side="right") - 1
         for k in np.unique(which[which >= 0]):
@@ -141,6 +143,20 @@ class CommandedProfile(Profile):
         if self.kind == "force":
             return Held(t, float(command), 0.0)
         return self._rate_hold(t, float(command), until)
+
+    def continues(self, hold: Hold | Held) -> bool:
+        """Whether the hold is the drive function the drive follows already (no discontinuity at its instant).
+
+        True for the same force, the same servo command, and the same rate once the last hold reached its rate
+        (the new hold then starts at that rate with no ramp).
+        """
+        if not self.holds:
+            return False
+        last = self.holds[-1]
+        if isinstance(hold, Held):
+            return isinstance(last, Held) and (hold.value, hold.rate) == (last.value, last.rate)
+        return (isinstance(last, Hold) and hold.t_reach == 0.0 and hold.rate == last.rate
+                and hold.t0 >= last.t0 + last.t_reach)
 
     def append(self, hold: Hold | Held) -> None:
         """Hold it from its instant on; a hold at an instant already held replaces the holds from there."""

@@ -183,6 +183,7 @@ class Session:
         self._stepper: Stepper | None = None
         self._proposed = math.nan  # the step size the last stepper proposed [s]
         self._done: list[dict[str, Any]] = []  # statistics of the finished steppers
+        self._steps_done = 0  # their steps
         self._events: list[tuple[float, int, int]] = []
         self._wall = 0.0
         self._wall_start: float | None = None  # the first advance: the wall time includes what runs between pieces
@@ -259,7 +260,7 @@ class Session:
     @property
     def steps(self) -> int:
         """Steps taken so far."""
-        return sum(int(s.get("steps", 0)) for s in self._done) + (self._stepper.steps if self._stepper else 0)
+        return self._steps_done + (self._stepper.steps if self._stepper else 0)
 
     # ------------------------------------------------------------------------------------------------ commands
     def _checked(self, name: str, command: Any) -> Command:
@@ -283,8 +284,8 @@ class Session:
                                "one finite number")
         return number
 
-    def _apply(self, commands: Mapping[str, Any], until: float) -> None:
-        """Check every command, then hold them from :attr:`t` on (all or none)."""
+    def _apply(self, commands: Mapping[str, Any], until: float) -> bool:
+        """Check every command, then hold them from :attr:`t` on (all or none); whether a drive function changed."""
         if not isinstance(commands, Mapping):
             raise ControlError(f"t={self._t:.6g} s: commands={commands!r}: must be a mapping drive -> command")
         checked = {str(name): self._checked(str(name), value) for name, value in commands.items()}
@@ -292,12 +293,17 @@ class Session:
         for name, hold in holds.items():
             if isinstance(hold, Hold):
                 self._check_stroke(name, checked[name], hold, until)
+        changed = False
         for name, command in checked.items():
-            self._profiles[name].append(holds[name])
+            profile = self._profiles[name]
+            if not profile.continues(holds[name]):  # (the same function: no new hold, no discontinuity)
+                profile.append(holds[name])
+                changed = True
             self._held[name] = command
             self.log.add(f"{COMMANDS}{name}", self._t, command)
-        if checked:
+        if changed:
             self.system.profiles_changed()
+        return changed
 
     def _check_stroke(self, name: str, command: Command, hold: Hold, until: float) -> None:
         """A rate command keeps its prescribed joint within the joint's limits over the hold.
@@ -340,13 +346,15 @@ class Session:
         if not (t_end > self._t + _RESTART_TOLERANCE * scale and t_end <= self.duration + _RESTART_TOLERANCE * scale):
             raise SolverError(f"advance(t_end={t_end!r}): must be in (t={self._t:.9g}, duration={self.duration:g}] s")
         t_end = min(t_end, self.duration)
-        if commands is not None:
-            self._apply(commands, t_end)
+        changed = self._apply(commands, t_end) if commands is not None else False
         if self._sensors is not None and self._sensors.read:
             for name, value in self._sensors.read.items():
                 self.log.add(f"{SENSORS}{name}", self._sensors.t, value)
         self._sensors = None
-        self._restart(t_end)
+        if changed or self._stepper is None or self.method not in MULTISTEP:
+            self._restart(t_end)
+        else:  # unchanged equations of motion: a multistep method keeps its history (a one-step method restarts:
+            self._stepper.extend(t_end)  # that costs it one evaluation, and it then steps further, bench/control.py)
         assert self._stepper is not None
         if self._wall_start is None:
             self._wall_start = time.perf_counter()
@@ -368,6 +376,7 @@ class Session:
         """A new stepper from (t, x) to t_end, with the step size and the Jacobian of the last one."""
         if self._stepper is not None:
             self._done.append(self._stepper.stats())
+            self._steps_done += self._stepper.steps
             self._events.extend(getattr(self._stepper, "events", []))
             self._proposed = self._stepper.proposed_step
         first = None
