@@ -68,6 +68,9 @@ class Stepper(Protocol):
     def extend(self, t_bound: float) -> None:
         """Continue past the end time reached to a later t_bound [s], with all the method's state (no restart)."""
 
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of the right-hand side at t, in place; False if the method cannot."""
+
 
 def phi_functions(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """phi_1, phi_2, phi_3 of z (elementwise), phi_k(z) = sum_j z^j / (j + k)!.
@@ -143,6 +146,12 @@ class RK4Stepper:
     def extend(self, t_bound: float) -> None:
         """Continue to a later end time [s]."""
         self.t_bound = float(t_bound)
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t: RK4 keeps nothing across a step but its dt."""
+        self.t_bound = float(t_bound)
+        self._f_now = None
+        return True
 
     def step(self) -> None:
         """Advance one step of dt (shortened to hit t_bound)."""
@@ -320,6 +329,26 @@ class ScipyStepper:
         """Continue to a later end time [s]: scipy's solver keeps its step size, history and Jacobian."""
         self.solver.t_bound = float(t_bound)
         self.solver.status = "running"
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t, in place: radau only (a one-step method).
+
+        Radau keeps what stays valid: its step size, its Jacobian and LU factors (they steer Newton's iteration,
+        not the solution it converges to), the last step's polynomial (Newton's first guess: 10 % fewer evaluations
+        than none over the forest cycle at 100 Hz); f(t, y) is evaluated anew with the first stages of the next
+        step, and the step-size controller forgets the last error (its prediction would halve the steps across the
+        jump: twice the steps). The other methods return False: start a new stepper.
+        """
+        from .radau import StageBatchedRadau
+
+        if not isinstance(self.solver, StageBatchedRadau):
+            return False
+        self.extend(t_bound)
+        solver: Any = self.solver
+        solver.f = None
+        solver.h_abs_old = solver.error_norm_old = None  # the step-size history of the other right-hand side
+        self._dense = None
+        return True
 
     def step(self) -> None:
         """Advance one adaptive step."""
@@ -520,6 +549,13 @@ class EventStepper:
         """Continue to a later end time [s] (the steppers started at later events end there too)."""
         self._stepper.extend(t_bound)
         self._t_bound = float(t_bound)
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t, in place if the current stepper can."""
+        if not self._stepper.restart(t_bound):
+            return False
+        self._t_bound = float(t_bound)
+        return True
 
     def stats(self) -> dict[str, Any]:
         """Counters summed over the restarts, and the number of events."""

@@ -184,6 +184,7 @@ class Session:
         self._proposed = math.nan  # the step size the last stepper proposed [s]
         self._done: list[dict[str, Any]] = []  # statistics of the finished steppers
         self._steps_done = 0  # their steps
+        self._restarts = 0  # at control instants
         self._events: list[tuple[float, int, int]] = []
         self._wall = 0.0
         self._wall_start: float | None = None  # the first advance: the wall time includes what runs between pieces
@@ -373,8 +374,15 @@ class Session:
         self.stop(failure, signum)
 
     def _restart(self, t_end: float) -> None:
-        """A new stepper from (t, x) to t_end, with the step size and the Jacobian of the last one."""
+        """Restart the integration at (t, x) for the piece to t_end.
+
+        In place where the method allows it (radau, rk4: :meth:`Stepper.restart`), else a new stepper with the step
+        size and the Jacobian of the last one.
+        """
         if self._stepper is not None:
+            self._restarts += 1
+            if self._stepper.restart(t_end):
+                return
             self._done.append(self._stepper.stats())
             self._steps_done += self._stepper.steps
             self._events.extend(getattr(self._stepper, "events", []))
@@ -459,7 +467,7 @@ class Session:
             for key, value in part.items():
                 if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and key in stats:
                     stats[key] = stats[key] + value
-        stats["control_restarts"] = max(len(parts) - 1, 0)
+        stats["control_restarts"] = self._restarts
         if self._jacobian is not None:
             stats["jacobians_reused"] = self._jacobian.reused
         stats.update({f"system_{k}" if k == "evaluations" else k: v for k, v in self.system.stats.as_dict().items()})
