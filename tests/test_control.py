@@ -42,8 +42,9 @@ def test_profile_rates_reproduce_the_open_loop_run() -> None:
     """The profile's own rates as commands: the boom follows its profile to the hold's bound max|a| h^2 / 8, and
     the grapple's swing (j5) converges to the open-loop run at second order in h.
 
-    Measured (bdf at rtol 1e-9): the swing within 7.3e-7 rad of the open-loop run at 100 Hz, 1.8e-7 at 200 Hz.
-    At the scenario's rtol 1e-6 the integrator's error over the 200 restarts (~1e-5 rad) is larger than that.
+    Measured at rtol 1e-9: the swing within 7.3e-7 rad of the open-loop run at 100 Hz, 1.8e-7 at 200 Hz; the
+    integrator's own error (radau against bdf) 2.7e-10 rad. At the scenario's rtol 1e-6 the integrator's error over
+    the restarts is of the order of the hold's.
     """
     open_loop = crane_pin.simulate("forest-crane", overrides=TIGHT)
     errors = {}
