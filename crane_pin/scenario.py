@@ -778,7 +778,7 @@ def _control(top: _Section, base_dir: Path) -> ControlSpec | None:
         file, sep, name = controller.rpartition(":")
         if not sep or not file.endswith(".py") or not name.isidentifier():
             section.fail("controller", "must be FILE.py:NAME (a Python file and the name of a class or object in it)")
-        resolved = (base_dir / file).resolve()
+        resolved = Path(os.path.normpath(base_dir / file))  # (already absolute in the effective scenario)
         if not resolved.is_file():
             section.fail("controller", f"file not found: {resolved}")
         controller = f"{resolved}:{name}"
@@ -843,13 +843,17 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
 
 
 def _absolute_paths(data: dict[str, Any], base_dir: Path) -> None:
-    """Make the relative paths of a scenario table (model, table files of profiles) absolute, in place."""
+    """Make the relative paths of a scenario table absolute, in place: model, profile tables, the controller's file."""
 
     def absolute(value: str) -> str:
         return os.path.normpath(os.path.join(base_dir, value))
 
     if isinstance(data.get("model"), str) and data["model"]:
         data["model"] = absolute(data["model"])
+    control = data.get("control")
+    if isinstance(control, dict) and isinstance(control.get("controller"), str) and ".py:" in control["controller"]:
+        file, _, name = control["controller"].rpartition(":")
+        control["controller"] = f"{absolute(file)}:{name}"
     drives = data.get("drives")
     if not isinstance(drives, Mapping):
         return

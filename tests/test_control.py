@@ -15,7 +15,7 @@ from crane_pin.cli import main
 from crane_pin.control import ProfileRates, Session
 from crane_pin.errors import ScenarioError
 from crane_pin.results import Results
-from crane_pin.scenario import Scenario
+from crane_pin.scenario import Scenario, loads_scenario
 from crane_pin.simulate import SimulationInterrupted
 
 WINDOW = ("duration=2",)  # the boom's lift (cycloidal, t = 1..4 s) under way, the rest held
@@ -309,10 +309,13 @@ def test_the_scenario_names_its_controller_and_rate(write_case: CaseWriter, tmp_
     results = Results.read(out)
     t = results["time"]
     np.testing.assert_allclose(results["joints/swing/velocity"], np.minimum(20.0 * t, 1.0), atol=1e-12)
+    again = loads_scenario(str(results.attrs["scenario"]), base_dir=tmp_path)  # the run's scenario, elsewhere
+    assert again.control == scenario.control and again.control is not None
+    assert again.control.controller == f"{scenario.path.parent / 'controllers.py'}:Step"
 
 
 @pytest.mark.parametrize(("control", "parts"), [
-    ('controller = "missing.py:Step"', ("[control] controller='missing.py:Step'", "file not found")),
+    ('controller = "missing.py:Step"', ("[control] controller=", "missing.py:Step'", "file not found")),
     ('controller = "controllers.py"', ("[control] controller='controllers.py'", "must be FILE.py:NAME")),
     ('controller = "controllers.py:Nothing"', ("controllers.py:Nothing", "has no 'Nothing'", "Step")),
     ('controller = "controllers.py:Step"\nrate = -5.0', ("[control] rate=-5.0", "must be > 0")),
