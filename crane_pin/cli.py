@@ -224,13 +224,23 @@ def _simulate(args: argparse.Namespace) -> int:
     print(
         f"{scenario.name}: {stats['simulated_time']:.3f} s simulated in {stats['wall_time']:.2f} s wall "
         f"(real-time factor {stats['real_time_factor']:.2f}, {stats['steps']} steps, "
-        f"{stats['evaluations']} evaluations, method {results.attrs['method']}) -> {path}"
+        f"{stats['evaluations']} evaluations, method {results.attrs['method']}{_control_note(results)}) -> {path}"
     )
     from .info import contact_summary, stability_summary
 
     for line in [*contact_summary(results.attrs.get("support_events", [])), *stability_summary(results)]:
         print(line)
     return 0
+
+
+def _control_note(results: Any) -> str:
+    """``, 1999 control restarts; the scenario's bdf ran as radau`` for a run with a controller, else empty."""
+    restarts = results.attrs["solver_stats"].get("control_restarts")
+    if restarts is None:
+        return ""
+    asked = results.attrs.get("method_scenario")
+    return f", {restarts} control restarts" + (f"; the scenario's {asked} ran as {results.attrs['method']}" if asked
+                                                 else "")
 
 
 def _loads(args: argparse.Namespace) -> int:

@@ -151,32 +151,37 @@ class Late:
 
     def __call__(self, t, sensors):
         if t >= 0.05 - 1e-9:
-            return self.bad(t)
+            return self.bad(sensors)
         return {"swing": 0.5}
 
 
 class Raises(Late):
-    def bad(self, t):
+    def bad(self, sensors):
         raise RuntimeError("valve model diverged")
 
 
 class ReturnsNan(Late):
-    def bad(self, t):
+    def bad(self, sensors):
         return {"swing": math.nan}
 
 
 class UnknownDrive(Late):
-    def bad(self, t):
+    def bad(self, sensors):
         return {"slew": 0.1}
 
 
 class WrongKind(Late):
-    def bad(self, t):
+    def bad(self, sensors):
         return {"swing": (0.1, 0.2)}
 
 
+class ReadsTypo(Late):
+    def bad(self, sensors):
+        return {"swing": sensors["joints/swing/positon"]}
+
+
 class NotAMapping(Late):
-    def bad(self, t):
+    def bad(self, sensors):
         return [0.1]
 '''
 
@@ -269,6 +274,7 @@ BAD = {  # controller class: what the line names besides the controller and t
     "UnknownDrive": "'slew'=0.1: no such drive",
     "WrongKind": "'swing'=(0.1, 0.2): a rate drive takes",
     "NotAMapping": "commands=[0.1]: must be a mapping",
+    "ReadsTypo": "raised KeyError: 'joints/swing/positon': no such sensor (close names: joints/swing/position",
 }
 
 

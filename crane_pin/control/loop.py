@@ -164,6 +164,7 @@ def run_controller(session: Session, loop: ControlLoop) -> Results:
 
 
 def _described(exc: BaseException) -> str:
-    """``TypeError: message`` on one line."""
-    message = " ".join(str(exc).split())
+    """``TypeError: message`` on one line (a KeyError's message without the quotes str() puts around it)."""
+    text = exc.args[0] if isinstance(exc, KeyError) and len(exc.args) == 1 and isinstance(exc.args[0], str) else exc
+    message = " ".join(str(text).split())
     return f"{type(exc).__name__}: {message}" if message else type(exc).__name__

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Callable, Iterator, Mapping
 
 import numpy as np
@@ -45,7 +46,9 @@ class Sensors(Mapping[str, "float | np.ndarray"]):
     def __getitem__(self, name: str) -> float | np.ndarray:
         """The value of the dataset ``name`` at :attr:`t` (its unit: :attr:`Session.sensor_units`)."""
         if name not in self._known:
-            raise KeyError(name)
+            close = difflib.get_close_matches(str(name), self._names, n=3, cutoff=0.6)
+            raise KeyError(f"{name!r}: no such sensor (close names: {', '.join(close) or 'none'}; list(sensors) "
+                           "names them all)")
         value = self._sample()[name]
         self.read[name] = value
         return value

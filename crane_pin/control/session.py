@@ -148,6 +148,7 @@ class Session:
         if not isinstance(scenario, Scenario):
             scenario = load_scenario(scenario, overrides)
         self.scenario = scenario
+        self._commands = commands
         crane = crane if crane is not None else load_model(scenario.model)
         self.system = system = build_system(_commandable(scenario, crane) if commands else scenario, crane)
         solver = scenario.solver
@@ -467,9 +468,10 @@ class Session:
             for key, value in part.items():
                 if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and key in stats:
                     stats[key] = stats[key] + value
-        stats["control_restarts"] = self._restarts
-        if self._jacobian is not None:
-            stats["jacobians_reused"] = self._jacobian.reused
+        if self._commands:  # (a plain run's statistics stay what they were)
+            stats["control_restarts"] = self._restarts
+            if self._jacobian is not None:
+                stats["jacobians_reused"] = self._jacobian.reused
         stats.update({f"system_{k}" if k == "evaluations" else k: v for k, v in self.system.stats.as_dict().items()})
         stats["wall_time"] = self._wall
         stats["simulated_time"] = float(min(self._t, self.duration) - self._t_start)
