@@ -383,3 +383,32 @@ def test_ctrl_c_in_a_controlled_run_keeps_the_samples(write_case: CaseWriter) ->
     assert stop.value.signum == signal.SIGINT
     np.testing.assert_allclose(stop.value.results["time"], np.arange(51) / 1000.0, atol=1e-12)
     np.testing.assert_array_equal(stop.value.results["control/commands/swing"][1:], 0.5)
+
+
+def test_a_rate_command_past_the_joint_limit_stops_the_run(write_case: CaseWriter, tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """Upper limit 0.1 rad, 1 rad/s commanded (the speed reaches it at 10 ms: q = 0.005 + (t - 0.01)): the hold
+    from t = 0.1 s would end at 0.105 rad, so the run stops there, one line, exit 2, the samples to 0.1 s kept."""
+    urdf = pendulum_urdf(mass=MASS, com=COM, inertia=INERTIA).replace('lower="-10" upper="10"',
+                                                                        'lower="-1" upper="0.1"')
+    scenario = write_case(urdf, """
+model = "model.urdf"
+duration = 0.3
+output_rate = 1000.0
+[initial]
+mode = "explicit"
+[drives.swing]
+kind = "prescribed"
+profile = [{ type = "hold" }]
+""", name="stroke", files={"controllers.py": CONTROLLERS})
+    out = tmp_path / "out.h5"
+    spec = _controller(scenario, "Step")
+    code, err = _run_cli(["simulate", str(scenario.path), "--no-progress", "-o", str(out), "--controller", spec],
+                         capsys)
+    assert code == 2 and len(err.splitlines()) == 1, err
+    for part in (f"controller {spec}: t=0.1 s", "command 'swing'=1.0", "to 0.105 by t=0.11 s",
+                 "outside its limits [-1, 0.1]"):
+        assert part in err, (part, err)
+    partial = Results.read(tmp_path / "out.partial.h5")
+    assert partial["time"][-1] == pytest.approx(0.1, abs=1e-12)
+    assert partial["joints/swing/position"][-1] == pytest.approx(0.095, abs=1e-12)
