@@ -13,10 +13,12 @@ from conftest import STANDARD_GRAVITY, CaseWriter, pendulum_urdf
 import crane_pin
 from crane_pin.cli import main
 from crane_pin.control import ProfileRates, Session
-from crane_pin.errors import ScenarioError
+from crane_pin.errors import ControlError, ScenarioError
+from crane_pin.plots import figures
 from crane_pin.results import Results
 from crane_pin.scenario import Scenario, loads_scenario
 from crane_pin.simulate import SimulationInterrupted
+from crane_pin.viewer.page import default_plots
 
 WINDOW = ("duration=2",)  # the boom's lift (cycloidal, t = 1..4 s) under way, the rest held
 TIGHT = (*WINDOW, "solver.rtol=1e-9", "solver.atol=1e-11")  # the integrator's error below the hold's
@@ -74,6 +76,13 @@ def test_recorded_commands_are_the_returned_ones(closed_loop) -> None:
         np.testing.assert_array_equal(results[f"control/commands/{name}"], returned[which])
     assert results.dataset_attrs("control/commands/j4")["units"] == "m/s"
     assert results.dataset_attrs("control/commands/j2")["units"] == "rad/s"
+    shown = [name for name in default_plots(results) if name.startswith("control/")]  # the replay page's panel
+    assert shown == [f"control/commands/{name}" for name in ("j1", "j2", "j3", "j4", "j7")]
+    drawn = figures(results)["control.png"]  # crane-pin plot: one axes per command, the drive's speed beside it
+    assert len(drawn.axes) == 5
+    lines = {line.get_label(): line for line in drawn.axes[1].get_lines()}
+    np.testing.assert_array_equal(lines["command"].get_ydata(), results["control/commands/j2"])
+    np.testing.assert_array_equal(lines["drive speed"].get_ydata(), results["joints/j2/velocity"])
 
 
 def test_session_api_shares_the_run(open_loop) -> None:
@@ -412,3 +421,24 @@ profile = [{ type = "hold" }]
     partial = Results.read(tmp_path / "out.partial.h5")
     assert partial["time"][-1] == pytest.approx(0.1, abs=1e-12)
     assert partial["joints/swing/position"][-1] == pytest.approx(0.095, abs=1e-12)
+
+
+def test_a_session_refuses_a_bad_command_and_goes_on(write_case: CaseWriter, tmp_path: Path) -> None:
+    """Session.advance with a bad command: ControlError, nothing integrated; then a good piece integrates (the
+    ramp to 1 rad/s over 0.1 s: q = 0.05 rad), and finish() before the duration writes the partial file."""
+    scenario = _pendulum(write_case, '<crane:drive joint="swing" max_load="1e4"/>', name="session")
+    session = Session(scenario, output=tmp_path / "out.h5")
+    assert session.drives == {"swing": "rate"} and session.sensor_units["joints/swing/position"] == "rad"
+    with pytest.raises(ControlError, match=r"^t=0 s: command 'swing'=nan: a rate drive takes"):
+        session.advance(0.1, {"swing": float("nan")})
+    assert session.t == 0.0
+    assert session.sensors["joints/swing/position"] == 0.0
+    session.advance(0.1, {"swing": 1.0})
+    assert session.t == pytest.approx(0.1) and session.held == {"swing": 1.0}
+    assert session.sensors["joints/swing/position"] == pytest.approx(0.05, abs=1e-12)
+    assert session.sensors["joints/swing/velocity"] == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(SimulationInterrupted, match=r"^finished at t=0\.1 s, before duration=0\.3 s") as stop:
+        session.finish()
+    partial = Results.read(stop.value.path)
+    assert not partial.attrs["complete"] and len(partial) == 101
+    np.testing.assert_allclose(partial["control/sensors/joints/swing/position"][-1], 0.05, atol=1e-12)

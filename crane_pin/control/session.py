@@ -349,10 +349,7 @@ class Session:
             raise SolverError(f"advance(t_end={t_end!r}): must be in (t={self._t:.9g}, duration={self.duration:g}] s")
         t_end = min(t_end, self.duration)
         changed = self._apply(commands, t_end) if commands is not None else False
-        if self._sensors is not None and self._sensors.read:
-            for name, value in self._sensors.read.items():
-                self.log.add(f"{SENSORS}{name}", self._sensors.t, value)
-        self._sensors = None
+        self._log_reads()
         if changed or self._stepper is None or self.method not in MULTISTEP:
             self._restart(t_end)
         else:  # unchanged equations of motion: a multistep method keeps its history (a one-step method restarts:
@@ -373,6 +370,13 @@ class Session:
             diagnosis = rk4_diagnosis(self.system, self._t_start, self._x0, self.scenario.solver.dt)
             failure = failure if diagnosis is None else f"{diagnosis} ({failure})"
         self.stop(failure, signum)
+
+    def _log_reads(self) -> None:
+        """Record the sensors read at :attr:`t` (before the state moves on, or the run is written)."""
+        if self._sensors is not None and self._sensors.read:
+            for name, value in self._sensors.read.items():
+                self.log.add(f"{SENSORS}{name}", self._sensors.t, value)
+        self._sensors = None
 
     def _restart(self, t_end: float) -> None:
         """Restart the integration at (t, x) for the piece to t_end.
@@ -446,6 +450,7 @@ class Session:
         system, scenario, recorder, writer = self.system, self.scenario, self.recorder, self.writer
         if self._bar is not None:
             self._bar.close()
+        self._log_reads()
         with deferred_signals():  # the statistics and the control datasets of the run that is written
             recorder.finish()
             control = self.log.arrays(self.times[: recorder.done])
@@ -502,7 +507,9 @@ class Session:
 
 
 def _number(value: Any) -> float | None:
-    """A finite real number (int, float, numpy scalar; not bool), else None."""
+    """A finite real number (int, float, numpy scalar or 0-d array; not bool), else None."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value.item()
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
         return None
     number = float(value)
