@@ -64,6 +64,33 @@ def test_profile_rates_reproduce_the_open_loop_run() -> None:
         assert 1.8 < order < 2.2, (name, order)
 
 
+def test_rates_linear_between_the_instants_reproduce_the_open_loop_run_to_the_integrators_error(
+    tmp_path: Path,
+) -> None:
+    """The boom lifted at a constant acceleration (a table of q = a t^2 / 2, cubic: its rate is linear in t), the
+    other drives held: the drive's ramp over each hold is then exactly the profile, and the controlled run (radau)
+    is the open-loop run of the same method to the integrator's error, far inside the error between two methods.
+
+    Measured at the scenario's rtol 1e-6: the boom to 1e-16 rad; the grapple's swing j5 within 7.0e-9 rad of radau's
+    open-loop run, which is 1.8e-7 rad from bdf's; the boom's drive load within 0.017 N m (bdf-radau: 0.88 N m).
+    """
+    times = np.linspace(0.0, 2.5, 26)
+    np.savetxt(tmp_path / "lift.csv", np.column_stack([times, 0.05 * times**2]), delimiter=",",
+               header="time,value", comments="")
+    overrides = ("duration=2", f'drives.j2.profile=[{{type="table", file="{tmp_path / "lift.csv"}", '
+                 'interpolation="cubic"}]')
+    bdf = crane_pin.simulate("forest-crane", overrides=overrides)
+    radau = crane_pin.simulate("forest-crane", overrides=overrides, method="radau")
+    closed = crane_pin.simulate("forest-crane", overrides=overrides,
+                                controller=ProfileRates("forest-crane", RATE, overrides))
+    assert closed.attrs["method"] == "radau"
+    np.testing.assert_allclose(closed["joints/j2/position"], 0.35 + 0.05 * closed["time"] ** 2, rtol=0, atol=1e-12)
+    for name in ("joints/j5/position", "joints/j6/position", "drives/j2/load", "points/seat/acceleration"):
+        between_methods = np.abs(bdf[name] - radau[name]).max()
+        control = np.abs(closed[name] - radau[name]).max()
+        assert control <= 0.1 * between_methods + 1e-12, (name, control, between_methods)
+
+
 def test_recorded_commands_are_the_returned_ones(closed_loop) -> None:
     """Zero-order hold: at every output sample, control/commands/<drive> is the command of the last instant."""
     results, controller = closed_loop

@@ -57,8 +57,8 @@ Command = float | tuple[float, float]
 MULTISTEP = ("bdf", "lsoda")
 """Methods that step from their history, which a restart at each control instant throws away (order 1 again):
 a commanded session runs the scenario's bdf or lsoda as radau, a one-step method that restarts at no cost (an
-explicit ``method`` is kept). bench/control.py, the forest cycle at 100 Hz: bdf restarted takes 3.5x its open-loop
-wall time, radau 1.2x its own and 1.8x bdf's."""
+explicit ``method`` is kept). bench/control.py, the forest cycle at 100 Hz: bdf restarted takes 3.7x its open-loop
+wall time, radau 1.2-1.7x its own and 1.75x bdf's."""
 
 _RESTART_TOLERANCE = 1e-12  # [s] relative: an advance this close to the current time is no advance
 
