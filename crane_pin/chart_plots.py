@@ -34,7 +34,8 @@ from crane_pin.results import atomic_output
 if TYPE_CHECKING:
     from crane_pin.charts import LoadChart
 
-__all__ = ["axis_scale", "chart_figures", "limit_markers", "outreach_branches", "write_chart_figures", "DPI", "TIPPING_MARKER"]
+__all__ = ["axis_scale", "chart_figures", "limit_markers", "outreach_branches", "write_chart_figures", "DPI",
+           "TIPPING_MARKER"]
 
 DPI = 110  # [dots/in]
 TIPPING_MARKER = "o"

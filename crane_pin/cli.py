@@ -119,6 +119,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path, help="results file (default: SCENARIO-NAME.h5)")
     p.add_argument("--method", choices=METHODS, help="integrator (default: the scenario's [solver] method)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--controller", metavar="FILE.py:NAME",
+                   help="a controller in the loop: the class (instantiated without arguments) or object NAME of "
+                   "FILE.py, run at its rate or the scenario's [control] rate (docs/control.md)")
 
     p = sub.add_parser(
         "loads", help="drive loads, joint reactions, normal forces and friction by inverse dynamics (docs/loads.md)",
@@ -222,7 +225,7 @@ def _simulate(args: argparse.Namespace) -> int:
     try:
         with termination_as_interrupt():  # SIGTERM and SIGHUP save like Ctrl-C
             results = simulate(scenario, method=args.method, progress=not args.no_progress, output=output,
-                               memory_limit=0)
+                               memory_limit=0, controller=args.controller)
     except TippedOver as tipped:  # exit 3: the results up to the event (or marked after it) are in the output
         print(f"crane-pin: {tipped}; {len(tipped.results)} samples written to {tipped.path}", file=sys.stderr)
         return EXIT_TIPPED
@@ -235,13 +238,23 @@ def _simulate(args: argparse.Namespace) -> int:
     print(
         f"{scenario.name}: {stats['simulated_time']:.3f} s simulated in {stats['wall_time']:.2f} s wall "
         f"(real-time factor {stats['real_time_factor']:.2f}, {stats['steps']} steps, "
-        f"{stats['evaluations']} evaluations, method {results.attrs['method']}) -> {path}"
+        f"{stats['evaluations']} evaluations, method {results.attrs['method']}{_control_note(results)}) -> {path}"
     )
     from .info import contact_summary, stability_summary
 
     for line in [*contact_summary(results.attrs.get("support_events", [])), *stability_summary(results)]:
         print(line)
     return 0
+
+
+def _control_note(results: Any) -> str:
+    """``, 1999 control restarts; the scenario's bdf ran as radau`` for a run with a controller, else empty."""
+    restarts = results.attrs["solver_stats"].get("control_restarts")
+    if restarts is None:
+        return ""
+    asked = results.attrs.get("method_scenario")
+    return f", {restarts} control restarts" + (f"; the scenario's {asked} ran as {results.attrs['method']}" if asked
+                                                 else "")
 
 
 def _loads(args: argparse.Namespace) -> int:

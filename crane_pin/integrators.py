@@ -61,6 +61,16 @@ class Stepper(Protocol):
     def reset(self, x: np.ndarray) -> None:
         """Replace the current state (after an update of the lagged states)."""
 
+    @property
+    def proposed_step(self) -> float:
+        """The step the method would take next [s] (where a restart can start)."""
+
+    def extend(self, t_bound: float) -> None:
+        """Continue past the end time reached to a later t_bound [s], with all the method's state (no restart)."""
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of the right-hand side at t, in place; False if the method cannot."""
+
 
 def phi_functions(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """phi_1, phi_2, phi_3 of z (elementwise), phi_k(z) = sum_j z^j / (j + k)!.
@@ -127,6 +137,21 @@ class RK4Stepper:
         """Replace the current state."""
         self.x = np.array(x, dtype=float)
         self._f_now = None
+
+    @property
+    def proposed_step(self) -> float:
+        """The fixed step dt [s]."""
+        return self.dt
+
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s]."""
+        self.t_bound = float(t_bound)
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t: RK4 keeps nothing across a step but its dt."""
+        self.t_bound = float(t_bound)
+        self._f_now = None
+        return True
 
     def step(self) -> None:
         """Advance one step of dt (shortened to hit t_bound)."""
@@ -333,6 +358,36 @@ class ScipyStepper:
         self.solver.f = self.solver.fun(self.solver.t, self.solver.y)
         self._dense = None
 
+    @property
+    def proposed_step(self) -> float:
+        """The step size scipy proposes for the next step [s] (h_abs; nan before the first step of LSODA)."""
+        return float(getattr(self.solver, "h_abs", math.nan) or math.nan)
+
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s]: scipy's solver keeps its step size, history and Jacobian."""
+        self.solver.t_bound = float(t_bound)
+        self.solver.status = "running"
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t, in place: radau only (a one-step method).
+
+        Radau keeps what stays valid: its step size, its Jacobian and LU factors (they steer Newton's iteration,
+        not the solution it converges to), the last step's polynomial (Newton's first guess: 10 % fewer evaluations
+        than none over the forest cycle at 100 Hz); f(t, y) is evaluated anew with the first stages of the next
+        step, and the step-size controller forgets the last error (its prediction would halve the steps across the
+        jump: twice the steps). The other methods return False: start a new stepper.
+        """
+        from .radau import StageBatchedRadau
+
+        if not isinstance(self.solver, StageBatchedRadau):
+            return False
+        self.extend(t_bound)
+        solver: Any = self.solver
+        solver.f = None
+        solver.h_abs_old = solver.error_norm_old = None  # the step-size history of the other right-hand side
+        self._dense = None
+        return True
+
     def step(self) -> None:
         """Advance one adaptive step."""
         message = self.solver.step()
@@ -393,6 +448,7 @@ def make_stepper(
     on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None,
     names: list[str] | None = None,
     fun_batch: BatchRhs | None = None,
+    first_step: float | None = None,
 ) -> Stepper:
     """Create the stepper of a method by name.
 
@@ -415,6 +471,8 @@ def make_stepper(
         names: Names of the state components, for the message of a failed step (the fastest component).
         fun_batch: f of a batch of states, (times (k,), states (k, n)) -> (k, n): radau evaluates its three
             stages per Newton iteration as one batch.
+        first_step: First step of the adaptive methods [s] (a restart that keeps the step size it had), or None
+            for scipy's choice; the steppers of later event restarts choose their own.
 
     Returns:
         The stepper, positioned at (t0, x0).
@@ -422,13 +480,13 @@ def make_stepper(
     if method not in METHODS:
         raise ScenarioError(f"[solver] method={method!r}: unknown method (methods: {', '.join(METHODS)})")
 
-    def start(t: float, x: np.ndarray) -> Stepper:
+    def start(t: float, x: np.ndarray, first: float | None = None, bound: float = t_bound) -> Stepper:
         if method == "rk4":
-            return RK4Stepper(fun, t, x, t_bound, dt, linear=linear)
-        return ScipyStepper(fun, t, x, t_bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
-                            names=names, fun_batch=fun_batch)
+            return RK4Stepper(fun, t, x, bound, dt, linear=linear)
+        return ScipyStepper(fun, t, x, bound, method, rtol=rtol, atol=atol, max_step=max_step, jac=jac,
+                            names=names, fun_batch=fun_batch, first_step=first)
 
-    stepper = start(t0, x0)
+    stepper = start(t0, x0, first_step)
     if events is None:
         return stepper
     return EventStepper(start, stepper, events, on_event)  # type: ignore[return-value]
@@ -450,7 +508,7 @@ class EventStepper:
         events: (t [s], component, direction) of every located event; direction +1: g rose through 0.
     """
 
-    def __init__(self, start: Callable[[float, np.ndarray], Stepper], stepper: Stepper,
+    def __init__(self, start: Callable[..., Stepper], stepper: Stepper,
                  functions: Callable[[float, np.ndarray], np.ndarray],
                  on_event: Callable[[float, np.ndarray, np.ndarray], np.ndarray] | None = None) -> None:
         self._start, self._stepper, self._functions = start, stepper, functions
@@ -459,6 +517,7 @@ class EventStepper:
         self._g = np.asarray(functions(stepper.t, stepper.x), dtype=float)
         self._t, self._x = stepper.t, np.array(stepper.x)
         self._done: list[dict[str, Any]] = []
+        self._t_bound: float | None = None  # a later end time than start's own (extend): start(t, x, None, bound)
         self.events: list[tuple[float, int, int]] = []
 
     @property
@@ -507,7 +566,8 @@ class EventStepper:
             right = np.asarray(self._functions(t_event, x_event), dtype=float)
         self._t, self._x, self._g = t_event, np.array(x_event), right
         self._done.append(stepper.stats())
-        self._stepper = self._start(t_event, x_event)
+        self._stepper = self._start(t_event, x_event) if self._t_bound is None else self._start(
+            t_event, x_event, None, self._t_bound)
 
     def interpolate(self, t: np.ndarray) -> np.ndarray:
         """The states at times inside the last (possibly cut) step."""
@@ -517,6 +577,23 @@ class EventStepper:
         """Replace the current state."""
         self._stepper.reset(x)
         self._x = np.array(x)
+
+    @property
+    def proposed_step(self) -> float:
+        """The step the current stepper proposes [s]."""
+        return self._stepper.proposed_step
+
+    def extend(self, t_bound: float) -> None:
+        """Continue to a later end time [s] (the steppers started at later events end there too)."""
+        self._stepper.extend(t_bound)
+        self._t_bound = float(t_bound)
+
+    def restart(self, t_bound: float) -> bool:
+        """Continue to t_bound [s] after a jump of f at t, in place if the current stepper can."""
+        if not self._stepper.restart(t_bound):
+            return False
+        self._t_bound = float(t_bound)
+        return True
 
     def stats(self) -> dict[str, Any]:
         """Counters summed over the restarts, and the number of events."""

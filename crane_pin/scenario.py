@@ -62,6 +62,7 @@ __all__ = [
     "PayloadSpec",
     "LoadSpec",
     "SolverSpec",
+    "ControlSpec",
     "load_scenario",
     "loads_scenario",
     "shipped_scenarios",
@@ -205,6 +206,20 @@ class LoadSpec:
 
 
 @dataclass(frozen=True)
+class ControlSpec:
+    """``[control]``: a controller in the loop (docs/control.md).
+
+    Attributes:
+        controller: ``FILE.py:NAME``, FILE resolved against the scenario file's folder (absolute), or None (a
+            controller given to :func:`crane_pin.simulate` or on the command line).
+        rate: Control rate [Hz] > 0, or None for the controller's own ``rate``.
+    """
+
+    controller: str | None = None
+    rate: float | None = None
+
+
+@dataclass(frozen=True)
 class SolverSpec:
     """Integrator and friction-loop settings (PHYSICS.md sections 4 and 8).
 
@@ -255,6 +270,7 @@ class Scenario:
         solver: Solver settings.
         on_tipping: ``[contact] on_tipping``: ``"stop"`` (a tip-over ends the run, the default) or ``"continue"``
             (the run goes on, its results marked unphysical after the tip-over; docs/contact.md).
+        control: ``[control]``: the controller in the loop and its rate, or None.
         text: The effective scenario as TOML (see the module docstring).
         overrides: The ``key=value`` overrides applied, in order.
     """
@@ -276,6 +292,7 @@ class Scenario:
     payload_body: str | None = None
     solver: SolverSpec = field(default_factory=SolverSpec)
     on_tipping: str = "stop"
+    control: ControlSpec | None = None
     text: str = field(default="", repr=False)
     overrides: tuple[str, ...] = ()
 
@@ -409,6 +426,7 @@ _SCHEMA: dict[str, Any] = {
         "friction_tol": None,
         "friction_max_iter": None,
     },
+    "control": {"controller": None, "rate": None},
 }
 
 
@@ -763,6 +781,23 @@ def _on_tipping(top: _Section) -> str:
     return "stop" if section is None else str(section.string("on_tipping", "stop", ON_TIPPING))
 
 
+def _control(top: _Section, base_dir: Path) -> ControlSpec | None:
+    """[control] controller (``FILE.py:NAME``, FILE relative to the scenario file) and rate [Hz]."""
+    section = top.table("control")
+    if section is None:
+        return None
+    controller = section.string("controller", None)
+    if controller is not None:
+        file, sep, name = controller.rpartition(":")
+        if not sep or not file.endswith(".py") or not name.isidentifier():
+            section.fail("controller", "must be FILE.py:NAME (a Python file and the name of a class or object in it)")
+        resolved = Path(os.path.normpath(base_dir / file))  # (already absolute in the effective scenario)
+        if not resolved.is_file():
+            section.fail("controller", f"file not found: {resolved}")
+        controller = f"{resolved}:{name}"
+    return ControlSpec(controller, section.number("rate", None, minimum=0.0))
+
+
 def _check_output_grid(top: _Section, duration: float, rate: float) -> None:
     """The output samples over the run can be held and written, and there is one after the start.
 
@@ -807,6 +842,7 @@ def _build(
         payload_body=_output_names(top)[1],
         solver=_solver(top),
         on_tipping=_on_tipping(top),
+        control=_control(top, base_dir),
         text=tomli_w.dumps(data),
         overrides=overrides,
     )
@@ -821,13 +857,17 @@ def _parse_toml(text: str, label: str) -> dict[str, Any]:
 
 
 def _absolute_paths(data: dict[str, Any], base_dir: Path) -> None:
-    """Make the relative paths of a scenario table (model, table files of profiles) absolute, in place."""
+    """Make the relative paths of a scenario table absolute, in place: model, profile tables, the controller's file."""
 
     def absolute(value: str) -> str:
         return os.path.normpath(os.path.join(base_dir, value))
 
     if isinstance(data.get("model"), str) and data["model"]:
         data["model"] = absolute(data["model"])
+    control = data.get("control")
+    if isinstance(control, dict) and isinstance(control.get("controller"), str) and ".py:" in control["controller"]:
+        file, _, name = control["controller"].rpartition(":")
+        control["controller"] = f"{absolute(file)}:{name}"
     drives = data.get("drives")
     if not isinstance(drives, Mapping):
         return

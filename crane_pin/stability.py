@@ -266,6 +266,10 @@ class TippingMonitor:
             return t
         return float(brentq(f, t_old, t, xtol=TIME_TOL))
 
+    def restarted(self) -> None:
+        """The run goes on with a new stepper (a control instant), whose located events start anew."""
+        self.seen = 0
+
     def check(self, stepper: Any) -> float | None:
         """After an accepted step: the pads' events, the margin, the phase; the tip-over time, if it came.
 

@@ -138,3 +138,33 @@ def test_a_sweep_marks_the_tipped_case_and_draws_it_to_its_event(write_case: Cas
     again = sweep(study, tmp_path / "sweep", progress=False)
     assert [row["status"] for row in again.rows] == ["ok", "tipped"] and all(row["reused"] for row in again.rows)
     assert again.rows[1]["tipping_time"] == pytest.approx(event_time, abs=1e-12)
+
+
+class _ShiftRate:
+    """A 50 Hz controller that commands the slider's own speed: the same push, the solver restarted each instant."""
+
+    rate = 50.0
+
+    def __call__(self, t: float, sensors: object) -> dict[str, float]:
+        return {"shift": RATE}
+
+
+def test_a_controlled_run_tips_over_where_its_margin_crosses_1(write_case: CaseWriter) -> None:
+    """The tip-over under a controller (the solver restarted every 20 ms, the pads' events of each piece): the
+    crossing of 1 that the monitor locates on the dense output is where the sampled stability/margin crosses 1 (a
+    cross-check of the two), the event is about the same edge as the open-loop run's, and its time differs by
+    about the controlled start's lag: the first hold ramps the slider's speed from 0 to 0.5 m/s over 20 ms (no
+    speed step), 10 ms behind the open loop, plus the rocking that start sets off."""
+    scenario = _pushed_out(write_case)
+    with pytest.raises(TippedOver) as open_loop:
+        simulate(scenario)
+    with pytest.raises(TippedOver) as controlled:
+        simulate(scenario, controller=_ShiftRate())
+    event, results = controlled.value.event, controlled.value.results
+    margin, t = np.asarray(results["stability/margin"]), results.time
+    k = int(np.argmax(margin < 1.0))
+    sampled = t[k - 1] + (1.0 - margin[k - 1]) / (margin[k] - margin[k - 1]) * (t[k] - t[k - 1])
+    assert event.margin_since == pytest.approx(sampled, abs=1e-4)  # (linear interpolation of 100 Hz samples)
+    assert event.line == open_loop.value.event.line
+    assert 0.0 < event.time - open_loop.value.event.time < 0.03
+    assert results.attrs["ended"] == "tipped" and results.attrs["complete"] is False
