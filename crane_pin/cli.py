@@ -141,6 +141,19 @@ def _parser() -> argparse.ArgumentParser:
                       help="the passive coordinates follow a forward simulation (the default without --motion)")
     p.add_argument("--method", choices=METHODS, help="--follow: integrator (default: the scenario's [solver] method)")
 
+    p = sub.add_parser("fmu", help="write an FMI 2.0 co-simulation FMU of a scenario (docs/control.md, \"FMI\")")
+    _add_scenario(p)
+    p.add_argument("-o", dest="fmu_file", type=Path, required=True, metavar="FMU",
+                   help="the FMU file to write, e.g. crane.fmu")
+    p.add_argument("--input", dest="inputs", action="extend", nargs="+", default=[], metavar="DRIVE",
+                   help="drives commanded by the FMU's inputs commands.<drive> (default none: the profiles)")
+    p.add_argument("--output", dest="sensors", action="extend", nargs="+", default=[],
+                   metavar="DATASET[:COLUMN]",
+                   help="sensors as outputs, e.g. ropes/hoist/sway:0 (default: every drive load and joint position)")
+    p.add_argument("--parameter", dest="parameters", action="extend", nargs="+", default=[], metavar="KEY",
+                   help="numeric scenario keys as FMU parameters, e.g. load.mass")
+    p.add_argument("--step", type=float, default=0.01, help="default communication step [s] (0.01)")
+
     p = sub.add_parser("view", help="replay a results file in the browser (Meshcat)")
     p.add_argument("results", type=Path)
     p.add_argument("--html", type=Path, help="write a self-contained replay page instead of serving")
@@ -301,6 +314,17 @@ def _warn_of_noise(motion: Motion, scenario: Scenario) -> None:
         )
 
 
+def _fmu(args: argparse.Namespace) -> int:
+    from .fmu import export_fmu
+
+    path, interface = export_fmu(args.scenario, args.fmu_file, inputs=args.inputs, outputs=args.sensors,
+                                 parameters=args.parameters, overrides=args.overrides, step=args.step)
+    print(f"{interface.scenario_name}: FMI 2.0 co-simulation FMU, {len(interface.inputs)} inputs, "
+          f"{len(interface.outputs)} outputs, {len(interface.parameters)} parameters, step {interface.step:g} s "
+          f"-> {path}")
+    return 0
+
+
 def _view(args: argparse.Namespace) -> int:
     from .results import Results
     from .viewer import serve_forever, view
@@ -389,7 +413,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 COMMANDS = {
     "simulate": _simulate, "loads": _loads, "view": _view, "plot": _plot, "export": _export, "info": _info,
-    "chart": _chart, "sweep": _sweep,
+    "chart": _chart, "sweep": _sweep, "fmu": _fmu,
 }
 
 
