@@ -15,7 +15,7 @@ from pythonfmu import Fmi2Slave
 try:
     from crane_pin.fmu.slave import CraneSlave as _Slave
 except ImportError as _missing:
-    _MESSAGE = (f"crane-pin FMU: cannot import crane-pin in this Python ({sys.executable}): {_missing}; the FMU runs "
+    _MESSAGE = (f"FMU: cannot import crane-pin in this Python ({sys.executable}): {_missing}; the FMU runs "
                 "crane-pin where it is imported: install it there (pip install 'crane-pin[fmi]')")
 
     class _Slave(Fmi2Slave):  # type: ignore[no-redef]

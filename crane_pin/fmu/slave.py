@@ -28,12 +28,12 @@ from pythonfmu import (
     Fmi2Causality,
     Fmi2Initial,
     Fmi2Slave,
-    Fmi2Status,
     Fmi2Variability,
     Integer,
     Real,
     String,
 )
+from pythonfmu.enums import Fmi2Status
 
 from crane_pin.errors import CranePinError, ScenarioError
 from crane_pin.fmu.embedding import SCENARIO_FOLDER
@@ -163,7 +163,7 @@ class CraneSlave(Fmi2Slave):
     # --------------------------------------------------------------------------------------------------- helpers
     @property
     def _label(self) -> str:
-        return f"crane-pin FMU {self.instance_name} ({self.interface.scenario_name})"
+        return f"FMU {self.instance_name} (scenario {self.interface.scenario_name})"
 
     def _command_values(self) -> dict[str, float | tuple[float, float]]:
         """The inputs as the session's commands: a float per rate or force drive, (position, rate) per servo."""
