@@ -31,3 +31,9 @@ except ImportError as _missing:
 
 class CranePin(_Slave):
     """A crane-pin scenario as an FMI 2.0 co-simulation FMU (crane_pin.fmu.slave)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        # pythonfmu's loader leaves an empty module under this script's name in sys.modules: a second FMU (or a
+        # second load of this one) in the same process would import that and find no slave class
+        sys.modules.pop("crane_pin_fmu", None)
+        super().__init__(**kwargs)

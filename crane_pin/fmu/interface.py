@@ -311,8 +311,9 @@ def interface_of(
         for dataset, column in parse_output(text, sensors, label):
             value = np.asarray(sensors[dataset], dtype=float)
             start = float(value if column is None else value[column])
-            output_vars.append(OutputVariable(variable_name(dataset, column), dataset, column, start,
-                                              str(units.get(dataset, ""))))
+            unit = units.get(dataset, "")
+            unit = unit[column or 0] if isinstance(unit, (list, tuple)) else unit  # one unit per column, or one
+            output_vars.append(OutputVariable(variable_name(dataset, column), dataset, column, start, str(unit)))
     input_vars = [variable for drive in inputs for variable in _inputs(session, drive, label)]
     parameter_vars = [_parameter(scenario, key) for key in parameters]
     names = [v.name for v in input_vars] + [v.name for v in output_vars] + [v.name for v in parameter_vars]
