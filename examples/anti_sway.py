@@ -112,8 +112,14 @@ class ForestSlewSwingDamper(LoaderSlewAntiSway):
 
     The grapple and the trunk hang from j5 (about y) and j6 (about x, along the boom): a swing of j6 is the swing
     along the slew's path, positive ahead of it. Its pendulum length is the compound pendulum's
-    L = I_j6 / (m d) ~ 0.85 m (rotator 210 kg at 0.25 m, trunk 970 kg at 0.85 m below j6). The reference is the
-    shipped profile's timing (``duration`` 6 s): the shipped slew stays within j1's 25 kN m.
+    L = I_j6 / (m d) ~ 0.85 m (rotator 210 kg at 0.25 m, trunk 970 kg at 0.85 m below j6) over cos(beta), beta the
+    tilt of j6's axis from the horizontal (the telescope's pitch and j5's hanging angle, ~29 deg at the slew's
+    pose): 0.97 m, which the measured open-loop period of j6 after the slew, 1.98 s = 2 pi sqrt(L / g), confirms
+    (forest-crane-nofriction). The reference is a cycloidal ramp to the
+    shipped angle over ``duration`` 8 s instead of the shipped 6 s: the shipped slew needs up to 45.6 kN m of j1's
+    25 kN m (``<crane:drive max_load>``, forest-crane-nofriction, measured), and the torque of the ramp scales as
+    1 / T^2 (at 8 s, measured: 19.8 kN m under the controller). The slew cannot damp j5, the swing in the boom's
+    plane: that needs a radial motion of the tip (the telescope, or the two luffing cylinders together).
     """
 
     drive = "j1"
@@ -121,9 +127,9 @@ class ForestSlewSwingDamper(LoaderSlewAntiSway):
     tip_link = "telescope"
     tip_offset = 1.4  # [m] from the telescope's centre of mass to j5
     swing_joint = "j6"
-    pendulum_length = 0.85  # [m]
+    pendulum_length = 0.97  # [m]
 
-    def __init__(self, scenario: str = "forest-crane-nofriction", duration: float = 6.0, damping: float = 0.7,
+    def __init__(self, scenario: str = "forest-crane-nofriction", duration: float = 8.0, damping: float = 0.7,
                  angle_gain: float = 0.3) -> None:
         super().__init__(scenario, duration, damping, angle_gain)
 
