@@ -86,9 +86,10 @@ def test_an_input_table_of_commands_equals_the_same_commands_in_the_loop(fmu: Pa
     """FMPy's input table (telescope rate steps on the communication grid) against a native run whose controller
     returns the same rates at the same instants: the FMU's doStep is the controller's hold.
 
-    At the two instants where the command steps, the drive load jumps (the new ramp's acceleration starts there):
-    the FMU's output there is the value before the jump (the new input acts from the doStep on), the native
-    sample the value after it, so those two samples are compared on the positions only."""
+    The drive's acceleration is discontinuous at an instant where the command steps (the new ramp starts) and one
+    hold later (the ramp has reached the new rate and ends): the drive load has two values there, and which one a
+    sample shows is the side on which the time falls after rounding (0.61 - 0.6 is 0.01 + 9e-18). At those four
+    instants the runs are compared on the positions only (continuous); everywhere else on the load too."""
     import crane_pin
     from crane_pin.scenario import load_scenario
 
@@ -104,7 +105,7 @@ def test_an_input_table_of_commands_equals_the_same_commands_in_the_loop(fmu: Pa
 
     scenario = load_scenario(SCENARIO, [f"duration={DURATION}", "solver.method=rk4", "solver.dt=1e-3"])
     native = crane_pin.simulate(scenario, controller=TableRates(), output=tmp_path / "loop.h5", progress=False)
-    steps = np.isin(np.rint(run["time"] * 1000.0), [200, 600])
+    steps = np.isin(np.rint(run["time"] * 1000.0), [200, 210, 600, 610])  # the load's jumps: t_k and t_k + h
     for name in ("drives/j4/load", "joints/j4/position", "joints/j5/position"):
         expected = _native_at(native, name, run["time"])
         peak = np.abs(native[name]).max()
