@@ -1,9 +1,11 @@
 """The FMI 2.0 co-simulation export, run by a real importer (FMPy 0.3.32).
 
-A doStep restarts the integrator at the communication point (a new input is a discontinuity: Session.advance).
-With a fixed-step method whose step divides the communication step, the restarts change nothing: the FMU's run is
-the native run's, step for step, so the two agree to round-off (asserted to 1e-6 of each signal's peak). With an
-adaptive method they would agree to the integrator's tolerance only, which is why the comparisons run rk4.
+A doStep whose inputs change restarts the integrator at the communication point (a new input is a discontinuity:
+Session.advance); one whose inputs leave every drive function as it was lets the scenario's multistep method (bdf)
+go on with its history, so without inputs the FMU's run is the native run with the scenario's own solver. With
+changing inputs, a fixed-step method whose step divides the communication step makes the restarts change nothing:
+the FMU's run is the native run's, step for step, which is why the comparisons with inputs run rk4 (an adaptive
+method would agree to its tolerance only). Agreement is asserted to 1e-6 of each signal's peak.
 """
 
 from __future__ import annotations
@@ -68,6 +70,22 @@ def test_the_model_description_validates(fmu: Path) -> None:
     assert names["commands.j4"].causality == "input"
     assert names["drives.j4.load"].causality == "output" and names["drives.j4.load"].initial == "exact"
     assert names["payload.mass"].causality == "parameter" and float(names["payload.mass"].start) == 970.0
+
+
+def test_without_inputs_the_scenario_s_own_solver_gives_the_native_run(tmp_path: Path) -> None:
+    """``crane-pin fmu forest-crane-nofriction`` (its bdf) run by FMPy for 1 s against ``crane-pin simulate
+    forest-crane-nofriction --set duration=1``: the same drive load (measured: 2e-14 of its peak)."""
+    from crane_pin.cli import main
+
+    native_path, fmu_path = tmp_path / "native.h5", tmp_path / "default.fmu"
+    assert main(["simulate", SCENARIO, "--set", f"duration={DURATION}", "-o", str(native_path), "--no-progress"]) == 0
+    assert main(["fmu", SCENARIO, "-o", str(fmu_path)]) == 0
+    run = fmpy.simulate_fmu(str(fmu_path), stop_time=DURATION, output_interval=STEP)
+    native = Results.read(native_path)
+    assert native.attrs["method"] == "bdf"
+    for name in ("drives/j4/load", "drives/j2/load", "joints/j5/position"):
+        expected = _native_at(native, name, run["time"])
+        assert np.abs(run[name.replace("/", ".")] - expected).max() <= 1e-6 * np.abs(native[name]).max(), name
 
 
 def test_without_inputs_the_fmu_run_is_the_native_run(tmp_path: Path, native: Results) -> None:
