@@ -223,10 +223,17 @@ class NotAMapping(Late):
 
 
 def _pendulum(write_case: CaseWriter, drive: str, kind: str = "prescribed", control: str = "",
-              name: str = "controlled") -> Scenario:
-    """The pendulum of conftest with the <crane:drive> tag ``drive`` and a drive of ``kind``, 0.3 s at 1 kHz."""
+              name: str = "controlled", limits: str | None = None, solver: bool = True) -> Scenario:
+    """The pendulum of conftest with the <crane:drive> tag ``drive`` and a drive of ``kind``, 0.3 s at 1 kHz.
+
+    limits: the joint's URDF limit attributes instead of lower="-10" upper="10"; solver: radau at rtol 1e-10 (else
+    the scenario's default solver).
+    """
     urdf = pendulum_urdf(mass=MASS, com=COM, inertia=INERTIA).replace("</robot>", f"  {drive}\n</robot>")
+    if limits is not None:
+        urdf = urdf.replace('lower="-10" upper="10"', limits)
     gains = 'stiffness = 400.0\ndamping = 20.0\n' if kind == "flexible" else ""
+    settings = '[solver]\nmethod = "radau"\nrtol = 1e-10\natol = 1e-12\n' if solver else ""
     return write_case(urdf, f"""
 model = "model.urdf"
 duration = 0.3
@@ -236,11 +243,7 @@ mode = "explicit"
 [drives.swing]
 kind = "{kind}"
 {gains}profile = [{{ type = "hold" }}]
-[solver]
-method = "radau"
-rtol = 1e-10
-atol = 1e-12
-{control}""", name=name, files={"controllers.py": CONTROLLERS})
+{settings}{control}""", name=name, files={"controllers.py": CONTROLLERS})
 
 
 def _controller(scenario: Scenario, name: str) -> str:
@@ -425,18 +428,7 @@ def test_a_rate_command_past_the_joint_limit_stops_the_run(write_case: CaseWrite
                                                            capsys: pytest.CaptureFixture[str]) -> None:
     """Upper limit 0.1 rad, 1 rad/s commanded (the speed reaches it at 10 ms: q = 0.005 + (t - 0.01)): the hold
     from t = 0.1 s would end at 0.105 rad, so the run stops there, one line, exit 2, the samples to 0.1 s kept."""
-    urdf = pendulum_urdf(mass=MASS, com=COM, inertia=INERTIA).replace('lower="-10" upper="10"',
-                                                                        'lower="-1" upper="0.1"')
-    scenario = write_case(urdf, """
-model = "model.urdf"
-duration = 0.3
-output_rate = 1000.0
-[initial]
-mode = "explicit"
-[drives.swing]
-kind = "prescribed"
-profile = [{ type = "hold" }]
-""", name="stroke", files={"controllers.py": CONTROLLERS})
+    scenario = _pendulum(write_case, "", name="stroke", limits='lower="-1" upper="0.1"', solver=False)
     out = tmp_path / "out.h5"
     spec = _controller(scenario, "Step")
     code, err = _run_cli(["simulate", str(scenario.path), "--no-progress", "-o", str(out), "--controller", spec],
