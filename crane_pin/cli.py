@@ -7,6 +7,7 @@ exit code is 2. An interrupted or diverged run still writes what it computed.
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import re
 import signal
@@ -488,5 +489,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 128 + signal.SIGPIPE
 
 
+def console() -> NoReturn:
+    """The ``crane-pin`` command: :func:`main`, then the exit with its code.
+
+    Before the exit, every object is frozen out of the garbage collector (gc.freeze): the interpreter's last full
+    collection would otherwise walk the 10^5-10^6 objects of numba's compiler and pinocchio's bindings, 0.2-0.3 s of
+    a short run's wall time, only to free memory the process returns anyway. Files are closed by then (results are
+    written and closed inside main), and reference counting still frees what it frees.
+    """
+    code = main()
+    gc.freeze()
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -256,7 +256,10 @@ def lapack_lu(solver: Any) -> None:
 
 
 class ScipyStepper:
-    """A scipy OdeSolver (RK45, DOP853, Radau, BDF, LSODA) stepped by hand."""
+    """An OdeSolver stepped by hand: scipy's RK45, DOP853, Radau, LSODA, or bdf.py's BDF (scipy's without scipy).
+
+    A bdf run without a Jacobian (none is supplied) takes scipy's BDF, with its finite-difference Jacobian.
+    """
 
     def __init__(
         self,
@@ -314,11 +317,9 @@ class ScipyStepper:
                 return jac(t, x)
 
             options["jac"] = counted_jac
-        from scipy import integrate as sp_integrate
-
-        from .radau import StageBatchedRadau
-
+        self.solver: Any
         if method == "radau" and fun_batch is not None:
+            from .radau import StageBatchedRadau
 
             def counted_batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:
                 self.evaluations += len(times)
@@ -326,10 +327,16 @@ class ScipyStepper:
 
             self.solver = StageBatchedRadau(counted, t0, np.array(x0, dtype=float), t_bound,
                                             fun_batch=counted_batch, **options)
+        elif method == "bdf" and jac is not None:  # scipy's algorithm without scipy, with its own LU (bdf.py)
+            from .bdf import BDF
+
+            self.solver = BDF(counted, t0, np.array(x0, dtype=float), t_bound, **options)
         else:
+            from scipy import integrate as sp_integrate
+
             cls = getattr(sp_integrate, SCIPY_METHODS[method])
             self.solver = cls(counted, t0, np.array(x0, dtype=float), t_bound, **options)
-        if method in ("radau", "bdf"):
+        if method == "radau" or method == "bdf" and jac is None:
             lapack_lu(self.solver)
         self._dense: Any = None
 

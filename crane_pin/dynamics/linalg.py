@@ -2,6 +2,8 @@
 
 The friction loop's Newton steps, the loop closure's Newton steps and C_D^-1, and the free-flyers' exponential
 Jacobians all solve small dense systems inside kernels; :func:`lu_solve_inplace` is the one elimination they call.
+Its two halves, :func:`lu_factor_inplace` and :func:`lu_solve_factored`, also factor the BDF integrator's Newton
+matrix once and solve with it several times (crane_pin/bdf.py).
 """
 
 from __future__ import annotations
@@ -10,41 +12,76 @@ import numpy as np
 
 from .jit import kernel
 
-__all__ = ["lu_solve_inplace"]
+__all__ = ["lu_factor_inplace", "lu_solve_factored", "lu_solve_inplace"]
 
 
 @kernel
-def _eliminate(matrix: np.ndarray, rhs: np.ndarray) -> bool:
-    """Solve matrix X = rhs in place for a 2-D rhs (m, r): rhs becomes X, matrix its LU factors.
+def lu_factor_inplace(matrix: np.ndarray, pivots: np.ndarray) -> bool:
+    """Factor matrix (m, m) in place into P A = L U by Gaussian elimination with partial pivoting, as LAPACK's getrf.
 
-    Gaussian elimination with partial pivoting (the largest |pivot| of the column, the first of equal ones), as
-    LAPACK's getrf/getrs. Returns False, with the arrays partly overwritten, if a pivot is exactly zero.
+    The largest |pivot| of each column is taken (the first of equal ones); the rows are swapped whole, so that the
+    multipliers of L (unit diagonal, below it) and U (on and above it) end up in matrix, and row k was swapped
+    with row pivots[k]. Returns False, with matrix partly overwritten, if a pivot is exactly zero (the pivots of the
+    columns not reached are then k: no swap).
     """
-    m, r = matrix.shape[0], rhs.shape[1]
+    m = matrix.shape[0]
+    for k in range(m):
+        pivots[k] = k
     for k in range(m):
         pivot_row, largest = k, abs(matrix[k, k])
         for i in range(k + 1, m):
             if abs(matrix[i, k]) > largest:
                 pivot_row, largest = i, abs(matrix[i, k])
+        pivots[k] = pivot_row
         if largest == 0.0:
             return False
         if pivot_row != k:
             for j in range(m):
                 matrix[k, j], matrix[pivot_row, j] = matrix[pivot_row, j], matrix[k, j]
-            for j in range(r):
-                rhs[k, j], rhs[pivot_row, j] = rhs[pivot_row, j], rhs[k, j]
         for i in range(k + 1, m):
             factor = matrix[i, k] / matrix[k, k]
+            matrix[i, k] = factor
             for j in range(k + 1, m):
                 matrix[i, j] -= factor * matrix[k, j]
+    return True
+
+
+@kernel
+def lu_solve_factored(factors: np.ndarray, pivots: np.ndarray, rhs: np.ndarray) -> None:
+    """Solve A X = rhs in place for a 2-D rhs (m, r), with A's factors from :func:`lu_factor_inplace` (getrs).
+
+    The row swaps, then L y = P rhs forward and U x = y backward: the same operations in the same order as an
+    elimination that carries rhs along, so both give the same bits.
+    """
+    m, r = factors.shape[0], rhs.shape[1]
+    for k in range(m):
+        p = pivots[k]
+        if p != k:
+            for j in range(r):
+                rhs[k, j], rhs[p, j] = rhs[p, j], rhs[k, j]
+    for k in range(m):
+        for i in range(k + 1, m):
+            factor = factors[i, k]
             for j in range(r):
                 rhs[i, j] -= factor * rhs[k, j]
     for k in range(m - 1, -1, -1):
         for j in range(r):
             value = rhs[k, j]
             for i in range(k + 1, m):
-                value -= matrix[k, i] * rhs[i, j]
-            rhs[k, j] = value / matrix[k, k]
+                value -= factors[k, i] * rhs[i, j]
+            rhs[k, j] = value / factors[k, k]
+
+
+@kernel
+def _eliminate(matrix: np.ndarray, rhs: np.ndarray) -> bool:
+    """Solve matrix X = rhs in place for a 2-D rhs (m, r): rhs becomes X, matrix its LU factors (getrf, getrs).
+
+    Returns False, with the arrays partly overwritten, if a pivot is exactly zero.
+    """
+    pivots = np.empty(matrix.shape[0], dtype=np.int64)
+    if not lu_factor_inplace(matrix, pivots):
+        return False
+    lu_solve_factored(matrix, pivots, rhs)
     return True
 
 
