@@ -212,8 +212,9 @@ def simulate_process(
     Returns:
         The wall and CPU times and "complete" or the last line of the process's error output.
     """
-    command = [sys.executable, "-c", "import sys; from crane_pin.cli import main; sys.exit(main(sys.argv[1:]))",
-               "simulate", scenario, "-o", str(out), "--no-progress", *args]
+    entry = ("import sys; from crane_pin import cli; "  # the console script's entry (cli.console), or main before it
+             "cli.console() if hasattr(cli, 'console') else sys.exit(cli.main(sys.argv[1:]))")
+    command = [sys.executable, "-c", entry, "simulate", scenario, "-o", str(out), "--no-progress", *args]
     begin, before = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run(command, env=dict(env) if env is not None else None, capture_output=True, text=True,
                           cwd=cwd or out.parent)

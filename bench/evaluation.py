@@ -228,10 +228,21 @@ def _cycle(name: str, tree: Path | None, out: Path, args: tuple[str, ...] = (),
     return simulate_process(name, out, args, env=env)
 
 
-def _short_run(tree: Path | None, out: Path) -> float:
-    """Wall time [s] of a process that simulates 1 ms of forest-crane, warm (min of 3 after one run)."""
-    runs = [_cycle("forest-crane", tree, out, ("--set", "duration=0.001")) for _ in range(4)]
-    return min(run.wall for run in runs[1:])
+def _short_runs(before: Path, out: Path) -> tuple[float, float]:
+    """Wall times [s] of a process that simulates 1 ms of forest-crane, warm, before and after (min of 4 each,
+    alternated, after one run of each).
+
+    Warm: the kernel cache and the sources' bytecode both cached, as after a first run (this machine sets
+    PYTHONDONTWRITEBYTECODE=1, so nothing writes the bytecode of an editable install: it is compiled here first,
+    for both trees alike; without it every process compiles crane_pin's sources, about 0.2 s).
+    """
+    for tree in (before, ROOT):
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "crane_pin")], check=True)
+    runs: dict[Path | None, list[float]] = {before: [], None: []}
+    for _ in range(5):
+        for tree in runs:
+            runs[tree].append(_cycle("forest-crane", tree, out, ("--set", "duration=0.001")).wall)
+    return min(runs[before][1:]), min(runs[None][1:])
 
 
 def _cold_compile(where: Path) -> Any:
@@ -308,8 +319,8 @@ def main() -> None:
                       "numpy")
             if not args.no_cycles:
                 print(f"\nStart-up floor of a process (interpreter and imports, this checkout): {_startup():.2f} s")
-                short_before, short_after = _short_run(tree, where / "short.h5"), _short_run(None, where / "short.h5")
-                print(f"A process that simulates 1 ms of forest-crane, warm cache (wall, min of 3): before "
+                short_before, short_after = _short_runs(tree, where / "short.h5")
+                print(f"A process that simulates 1 ms of forest-crane, warm caches (wall, min of 4 alternated): before "
                       f"{short_before:.2f} s, after {short_after:.2f} s")
                 cold = _cold_compile(where)
                 print(f"The same with a cold kernel cache (the first run after an install): wall {cold.wall:.1f} s, "

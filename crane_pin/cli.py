@@ -103,7 +103,7 @@ def _add_scenario(parser: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    from .integrators import METHODS
+    from .methods import METHODS
 
     parser = _Parser(prog="crane-pin", description="Dynamics of cranes on Pinocchio.")
     parser.add_argument("--version", action="store_true", help="print the version and exit")

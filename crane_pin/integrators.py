@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from .errors import ScenarioError, SolverError
+from .methods import METHODS, SCIPY_METHODS
 
 if TYPE_CHECKING:  # scipy.integrate costs 0.3 s to import: only a run that steps with it imports it
     from .radau import BatchRhs
@@ -32,8 +33,6 @@ __all__ = ["Stepper", "RK4Stepper", "ScipyStepper", "EventStepper", "make_steppe
 Rhs = Callable[[float, np.ndarray], np.ndarray]
 LinearPart = Callable[[float, np.ndarray], tuple[slice, np.ndarray]]
 
-SCIPY_METHODS = {"dopri": "RK45", "dop853": "DOP853", "radau": "Radau", "bdf": "BDF", "lsoda": "LSODA"}
-METHODS = ("rk4", *SCIPY_METHODS)
 
 
 class Stepper(Protocol):

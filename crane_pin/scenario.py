@@ -51,7 +51,7 @@ import tomli_w
 
 from crane_pin.checks import inertia_problem, output_grid_problem, rtol_problem
 from crane_pin.errors import ScenarioError
-from crane_pin.integrators import METHODS
+from crane_pin.methods import METHODS
 from crane_pin.profiles import Hold, Profile, Segment, checked_float, parse_segments
 from crane_pin.resources import models_dir, shipped_scenario_files
 
@@ -87,7 +87,7 @@ DEFAULT_PAYLOAD_BODY = "trunk"
 DRIVE_KINDS = ("prescribed", "flexible", "force")
 INITIAL_MODES = ("equilibrium", "explicit")
 LOAD_MODELS = ("point", "rigid", "none")
-SOLVER_METHODS = METHODS  # one list of integrators: crane_pin.integrators
+SOLVER_METHODS = METHODS  # one list of integrators: crane_pin.methods
 FRICTION_LOOPS = ("iterate", "lagged")
 ON_TIPPING = ("stop", "continue")
 """``[contact] on_tipping``: a tip-over stops the run (the default), or the run goes on, marked unphysical after it."""
