@@ -7,20 +7,27 @@ Pinocchio runs one state at a time, called from Python; after each call what the
 pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews`: one kernel after
 forwardKinematics and crba (the placements and velocities of the points' joints, M from crba's upper triangle), one
 basic copy each of the external wrenches into rnea's force vector and of data.tau or data.f out of it (a whole
-buffer copied costs less than a kernel's call). What follows over the batch (the loops' dependent rates, T) are
-kernels.
+buffer copied costs less than a kernel's call). With loops, the passes copy data.v, data.a, oMi (and M) out of the
+views, and what follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import SolverError
-from .cuts.base import CutGeometry
-from .cuts.loops import Placements, placement_pass, solve_closure_batch
+from .cuts.loops import (
+    FIRST_ROW,
+    ROWS,
+    ClosureArrays,
+    joint_placement,
+    placement_pass,
+    solve_closure_batch,
+    state_gammas,
+)
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
@@ -85,30 +92,22 @@ def read_state(i: int, q_state: np.ndarray, placement: np.ndarray, velocity: np.
 
 
 @kernel
-def read_loop_state(k: int, i: int, placement: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                    mass_transposed: np.ndarray, frame_joints: np.ndarray, joints: np.ndarray, with_mass: bool,
-                    frame_velocity: np.ndarray, frame_acceleration: np.ndarray, frame_rotation: np.ndarray,
-                    joint_velocity: np.ndarray, mass: np.ndarray) -> None:
-    """State i (k-th of the pass) after forwardKinematics(q, v, 0) (and crba), with loops.
-
-    The cut frames' joints: their velocities, accelerations at a = 0 (gamma's terms) and world rotations into
-    frame_velocity[k], frame_acceleration[k], frame_rotation[k]; the points' joints' velocities joint_velocity[i];
-    with_mass: mass[i] = M, symmetric.
-    """
-    for m in range(len(frame_joints)):
-        j = frame_joints[m]
-        for r in range(6):
-            frame_velocity[k, m, r] = velocity[j, r]
-            frame_acceleration[k, m, r] = acceleration[j, r]
-        for r in range(3):
-            for c in range(3):
-                frame_rotation[k, m, r, c] = placement[j, 3 * c + r]
-    for m in range(len(joints)):
-        j = joints[m]
-        for r in range(6):
-            joint_velocity[i, m, r] = velocity[j, r]
-    if with_mass:
-        _copy_mass(mass_transposed, mass[i])
+def _dependent_values(values: np.ndarray, jacobian: np.ndarray, solve: np.ndarray, dependent: np.ndarray,
+                      gamma: np.ndarray, with_gamma: bool, constraint: np.ndarray) -> None:
+    """One state's dependent rows x_D = -C_D^-1 (C x + gamma) of values (nv,) (:func:`solve_dependent`)."""
+    n_rows, nv = jacobian.shape[0], jacobian.shape[1]
+    for d in range(len(dependent)):
+        values[dependent[d]] = 0.0
+    for r in range(n_rows):
+        total = 0.0
+        for c in range(nv):
+            total += jacobian[r, c] * values[c]
+        constraint[r] = total + gamma[r] if with_gamma else total
+    for d in range(len(dependent)):
+        total = 0.0
+        for r in range(n_rows):
+            total += solve[d, r] * constraint[r]
+        values[dependent[d]] = -total
 
 
 @kernel
@@ -127,52 +126,87 @@ def solve_dependent(values: np.ndarray, rows: np.ndarray, jacobian: np.ndarray, 
         dependent: The dependent coordinates (n_rows of them).
         gamma: dC/dt v, (len(rows), n_rows), or (0, 0).
     """
-    n_rows, nv = jacobian.shape[1], jacobian.shape[2]
-    constraint = np.empty(n_rows)
+    constraint = np.empty(jacobian.shape[1])
+    with_gamma = gamma.shape[0] > 0
     for k in range(len(rows)):
         i = rows[k]
-        for d in range(len(dependent)):
-            values[i, dependent[d]] = 0.0
-        for r in range(n_rows):
-            total = 0.0
+        _dependent_values(values[i], jacobian[i], solve[i], dependent, gamma[k] if with_gamma else constraint,
+                          with_gamma, constraint)
+
+
+@kernel
+def loop_velocity_terms(rows: np.ndarray, with_mass: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                        placement: np.ndarray, cut_rotation: np.ndarray, cut_translation: np.ndarray,
+                        frame_joints: np.ndarray, local: np.ndarray, table: np.ndarray, kept: np.ndarray,
+                        point_joints: np.ndarray, dependent: np.ndarray, closing: bool, loop_jacobian: np.ndarray,
+                        loop_solve: np.ndarray, joint_velocity: np.ndarray, mass: np.ndarray,
+                        a_known: np.ndarray) -> None:
+    """With loops, after forwardKinematics(q, v, 0) (and crba) of the states in rows: what their velocities fix.
+
+    State i = rows[k] (the k-th of the pass in velocity, acceleration and placement, copies of data.v, data.a and
+    the oMi buffer): the points' joints' velocities; with_mass[k]: M symmetric (mass[i] holds crba's upper
+    triangle transposed); closing: gamma of the cuts (loops.state_gammas) and the dependent known accelerations
+    a_D = -C_D^-1 (C_P a_P + gamma).
+
+    Args:
+        rows: The states.
+        with_mass: Per state of the pass, whether crba ran.
+        velocity: data.v of each state of the pass, (k, njoints, 6).
+        acceleration: data.a at a = 0, (k, njoints, 6).
+        placement: The oMi buffer, (k, njoints, 12).
+        cut_rotation: The cut frames' world rotations, (b, 2n, 3, 3).
+        cut_translation: Their positions [m], (b, 2n, 3).
+        frame_joints: The cut frames' joints, (2n,).
+        local: The frames' positions in their joints' frames [m], (2n, 3).
+        table: The cut table.
+        kept: The kept rows.
+        point_joints: The element points' joints.
+        dependent: The dependent coordinates.
+        closing: The loops are closed (a given motion: no a_D).
+        loop_jacobian: C (kept rows), (b, m, nv).
+        loop_solve: C_D^-1, (b, m, m).
+        joint_velocity: Out, (b, n_point_joints, 6).
+        mass: M, (b, nv, nv), symmetrized at the states with mass.
+        a_known: Out at the dependent columns, (b, nv).
+    """
+    n_frames, n_loops, nv = len(frame_joints), table.shape[0], mass.shape[1]
+    n_rows = table[n_loops - 1, FIRST_ROW] + table[n_loops - 1, ROWS] if n_loops else 0
+    frame_velocity, frame_acceleration = np.empty((n_frames, 6)), np.empty((n_frames, 6))
+    frame_joint_rotation, spare = np.empty((n_frames, 3, 3)), np.empty(3)
+    gamma, kept_gamma, constraint = np.empty(n_rows), np.empty(len(kept)), np.empty(len(kept))
+    axes, motion, work = np.empty((5, 3)), np.empty((2, 4, 3)), np.empty((6, 3))
+    for k in range(len(rows)):
+        i = rows[k]
+        for m in range(len(point_joints)):
+            j = point_joints[m]
+            for r in range(6):
+                joint_velocity[i, m, r] = velocity[k, j, r]
+        if with_mass[k]:
             for c in range(nv):
-                total += jacobian[i, r, c] * values[i, c]
-            constraint[r] = total + gamma[k, r] if gamma.shape[0] else total
-        for d in range(len(dependent)):
-            total = 0.0
-            for r in range(n_rows):
-                total += solve[i, d, r] * constraint[r]
-            values[i, dependent[d]] = -total
+                for r in range(c):
+                    mass[i, r, c] = mass[i, c, r]
+        if closing:
+            for f in range(n_frames):
+                j = frame_joints[f]
+                for r in range(6):
+                    frame_velocity[f, r] = velocity[k, j, r]
+                    frame_acceleration[f, r] = acceleration[k, j, r]
+                joint_placement(placement[k], j, frame_joint_rotation[f], spare)
+            state_gammas(cut_rotation[i], cut_translation[i], frame_velocity, frame_acceleration,
+                         frame_joint_rotation, local, table, gamma, axes, motion, work)
+            for r in range(len(kept)):
+                kept_gamma[r] = gamma[kept[r]]
+            _dependent_values(a_known[i], loop_jacobian[i], loop_solve[i], dependent, kept_gamma, True, constraint)
 
 
-@kernel
-def dependent_transfer(rows: np.ndarray, jacobian: np.ndarray, solve: np.ndarray, free: np.ndarray,
-                       dependent: np.ndarray, transfer: np.ndarray) -> None:
-    """T's dependent rows of the states: T_D = -C_D^-1 C_F, (b, nD, nF) into transfer (b, nv, nF)."""
-    n_rows = jacobian.shape[1]
-    for k in range(len(rows)):
-        i = rows[k]
-        for d in range(len(dependent)):
-            for f in range(len(free)):
-                total = 0.0
-                for r in range(n_rows):
-                    total += solve[i, d, r] * jacobian[i, r, free[f]]
-                transfer[i, dependent[d], f] = -total
+class _LoopBuffers(NamedTuple):
+    """The loop passes' scratch for b states: the closure's outputs, and copies of data.v, data.a, oMi."""
 
-
-@kernel
-def read_placements(rows: np.ndarray, joint_rotation: np.ndarray, joint_translation: np.ndarray,
-                    frame_rotation: np.ndarray, frame_translation: np.ndarray, joints: np.ndarray,
-                    rotation: np.ndarray, translation: np.ndarray, cut_rotation: np.ndarray,
-                    cut_translation: np.ndarray) -> None:
-    """The closure's placements into the record: the points' joints and the cut frames of the states in rows."""
-    for k in range(len(rows)):
-        i = rows[k]
-        for m in range(len(joints)):
-            rotation[i, m] = joint_rotation[k, joints[m]]
-            translation[i, m] = joint_translation[k, joints[m]]
-        cut_rotation[i] = frame_rotation[k]
-        cut_translation[i] = frame_translation[k]
+    closure: ClosureArrays
+    velocity: np.ndarray  # (b, njoints, 6)
+    acceleration: np.ndarray  # (b, njoints, 6)
+    placement: np.ndarray  # (b, njoints, 12)
+    with_mass: np.ndarray  # (b,)
 
 
 # ---------------------------------------------------------------------------------------------------- passes
@@ -197,7 +231,6 @@ class RigidBody:
         self.point_joints = np.asarray(assembly.points.unique, dtype=np.int64)
         self.loop_reactions = LoopReactions(assembly)
         self._frame_joints = np.asarray(assembly.loops.frame_joints, dtype=np.int64)
-        self._free = np.asarray(assembly.free, dtype=np.int64)
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._zero_a = np.zeros(model.nv)
         self._no_gamma = np.zeros((0, 0))
@@ -208,6 +241,7 @@ class RigidBody:
         subspace = constant_subspaces(model)
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
 
     def _rows(self, b: int) -> np.ndarray:
         rows = self._every.get(b)
@@ -250,35 +284,40 @@ class RigidBody:
             kind[0] = 0
             fresh = np.flatnonzero(kind == 0)
             moving = np.flatnonzero(kind != SAME_QV)  # the states whose velocity terms are computed
-        geometries = None  # the cuts' geometry of every state, when the closure has it (no sharing)
         if closing:
-            fresh_geometries = self._configurations(record, fresh, close)
-            if kind is None:
-                geometries = fresh_geometries
+            self._configurations(record, fresh, close)
         if kind is not None and closing:  # (without the closure, the pass reads the placements of every state)
             self._copy_states(record, np.flatnonzero(kind == SAME_Q), _CONFIGURATION)
-        self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing,
-                            geometries)
+        self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing)
         if kind is not None:  # (state 0 is complete now)
             self._copy_states(record, np.flatnonzero(kind == SAME_QV),
                               _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
             if with_mass:
                 record.mass[kind != 0] = record.mass[0]
 
-    def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> CutGeometry:
-        """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states.
+    def _loop_buffers(self, b: int) -> _LoopBuffers:
+        """The loop passes' scratch for b states (allocated once per batch size)."""
+        buffers = self._buffers.get(b)
+        if buffers is None:
+            if len(self._buffers) > 8:
+                self._buffers.clear()
+            nj = self.model.njoints
+            buffers = self._buffers[b] = _LoopBuffers(self.assembly.loops.closure_arrays(b), np.empty((b, nj, 6)),
+                                                      np.empty((b, nj, 6)), np.empty((b, nj, 12)),
+                                                      np.zeros(b, dtype=np.bool_))
+        return buffers
 
-        Returns:
-            The cuts' geometry of the states.
-        """
+    def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> None:
+        """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states."""
         asm, model, data, views, loops = self.assembly, self.model, self.data, self.views, self.assembly.loops
+        closure = self._loop_buffers(len(rows)).closure
         if close:
             every = len(rows) == record.batch  # (then the closure solves the record's own increments in place)
             dq = record.dq if every else record.dq[rows]
-            q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent)
-            open_ = ~(residual <= 1e-9)
-            if open_.any():
-                k = int(np.argmax(open_))
+            q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent,
+                                                             out=closure)
+            if not np.all(residual <= 1e-9):
+                k = int(np.argmax(~(residual <= 1e-9)))
                 raise SolverError(
                     f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
                     f"(residual {residual[k]:.3g}): the mechanism left its range"
@@ -289,49 +328,45 @@ class RigidBody:
                 record.dq[rows] = dq
                 record.q[rows] = q
         else:
-            placements = Placements.empty(len(rows), 2 * len(loops), model)
-            placement_pass(model, data, views, loops, record.q[rows], placements, np.arange(len(rows)))
-        geometries = self.loop_reactions.geometry(record, rows, placements)
-        if close:
-            dependent_transfer(rows, record.loop_jacobian, record.loop_solve, self._free, self._dependent,
-                               record.transfer)
-        read_placements(rows, placements.joint_rotation, placements.joint_translation, placements.frame_rotation,
-                        placements.frame_translation, self.point_joints, record.rotation, record.translation,
-                        record.cut_rotation, record.cut_translation)
-        return geometries
+            placements = closure.placements
+            placement_pass(model, data, views, loops, record.q[rows], placements, self._rows(len(rows)))
+        self.loop_reactions.configuration(record, rows, placements, close)
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                       close: bool, loops_active: bool, geometries: CutGeometry | None = None) -> None:
+                       close: bool, loops_active: bool) -> None:
         """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask, None: all), crba.
 
         Without loops (or with loops_active False: left open) q = integrate(q_ref, dq) of the fresh states when
         ``close``, and the placements of the points' joints are read here too. With loops: v_D = -C_D^-1 (C_F v_F +
-        C_P v_P) before the pass and a_D = -C_D^-1 (C_P a_P + gamma) after it.
+        C_P v_P) before the pass and, after it, one kernel (:func:`loop_velocity_terms`) over basic copies of
+        data.v, data.a and oMi: the points' joints' velocities, M, and a_D = -C_D^-1 (C_P a_P + gamma).
         """
         if not loops_active:
             self._open_pass(record, rows, fresh, with_mass, close)
             return
-        asm, model, data, views = self.assembly, self.model, self.data, self.views
+        model, data, views, loops = self.model, self.data, self.views, self.assembly.loops
         closing = close and len(rows) > 0
         if closing:
             solve_dependent(record.v, rows, record.loop_jacobian, record.loop_solve, self._dependent, self._no_gamma)
-        frame_joints, n_frames = self._frame_joints, len(self._frame_joints)
-        velocity, acceleration = np.empty((len(rows), n_frames, 6)), np.empty((len(rows), n_frames, 6))
-        rotation = np.empty((len(rows), n_frames, 3, 3))
-        q, v, zero_a, mass_t = record.q, record.v, self._zero_a, views.mass_transposed
-        for k, i in enumerate(rows):
+        buffers = self._loop_buffers(len(rows))
+        velocity, acceleration, placement, masses = (buffers.velocity, buffers.acceleration, buffers.placement,
+                                                     buffers.with_mass)
+        q, v, zero_a, mass = record.q, record.v, self._zero_a, record.mass
+        view_v, view_a, view_placement, mass_t = views.v, views.a, views.placement, views.mass_transposed
+        for k, i in enumerate(rows.tolist()):
             pin.forwardKinematics(model, data, q[i], v[i], zero_a)
             mass_now = with_mass and (fresh is None or bool(fresh[i]))
             if mass_now:
                 pin.crba(model, data, q[i])
-            read_loop_state(k, i, views.placement, views.v, views.a, mass_t, frame_joints, self.point_joints,
-                            mass_now, velocity, acceleration, rotation, record.joint_velocity, record.mass)
-        if closing:
-            loops = asm.loops
-            if geometries is None or len(rows) != record.batch:
-                geometries = loops.geometry_batch(record.cut_rotation[rows], record.cut_translation[rows])
-            gamma = np.ascontiguousarray(loops.gamma_batch(geometries, velocity, acceleration, rotation)[:, loops.kept])
-            solve_dependent(record.a_known, rows, record.loop_jacobian, record.loop_solve, self._dependent, gamma)
+                mass[i] = mass_t  # (crba's upper triangle, transposed: the kernel mirrors it)
+            masses[k] = mass_now
+            velocity[k] = view_v
+            acceleration[k] = view_a
+            placement[k] = view_placement
+        loop_velocity_terms(rows, masses, velocity, acceleration, placement, record.cut_rotation,
+                            record.cut_translation, self._frame_joints, loops.local, loops.table, loops.kept,
+                            self.point_joints, self._dependent, closing, record.loop_jacobian, record.loop_solve,
+                            record.joint_velocity, mass, record.a_known)
 
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                    close: bool) -> None:

@@ -209,11 +209,7 @@ class System:
         residual = self.derivative.accelerations(record, a_free)
         loops = self.rigid.loop_reactions
         if loops.active:
-            every = slice(None)
-            record.multipliers = loops.multipliers(record, residual, every)
-            record.total_wrench = loops.wrench(record, record.multipliers, every)
-            residual = residual - loops.generalized(record, record.multipliers)
-            record.drive_load = residual[:, self.assembly.prescribed]
+            loops.reactions(record, residual)
         else:
             record.total_wrench = record.wrench
 

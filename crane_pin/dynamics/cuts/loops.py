@@ -12,9 +12,10 @@ integrated; the dependent ones are solved by Newton's method in every evaluation
 The kernels: every cut of every loop of a batch of states is evaluated by one kernel per quantity (residuals,
 Jacobians, drift, unit wrenches), which dispatches on the cut's type code in the table built once by :class:`Loops`
 (one row per cut: code, first row, rows). The Newton iteration of the closure runs pinocchio's placement pass per
-state in Python (integrate, computeJointJacobians, updateFramePlacements, and one kernel that copies the placements
-out of the data's views) and its steps, residuals and convergence tests in one kernel per iteration. The one-cut
-kernels that the batch kernels call are in this module too: numba's cache tracks the caller's file only.
+state in Python (computeJointJacobians, and basic copies of oMi and data.J out of the data's views; pin.integrate
+only at the start, as the steps move 1-DOF joints) and its cut frames (oMf = oMi M_f, as updateFramePlacements
+would), steps, residuals and convergence tests in one kernel per iteration. The one-cut kernels that the batch
+kernels call are in this module too.
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ from .planar import PlanarCut
 from .revolute import RevoluteCut
 from .spherical import SphericalCut
 
-__all__ = ["Loops", "CutFrames", "Placements", "placement_pass", "solve_closure", "solve_closure_batch", "CUT_TYPES",
-           "CUT_CODES", "CLOSURE_TOL"]
+__all__ = ["Loops", "CutFrames", "ClosureArrays", "Placements", "placement_pass", "solve_closure",
+           "solve_closure_batch", "CUT_TYPES", "CUT_CODES", "CLOSURE_TOL"]
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CLOSURE_TOL = 1e-12  # [m] or [rad]: the dependent coordinates are solved to this residual
@@ -55,6 +56,7 @@ N1, N2, E_A, E_B, GAP = 0, 1, 2, 3, 4
 # The rows of a frame's motion (_frame_motion): velocity, angular velocity, acceleration, angular acceleration.
 VEL, OMEGA, ACC, ALPHA = 0, 1, 2, 3
 _NONE_3D, _NONE_2D = np.empty((0, 0, 0)), np.empty((0, 0))  # closure_step's least-squares outputs, when square
+_NO_INDEX = np.zeros(0, dtype=np.int64)  # closure_step's q_index when q is integrated in Python
 
 
 # ------------------------------------------------------------------------------------------------ one cut
@@ -330,30 +332,42 @@ def cut_jacobians(rotation: np.ndarray, translation: np.ndarray, joint_jacobian:
 
 
 @kernel
-def cut_gammas(rotation: np.ndarray, translation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-               joint_rotation: np.ndarray, local: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
-    """Gamma = dC/dt v of every cut of b states, out (b, n_rows), after forwardKinematics(q, v, 0).
+def state_gammas(rotation: np.ndarray, translation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                 joint_rotation: np.ndarray, local: np.ndarray, table: np.ndarray, out: np.ndarray, axes: np.ndarray,
+                 motion: np.ndarray, work: np.ndarray) -> None:
+    """Gamma = dC/dt v of every cut of one state, out (n_rows,), after forwardKinematics(q, v, 0).
 
     Args:
-        rotation: The cut frames' world rotations, (b, 2n, 3, 3).
-        translation: Their positions [m], (b, 2n, 3).
-        velocity: Spatial velocities [v, w] of the frames' joints (joint axes), (b, 2n, 6).
-        acceleration: Their spatial accelerations at a = 0, (b, 2n, 6).
-        joint_rotation: Their world rotations, (b, 2n, 3, 3).
+        rotation: The cut frames' world rotations, (2n, 3, 3).
+        translation: Their positions [m], (2n, 3).
+        velocity: Spatial velocities [v, w] of the frames' joints (joint axes), (2n, 6).
+        acceleration: Their spatial accelerations at a = 0, (2n, 6).
+        joint_rotation: Their world rotations, (2n, 3, 3).
         local: The frames' positions in their joints' frames [m], (2n, 3).
         table: The cut table.
         out: Gamma.
+        axes: Scratch, (5, 3).
+        motion: Scratch, (2, 4, 3).
+        work: Scratch, (6, 3).
     """
+    for k in range(table.shape[0]):
+        a, b = 2 * k, 2 * k + 1
+        _cut_axes(rotation[a], translation[a], rotation[b], translation[b], axes)
+        for side in range(2):
+            f = a + side
+            _frame_motion(velocity[f], acceleration[f], joint_rotation[f], local[f], motion[side], work)
+        start = table[k, FIRST_ROW]
+        _cut_gamma(table[k, CODE], axes, motion[0], motion[1], out[start : start + table[k, ROWS]], work)
+
+
+@kernel
+def cut_gammas(rotation: np.ndarray, translation: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+               joint_rotation: np.ndarray, local: np.ndarray, table: np.ndarray, out: np.ndarray) -> None:
+    """Gamma of every cut of b states, out (b, n_rows) (:func:`state_gammas` with the states first)."""
     axes, motion, work = np.empty((5, 3)), np.empty((2, 4, 3)), np.empty((6, 3))
     for i in range(rotation.shape[0]):
-        for k in range(table.shape[0]):
-            a, b = 2 * k, 2 * k + 1
-            _cut_axes(rotation[i, a], translation[i, a], rotation[i, b], translation[i, b], axes)
-            for side in range(2):
-                f = a + side
-                _frame_motion(velocity[i, f], acceleration[i, f], joint_rotation[i, f], local[f], motion[side], work)
-            start = table[k, FIRST_ROW]
-            _cut_gamma(table[k, CODE], axes, motion[0], motion[1], out[i, start : start + table[k, ROWS]], work)
+        state_gammas(rotation[i], translation[i], velocity[i], acceleration[i], joint_rotation[i], local, table,
+                     out[i], axes, motion, work)
 
 
 @kernel
@@ -401,92 +415,139 @@ def cut_wrenches(rotation: np.ndarray, translation: np.ndarray, table: np.ndarra
 
 
 @kernel
-def cut_configuration_terms(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray,
-                            table: np.ndarray, support: np.ndarray, kept: np.ndarray, dependent: np.ndarray,
-                            states: np.ndarray, jacobian_out: np.ndarray, solve_out: np.ndarray,
-                            rotation_rows: np.ndarray, unit: np.ndarray, condition: np.ndarray) -> float:
-    """What a configuration fixes of the loops of b states: C (kept rows), C_D^-1, the rotation rows, unit wrenches.
+def configuration_state(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray, i: int,
+                        table: np.ndarray, support: np.ndarray, kept: np.ndarray, dependent: np.ndarray,
+                        jacobian_out: np.ndarray, solve_out: np.ndarray, rotation_rows: np.ndarray, full: np.ndarray,
+                        block: np.ndarray, inverse: np.ndarray) -> float:
+    """What the configuration of state i fixes of its loops: C (kept rows), C_D^-1 and the rotation rows.
 
     C_D is C's block of the kept rows on the dependent columns; its inverse is the solve of the identity (inf if
-    C_D is exactly singular), and condition = max |C_D^-1| max |C_D|, an estimate of its condition number.
+    C_D is exactly singular).
 
     Args:
         rotation: The cut frames' world rotations, (b, 2n, 3, 3).
         translation: Their positions [m], (b, 2n, 3).
         joint_jacobian: data.J of each state, (b, 6, nv).
+        i: The state.
         table: The cut table (n, 3).
         support: Per frame, 1 on the columns of v that move its joint, (2n, nv).
         kept: The kept rows (m,).
         dependent: The dependent columns (m,).
-        states: Where state i goes in jacobian_out and solve_out.
-        jacobian_out: C of the kept rows, (.., m, nv), written at states.
-        solve_out: C_D^-1, (.., m, m), written at states.
-        rotation_rows: The cut joints' rotation rows, (b, n_loops, nv).
-        unit: The unit wrenches of every row, (b, 3, n_rows, 3) (:func:`cut_unit_wrenches`).
-        condition: (b,).
+        jacobian_out: C of the kept rows, (m, nv).
+        solve_out: C_D^-1, (m, m).
+        rotation_rows: Out: the cut joints' rotation rows, (1, n_loops, nv).
+        full: Scratch, (1, n_rows, nv).
+        block: Scratch, (m, m).
+        inverse: Scratch, (m, m).
 
     Returns:
-        The largest condition estimate of the states (nan if one is nan).
+        max |C_D^-1| max |C_D|, an estimate of cond(C_D) (nan if C holds a nan).
     """
-    b, nv, m = rotation.shape[0], joint_jacobian.shape[2], len(kept)
-    n_rows = table[table.shape[0] - 1, FIRST_ROW] + table[table.shape[0] - 1, ROWS] if table.shape[0] else 0
-    full = np.empty((1, n_rows, nv))
-    block, inverse = np.empty((m, m)), np.empty((m, m))
-    worst = 0.0
-    for i in range(b):
-        cut_jacobians(rotation[i : i + 1], translation[i : i + 1], joint_jacobian[i : i + 1], table, support, full,
-                      rotation_rows[i : i + 1])
-        s = states[i]
-        size = 0.0
-        for r in range(m):
-            for j in range(nv):
-                jacobian_out[s, r, j] = full[0, kept[r], j]
-            for c in range(m):
-                block[r, c] = full[0, kept[r], dependent[c]]
-                size = _max_abs(size, block[r, c])
-                inverse[r, c] = 1.0 if r == c else 0.0
-        if not _lu_solve(block, inverse):
-            for r in range(m):
-                for c in range(m):
-                    inverse[r, c] = np.inf
-        largest = 0.0
+    nv, m = joint_jacobian.shape[2], len(kept)
+    cut_jacobians(rotation[i : i + 1], translation[i : i + 1], joint_jacobian[i : i + 1], table, support, full,
+                  rotation_rows)
+    size = 0.0
+    for r in range(m):
+        for j in range(nv):
+            jacobian_out[r, j] = full[0, kept[r], j]
+        for c in range(m):
+            block[r, c] = full[0, kept[r], dependent[c]]
+            size = _max_abs(size, block[r, c])
+            inverse[r, c] = 1.0 if r == c else 0.0
+    if not _lu_solve(block, inverse):
         for r in range(m):
             for c in range(m):
-                solve_out[s, r, c] = inverse[r, c]
-                largest = _max_abs(largest, inverse[r, c])
-        condition[i] = largest * size
-        worst = _max_abs(worst, condition[i])
-    cut_unit_wrenches(rotation, translation, table, unit)
-    return worst
+                inverse[r, c] = np.inf
+    largest = 0.0
+    for r in range(m):
+        for c in range(m):
+            solve_out[r, c] = inverse[r, c]
+            largest = _max_abs(largest, inverse[r, c])
+    return largest * size
 
 
 @kernel
-def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: np.ndarray, table: np.ndarray,
-                 support: np.ndarray, active: np.ndarray, rows: np.ndarray, columns: np.ndarray, tol: float,
-                 last: bool, iteration: int, dq: np.ndarray, residual: np.ndarray, iterations: np.ndarray,
-                 going: np.ndarray, going_jacobian: np.ndarray, going_residual: np.ndarray) -> int:
-    """One Newton iteration of the closure of the active states: their residuals, then the steps of the open ones.
+def joint_placement(placement: np.ndarray, j: int, rotation: np.ndarray, translation: np.ndarray) -> None:
+    """R and t [m] of joint j from an oMi buffer (nj, 12): the rotation column-major, then the translation."""
+    for r in range(3):
+        for c in range(3):
+            rotation[r, c] = placement[j, 3 * c + r]
+        translation[r] = placement[j, 9 + r]
 
-    For each active state i (placements at i): |Phi_rows|_max into residual[i] and the iteration into
-    iterations[i]; if it is above tol (or not a number) and this is not the last iteration, the step
-    dq[i, columns] -= C_rows,columns^-1 Phi_rows, and i goes on. A state whose C is exactly singular stops where it
-    is. If C_rows,columns is not square (the assembly's closure on every row), the open states' C_rows,columns
-    and Phi_rows go into going_jacobian and going_residual instead, for the minimum-norm least-squares step
-    (:func:`_least_squares_steps`).
+
+@kernel
+def cut_frames(placement: np.ndarray, joints: np.ndarray, rotation_local: np.ndarray, translation_local: np.ndarray,
+               rotation: np.ndarray, translation: np.ndarray) -> None:
+    """The cut frames' world placements of one state from its joints' (pinocchio's updateFramePlacements).
+
+    oMf = oMi M_f: R_f = R_j R_l, r_f = R_j r_l + t_j, with (R_l, r_l) the frame's placement in its joint j.
 
     Args:
-        rotation: The cut frames' world rotations of all states, (b, 2n, 3, 3).
-        translation: Their positions [m], (b, 2n, 3).
+        placement: The state's oMi buffer, (nj, 12) (:attr:`DataViews.placement`).
+        joints: The frames' joints, (2n,).
+        rotation_local: The frames' rotations in their joints' frames, (2n, 3, 3).
+        translation_local: Their positions there [m], (2n, 3).
+        rotation: Out, (2n, 3, 3).
+        translation: Out [m], (2n, 3).
+    """
+    for f in range(len(joints)):
+        j = joints[f]
+        for r in range(3):
+            for c in range(3):
+                rotation[f, r, c] = (placement[j, r] * rotation_local[f, 0, c] + placement[j, 3 + r]
+                                     * rotation_local[f, 1, c] + placement[j, 6 + r] * rotation_local[f, 2, c])
+            moved = (placement[j, r] * translation_local[f, 0] + placement[j, 3 + r] * translation_local[f, 1]
+                     + placement[j, 6 + r] * translation_local[f, 2])
+            translation[f, r] = moved + placement[j, 9 + r]
+
+
+@kernel
+def cut_frames_batch(placement: np.ndarray, rows: np.ndarray, joints: np.ndarray, rotation_local: np.ndarray,
+                     translation_local: np.ndarray, rotation: np.ndarray, translation: np.ndarray) -> None:
+    """:func:`cut_frames` of the states in rows: placement (b, nj, 12) into rotation (b, 2n, 3, 3), translation."""
+    for k in range(len(rows)):
+        i = rows[k]
+        cut_frames(placement[i], joints, rotation_local, translation_local, rotation[i], translation[i])
+
+
+@kernel
+def closure_step(placement: np.ndarray, joint_jacobian: np.ndarray, frame_joints: np.ndarray,
+                 rotation_local: np.ndarray, translation_local: np.ndarray, table: np.ndarray, support: np.ndarray,
+                 active: np.ndarray, rows: np.ndarray, columns: np.ndarray, q_index: np.ndarray, q_ref: np.ndarray,
+                 tol: float, last: bool, iteration: int, dq: np.ndarray, q: np.ndarray, rotation: np.ndarray,
+                 translation: np.ndarray, residual: np.ndarray, iterations: np.ndarray, going: np.ndarray,
+                 going_jacobian: np.ndarray, going_residual: np.ndarray) -> int:
+    """One Newton iteration of the closure of the active states: their residuals, then the steps of the open ones.
+
+    For each active state i (its oMi buffer and data.J at i): the cut frames' placements into rotation[i] and
+    translation[i] (:func:`cut_frames`), |Phi_rows|_max into residual[i] and the iteration into iterations[i]; if
+    it is above tol (or not a number) and this is not the last iteration, the step
+    dq[i, columns] -= C_rows,columns^-1 Phi_rows, and i goes on. With q_index (the columns' entries of q, whose
+    integration is q = q_ref + dq: 1-DOF joints), q[i] follows the step here, so that the next placement pass needs
+    no pin.integrate. A state whose C is exactly singular stops where it is. If C_rows,columns is not square (the
+    assembly's closure on every row), the open states' C_rows,columns and Phi_rows go into going_jacobian and
+    going_residual instead, for the minimum-norm least-squares step (:func:`_least_squares_steps`).
+
+    Args:
+        placement: The oMi buffer of each state, (b, nj, 12).
         joint_jacobian: data.J of each state, (b, 6, nv).
+        frame_joints: The cut frames' joints, (2n,).
+        rotation_local: The cut frames' rotations in their joints' frames, (2n, 3, 3).
+        translation_local: Their positions there [m], (2n, 3).
         table: The cut table (n, 3).
         support: Per frame, 1 on the columns of v that move its joint, (2n, nv).
         active: The states of this iteration.
         rows: The equations.
         columns: The unknowns (entries of dq).
+        q_index: The columns' entries of q (as many as columns), or none (q is integrated in Python).
+        q_ref: The reference configuration (nq,).
         tol: Residual tolerance [m] or [rad].
         last: No steps (the iteration limit).
         iteration: This iteration's number.
         dq: Increments (b, nv), stepped in place.
+        q: Configurations (b, nq), stepped in place at q_index.
+        rotation: Out: the cut frames' world rotations, (b, 2n, 3, 3).
+        translation: Out: their positions [m], (b, 2n, 3).
         residual: (b,).
         iterations: (b,).
         going: Out: the states that go on, in order (its first entries).
@@ -506,6 +567,7 @@ def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: 
     count = 0
     for a in range(len(active)):
         i = active[a]
+        cut_frames(placement[i], frame_joints, rotation_local, translation_local, rotation[i], translation[i])
         cut_residuals(rotation[i : i + 1], translation[i : i + 1], table, phi_full)
         size = 0.0
         for r in range(m):
@@ -528,47 +590,13 @@ def closure_step(rotation: np.ndarray, translation: np.ndarray, joint_jacobian: 
         elif _lu_solve(sub, phi):
             for c in range(n):
                 dq[i, columns[c]] -= phi[c, 0]
+            for c in range(len(q_index)):
+                q[i, q_index[c]] = q_ref[q_index[c]] + dq[i, columns[c]]
         else:
             continue
         going[count] = i
         count += 1
     return count
-
-
-@kernel
-def gather_placements(frame_rotation: np.ndarray, frame_translation: np.ndarray, jacobian: np.ndarray,
-                      rotation: np.ndarray, translation: np.ndarray, ids: np.ndarray, i: int,
-                      out_frame_rotation: np.ndarray, out_frame_translation: np.ndarray, out_jacobian: np.ndarray,
-                      out_rotation: np.ndarray, out_translation: np.ndarray) -> None:
-    """Copy one placement pass out of a Data's views into row i of the Placements' arrays.
-
-    Args:
-        frame_rotation: View of data.oMf's rotations, (nframes, 3, 3).
-        frame_translation: View of data.oMf's translations [m], (nframes, 3).
-        jacobian: data.J, (6, nv).
-        rotation: View of data.oMi's rotations, (njoints, 3, 3).
-        translation: View of data.oMi's translations [m], (njoints, 3).
-        ids: The cut frames.
-        i: The row.
-        out_frame_rotation: Placements.frame_rotation.
-        out_frame_translation: Placements.frame_translation.
-        out_jacobian: Placements.jacobian.
-        out_rotation: Placements.joint_rotation.
-        out_translation: Placements.joint_translation.
-    """
-    for f in range(len(ids)):
-        for r in range(3):
-            out_frame_translation[i, f, r] = frame_translation[ids[f], r]
-            for c in range(3):
-                out_frame_rotation[i, f, r, c] = frame_rotation[ids[f], r, c]
-    for r in range(6):
-        for j in range(jacobian.shape[1]):
-            out_jacobian[i, r, j] = jacobian[r, j]
-    for joint in range(rotation.shape[0]):
-        for r in range(3):
-            out_translation[i, joint, r] = translation[joint, r]
-            for c in range(3):
-                out_rotation[i, joint, r, c] = rotation[joint, r, c]
 
 
 # ------------------------------------------------------------------------------------------------ the loops
@@ -614,7 +642,16 @@ class Loops:
             index = np.array([k for k, cut in enumerate(self.cuts) if cut.kind == kind], dtype=int)
             frames_of = np.stack([2 * index, 2 * index + 1], axis=1).reshape(-1)
             self._groups.append((self.cuts[int(index[0])], index, frames_of))
-        self._scratch: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # b -> configuration_terms' arrays
+        # the cut frames' placements in their joints' frames (oMf = oMi M_f, :func:`cut_frames`)
+        placements = [model.frames[int(f)].placement for f in self._frame_ids]
+        self.frame_rotation_local = np.array([p.rotation for p in placements], dtype=float).reshape(-1, 3, 3)
+        self.frame_translation_local = np.array([p.translation for p in placements], dtype=float).reshape(-1, 3)
+        # per column of v, its entry of q if integrate(q, v) = q + v there (1-DOF joints), else -1
+        self._q_of_v = np.full(model.nv, -1, dtype=np.int64)
+        for joint in model.joints[1:]:
+            if joint.nq == 1 and joint.nv == 1:
+                self._q_of_v[joint.idx_v] = joint.idx_q
+        self._additive: dict[bytes, np.ndarray] = {}  # columns -> their entries of q (additive_q)
         self._index: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # b -> the closure's states and scratch
 
     def __len__(self) -> int:
@@ -710,42 +747,27 @@ class Loops:
                      np.ascontiguousarray(multipliers, dtype=float), force, moment)
         return force, moment
 
-    def configuration_terms(self, geometries: CutGeometry, joint_jacobian: np.ndarray, dependent: np.ndarray,
-                            states: np.ndarray, jacobian_out: np.ndarray, solve_out: np.ndarray
-                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """C (kept rows) and C_D^-1 into the outputs at states; the rotation rows, unit wrenches and cond(C_D).
-
-        Args:
-            geometries: The cuts' geometry of b states.
-            joint_jacobian: Their data.J, (b, 6, nv).
-            dependent: The dependent columns (as many as kept rows).
-            states: Where each state's C and C_D^-1 go.
-            jacobian_out: (.., kept, nv).
-            solve_out: (.., kept, kept).
-
-        Returns:
-            The rotation rows (b, n_loops, nv), the unit wrenches (b, 3, n_rows, 3) (:meth:`unit_wrenches_batch`'s
-            three, stacked), the estimate max |C_D^-1| max |C_D| of cond(C_D) (b,) and its largest value. The
-            arrays are scratch of this object, valid until its next call.
-        """
-        b = len(geometries.rotation)
-        scratch = self._scratch.get(b)
-        if scratch is None:
-            if len(self._scratch) > 8:
-                self._scratch.clear()
-            scratch = self._scratch[b] = (np.empty((b, len(self.loops), self.nv)), np.empty((b, 3, self.n_rows, 3)),
-                                          np.empty(b))
-        rotation, unit, condition = scratch
-        worst = cut_configuration_terms(geometries.rotation, geometries.translation, joint_jacobian, self.table,
-                                        self.support, self.kept, dependent, states, jacobian_out, solve_out,
-                                        rotation, unit, condition)
-        return rotation, unit, condition, worst
-
     def empty_placements(self, b: int) -> Placements:
         """Placements arrays for b states (:meth:`Placements.empty` of this model)."""
         n, nj = 2 * len(self.loops), self.njoints
-        return Placements(np.empty((b, n, 3, 3)), np.empty((b, n, 3)), np.empty((b, 6, self.nv)),
-                          np.empty((b, nj, 3, 3)), np.empty((b, nj, 3)))
+        return Placements(np.empty((b, n, 3, 3)), np.empty((b, n, 3)), np.empty((b, 6, self.nv)), np.empty((b, nj, 12)))
+
+    def closure_arrays(self, b: int) -> ClosureArrays:
+        """The outputs of :func:`solve_closure_batch` for b states (new arrays)."""
+        return ClosureArrays(np.empty((b, self.nq)), np.empty(b), np.empty(b, dtype=np.int64), self.empty_placements(b))
+
+    def additive_q(self, columns: np.ndarray) -> np.ndarray:
+        """The entries of q of the given columns of v if integrate(q_ref, dq) = q_ref + dq on all of them, else none.
+
+        Then the closure's Newton steps move q directly (:func:`closure_step`): a 1-DOF joint's integration is the
+        sum, so the result is the same.
+        """
+        key = columns.tobytes()
+        index = self._additive.get(key)
+        if index is None:
+            found = self._q_of_v[columns]
+            index = self._additive[key] = found if np.all(found >= 0) else np.zeros(0, dtype=np.int64)
+        return index
 
     def batch_index(self, b: int) -> tuple[np.ndarray, np.ndarray]:
         """The states 0..b-1 (not to be written) and a scratch index of b entries (the closure's going states)."""
@@ -839,55 +861,63 @@ class Loops:
 
 
 class Placements(NamedTuple):
-    """What one placement pass (computeJointJacobians, updateFramePlacements) leaves in a Data, for b states.
+    """What one placement pass (computeJointJacobians, the cut frames from oMi) leaves, for b states.
 
     Attributes:
         frame_rotation: The cut frames' world rotations, (b, 2n, 3, 3).
         frame_translation: Their world positions [m], (b, 2n, 3).
         jacobian: data.J, the joints' Jacobians in world axes, (b, 6, nv).
-        joint_rotation: The world rotations of every joint, (b, njoints, 3, 3).
-        joint_translation: Their world positions [m], (b, njoints, 3).
+        placement: The oMi buffer of every joint (:attr:`DataViews.placement`), (b, njoints, 12).
     """
 
     frame_rotation: np.ndarray
     frame_translation: np.ndarray
     jacobian: np.ndarray
-    joint_rotation: np.ndarray
-    joint_translation: np.ndarray
+    placement: np.ndarray
 
     @staticmethod
     def empty(b: int, n_frames: int, model: pin.Model) -> Placements:
         """Arrays for b states."""
-        nj = model.njoints
         return Placements(np.empty((b, n_frames, 3, 3)), np.empty((b, n_frames, 3)), np.empty((b, 6, model.nv)),
-                          np.empty((b, nj, 3, 3)), np.empty((b, nj, 3)))
+                          np.empty((b, model.njoints, 12)))
 
 
-def _placement(model: pin.Model, data: pin.Data, views: DataViews, ids: np.ndarray, q: np.ndarray,
-               jacobian: np.ndarray, out: Placements, i: int) -> None:
-    """computeJointJacobians(q) and updateFramePlacements, the results into out at row i (jacobian: data.J)."""
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
-    gather_placements(views.frame_rotation, views.frame_translation, jacobian, views.rotation, views.translation, ids,
-                      i, *out)
+class ClosureArrays(NamedTuple):
+    """The outputs of :func:`solve_closure_batch` for b states (a caller's scratch, or new arrays).
+
+    Attributes:
+        q: The closed configurations, (b, nq).
+        residual: max |Phi| of the rows, (b,).
+        iterations: Newton iterations, (b,).
+        placements: The placement passes of the returned q.
+    """
+
+    q: np.ndarray
+    residual: np.ndarray
+    iterations: np.ndarray
+    placements: Placements
 
 
 def placement_pass(model: pin.Model, data: pin.Data, views: DataViews, loops: Loops, q: np.ndarray,
                    out: Placements, rows: np.ndarray) -> None:
-    """Per state: computeJointJacobians(q) and updateFramePlacements, the results into out at rows.
+    """Per state: computeJointJacobians(q), then the cut frames from oMi (one kernel); the results into out at rows.
 
     Args:
         model: The model.
-        data: Scratch data (holds the last state's kinematics on return).
+        data: Scratch data (holds the last state's kinematics on return; its frame placements are not updated).
         views: Views of data.
         loops: The closures (their frames).
         q: Configurations, (len(rows), nq).
         out: Where to write.
         rows: Indices into out.
     """
-    ids, jacobian = loops.frame_ids, data.J
-    for k, i in enumerate(rows):
-        _placement(model, data, views, ids, q[k], jacobian, out, int(i))
+    jacobian, placement = data.J, views.placement
+    for k, i in enumerate(rows.tolist()):
+        pin.computeJointJacobians(model, data, q[k])
+        out.placement[i] = placement
+        out.jacobian[i] = jacobian
+    cut_frames_batch(out.placement, np.asarray(rows, dtype=np.int64), loops.frame_joints, loops.frame_rotation_local,
+                     loops.frame_translation_local, out.frame_rotation, out.frame_translation)
 
 
 def solve_closure_batch(
@@ -902,12 +932,14 @@ def solve_closure_batch(
     rows: np.ndarray | None = None,
     max_iter: int = 30,
     tol: float = CLOSURE_TOL,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, Placements]:
+    out: ClosureArrays | None = None,
+) -> ClosureArrays:
     """Newton's method on Phi(integrate(q_ref, dq)) = 0 for the entries dq[:, columns] of b states at once.
 
-    Each iteration makes one placement pass per state that has not closed, then one kernel takes the residuals and
-    the steps of all of them (:func:`closure_step`; a least-squares step if the system is not square). A state
-    whose Jacobian is singular stops where it is.
+    Each iteration makes one placement pass per state that has not closed (computeJointJacobians, and a copy of
+    oMi and data.J out of the views), then one kernel takes the cut frames, the residuals and the steps of all of
+    them (:func:`closure_step`; a least-squares step if the system is not square). A state whose Jacobian is
+    singular stops where it is.
 
     Args:
         model: The model.
@@ -915,11 +947,12 @@ def solve_closure_batch(
         views: Views of data.
         loops: The closures.
         q_ref: Reference configuration.
-        dq: Increments, (b, nv) (modified in place on the given columns).
+        dq: Increments, (b, nv), C-contiguous (modified in place on the given columns).
         columns: The unknowns (1-DOF joint coordinates).
         rows: The equations (default: the kept rows).
         max_iter: Iteration limit.
         tol: Residual tolerance [m] or [rad].
+        out: Where to write (default: new arrays, :meth:`Loops.closure_arrays`).
 
     Returns:
         q (b, nq); max |Phi| of the rows (b,) (above tol: not closed); iterations (b,); the placements of the
@@ -928,28 +961,40 @@ def solve_closure_batch(
     rows = loops.kept if rows is None else np.asarray(rows, dtype=np.int64)
     columns = np.asarray(columns, dtype=np.int64)
     b = len(dq)
-    q = np.empty((b, loops.nq))
-    residual, iterations = np.empty(b), np.empty(b, dtype=np.int64)  # (the first iteration writes every state's)
-    placements = loops.empty_placements(b)
+    arrays = loops.closure_arrays(b) if out is None else out
+    q, residual, iterations, placements = arrays
     active, going = loops.batch_index(b)
     square = len(rows) == len(columns)
+    q_index = loops.additive_q(columns) if square else _NO_INDEX
+    additive = len(q_index) == len(columns)
     going_jacobian, going_residual = (_NONE_3D, _NONE_2D) if square else (
         np.empty((b, len(rows), len(columns))), np.empty((b, len(rows))))
-    ids, jacobian, table, support = loops.frame_ids, data.J, loops.table, loops.support
+    jacobian, placement = data.J, views.placement
+    frame_joints, rotation_local, translation_local = (loops.frame_joints, loops.frame_rotation_local,
+                                                       loops.frame_translation_local)
+    table, support = loops.table, loops.support
+    states: range | list[int] = range(b)
     for iteration in range(max_iter + 1):
-        for i in active:
-            q[i] = pin.integrate(model, q_ref, dq[i])
-            _placement(model, data, views, ids, q[i], jacobian, placements, int(i))
-        count = closure_step(placements.frame_rotation, placements.frame_translation, placements.jacobian, table,
-                             support, active, rows, columns, tol, iteration == max_iter, iteration, dq, residual,
-                             iterations, going, going_jacobian, going_residual)
+        integrate = iteration == 0 or not additive
+        for i in states:
+            if integrate:
+                q[i] = pin.integrate(model, q_ref, dq[i])
+            pin.computeJointJacobians(model, data, q[i])
+            placements.placement[i] = placement
+            placements.jacobian[i] = jacobian
+        count = closure_step(placements.placement, placements.jacobian, frame_joints, rotation_local,
+                             translation_local, table, support, active, rows, columns, q_index, q_ref, tol,
+                             iteration == max_iter, iteration, dq, q, placements.frame_rotation,
+                             placements.frame_translation, residual, iterations, going, going_jacobian,
+                             going_residual)
         if count == 0:
             break
         active = going[:count].copy()
+        states = active.tolist()
         if not square:
             dq[active[:, None], columns[None, :]] -= _least_squares_steps(going_jacobian[:count],
                                                                           going_residual[:count])
-    return q, residual, iterations, placements
+    return arrays
 
 
 def _least_squares_steps(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
@@ -998,5 +1043,6 @@ def solve_closure(
     batch = np.array(dq, dtype=float)[None]
     q, residual, iterations, _ = solve_closure_batch(model, data, views, loops, q_ref, batch, columns, rows=rows,
                                                      max_iter=max_iter, tol=tol)
+    pin.updateFramePlacements(model, data)  # (data is at the returned q: the last pass checked it)
     dq[:] = batch[0]
     return q[0], float(residual[0]), int(iterations[0])
