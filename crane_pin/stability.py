@@ -209,6 +209,8 @@ class TippingMonitor:
     def __init__(self, system: Any, t0: float, x0: np.ndarray, warn: Any = None) -> None:
         import pinocchio as pin
 
+        from .dynamics.data_views import DataViews
+
         asm = system.assembly
         self.system, self.warn = system, warn
         model = asm.model
@@ -219,9 +221,15 @@ class TippingMonitor:
         self.pad_names = tuple(supports.names[k] for k in supports.pads)
         self.pad_joints = np.asarray(asm.points.joints[asm.support_rows.rows])[supports.pads]
         heavy = [j for j in range(1, model.njoints) if model.inertias[j].mass > 0.0]
-        self.body_joints = heavy
+        self.body_joints = np.array(heavy, dtype=int)
         self.body_mass = np.array([model.inertias[j].mass for j in heavy])
         self.body_lever = np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3)
+        # The static moments M_em = -u_e . ((c_m - s_e) x W_m) of the weights W_m = m_m g about the edges (s_e, u_e)
+        # are M_em = s_e . (W_m x u_e) - c_m . (W_m x u_e): the weights' arms W x u and the constant part, once.
+        weight = self.body_mass[:, None] * self.polygon.gravity[None, :]
+        self._arms = np.cross(weight[None, :, :], self.polygon.direction[:, None, :])  # (e, m, 3)
+        self._static = (self._arms * self.polygon.start[:, None, :]).sum(axis=-1)  # (e, m)
+        self._views = DataViews(model, self.data)
         self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
         self._pin = pin
         pin.forwardKinematics(model, self.data, system.configuration(t0, x0))
@@ -239,19 +247,22 @@ class TippingMonitor:
         self.valid = self.polygon.valid
 
     def _state(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[float, int, float]:
-        """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge."""
-        model, data = self.system.model, self.data
-        self._pin.forwardKinematics(model, data, self.system.configuration(t, x))
-        centres = np.array([data.oMi[j].act(lever) for j, lever in zip(self.body_joints, self.body_lever,
-                                                                           strict=True)])
-        moments = self.polygon.moments(self.body_mass, centres[None], np.zeros_like(centres)[None])[0]
-        restoring = np.clip(moments, 0.0, None).sum(axis=-1)
-        overturning = np.clip(-moments, 0.0, None).sum(axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(overturning > 0.0, restoring / np.where(overturning > 0.0, overturning, 1.0), np.inf)
-        k = int(np.argmin(ratio)) if edge is None else edge
+        """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge.
+
+        The bodies' centres c = R_j lever_j + t_j from the joints' placements of the closed configuration (read
+        through the views of the monitor's own pinocchio Data).
+        """
+        self._pin.forwardKinematics(self.system.model, self.data, self.system.configuration(t, x))
+        rotation, translation = self._views.rotation, self._views.translation
+        joints = self.body_joints
+        centres = (rotation[joints] * self.body_lever[:, None, :]).sum(axis=-1) + translation[joints]
+        moments = self._static - (self._arms * centres[None, :, :]).sum(axis=-1)  # (SupportPolygon.moments at a = 0)
+        restoring = np.maximum(moments, 0.0).sum(axis=-1).tolist()
+        overturning = np.maximum(-moments, 0.0).sum(axis=-1).tolist()
+        ratio = [r / o if o > 0.0 else math.inf for r, o in zip(restoring, overturning, strict=True)]
+        k = min(range(len(ratio)), key=ratio.__getitem__) if edge is None else edge
         joint = int(self.pad_joints[self.polygon.edges[k][0]])
-        turn = self._pin.log3(data.oMi[joint].rotation @ self.start_rotation[joint].T)
+        turn = self._pin.log3(rotation[joint] @ self.start_rotation[joint].T)
         return float(ratio[k]), k, float(self.polygon.direction[k] @ turn)
 
     def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:

@@ -253,7 +253,7 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
-                   shared: np.ndarray | None = None, loops: bool = True) -> None:
+                   shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -270,6 +270,8 @@ class RigidBody:
             loops: False: leave the loops open (q from the state's increments as they are, the dependent velocities
                 as they are in the record): for what depends on none of the dependent coordinates (the pads of a
                 truck whose cylinders are on the crane), at the cost of the points' kinematics only.
+            velocity: False: with closed loops, the configuration only (q, C, T, the placements; the velocity pass
+                with v_D, the points' velocities and a_D is left out).
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -288,7 +290,8 @@ class RigidBody:
             self._configurations(record, fresh, close)
         if kind is not None and closing:  # (without the closure, the pass reads the placements of every state)
             self._copy_states(record, np.flatnonzero(kind == SAME_Q), _CONFIGURATION)
-        self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing)
+        if velocity or not closing:
+            self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing)
         if kind is not None:  # (state 0 is complete now)
             self._copy_states(record, np.flatnonzero(kind == SAME_QV),
                               _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
@@ -316,7 +319,7 @@ class RigidBody:
             dq = record.dq if every else record.dq[rows]
             q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent,
                                                              out=closure)
-            if not np.all(residual <= 1e-9):
+            if not residual.max() <= 1e-9:  # (nan is not)
                 k = int(np.argmax(~(residual <= 1e-9)))
                 raise SolverError(
                     f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "

@@ -161,7 +161,7 @@ class System:
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
         """The pinocchio configuration q at (t, x), the loops closed, shape (nq,)."""
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False)
+        self.rigid.kinematics(record, with_mass=False, velocity=False)
         return record.q[0].copy()
 
     # ------------------------------------------------------------------------------------------------ dynamics
@@ -363,7 +363,7 @@ class System:
     def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
         """X with the loops' dependent coordinates replaced by their closed values at (t, x)."""
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False)
+        self.rigid.kinematics(record, with_mass=False, velocity=False)
         out = np.array(x, dtype=float)
         out[self.layout.dependent] = record.dq[0, self.assembly.dependent]
         return out
