@@ -296,7 +296,7 @@ class RigidBody:
             self._copy_states(record, np.flatnonzero(kind == SAME_QV),
                               _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
             if with_mass:
-                record.mass[kind != 0] = record.mass[0]
+                self._copy_states(record, np.flatnonzero(kind != 0), ("mass",))
 
     def _loop_buffers(self, b: int) -> _LoopBuffers:
         """The loop passes' scratch for b states (allocated once per batch size)."""
@@ -397,11 +397,16 @@ class RigidBody:
 
     @staticmethod
     def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:
-        """Copy state 0's results of the given record fields into the states in rows (one numpy call a field)."""
+        """Copy state 0's results of the given record fields into the states in rows (one numpy call a field).
+
+        Rows in a run (a Jacobian's velocity or bristle columns) are copied as a slice: a basic copy.
+        """
         if len(rows):
+            first, last = int(rows[0]), int(rows[-1])
+            target = slice(first, last + 1) if last - first + 1 == len(rows) else rows
             for name in fields:
                 array = getattr(record, name)
-                array[rows] = array[0]
+                array[target] = array[0]
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
