@@ -116,7 +116,7 @@ def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[s
 
     wrap(rigid_body.RigidBody, "rnea_pass", "pinocchio rnea (bias, friction trials)")
     wrap(cuts.loops, "solve_closure_batch", "loops: Newton closure (placement passes, residuals, steps)")
-    wrap(cuts.reactions.LoopReactions, "geometry", "loops: C, C_D^-1, unit wrenches")
+    wrap(cuts.reactions.LoopReactions, "configuration", "loops: C, C_D^-1, unit wrenches, T_D, placements")
     wrap(cuts.loops.Loops, "gamma_batch", "loops: gamma")
     wrap(rigid_body.RigidBody, "_velocity_pass", "forwardKinematics(q, v), crba, v_D, a_D (gamma included)")
     wrap(forces.ElementForces, "apply", "elements (supports, ropes, drives)")

@@ -319,7 +319,7 @@ class RigidBody:
             dq = record.dq if every else record.dq[rows]
             q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent,
                                                              out=closure)
-            if not residual.max() <= 1e-9:  # (nan is not)
+            if len(residual) and not residual.max() <= 1e-9:  # (nan is not)
                 k = int(np.argmax(~(residual <= 1e-9)))
                 raise SolverError(
                     f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
