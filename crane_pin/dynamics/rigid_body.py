@@ -52,15 +52,6 @@ _OPEN_VELOCITY = ("joint_velocity",)
 
 # ---------------------------------------------------------------------------------------------------- kernels
 @kernel
-def _copy_placement(placement: np.ndarray, j: int, rotation: np.ndarray, translation: np.ndarray) -> None:
-    """R and t of joint j from the oMi buffer (rotation column-major, then the translation)."""
-    for r in range(3):
-        for c in range(3):
-            rotation[r, c] = placement[j, 3 * c + r]
-        translation[r] = placement[j, 9 + r]
-
-
-@kernel
 def _copy_mass(mass_transposed: np.ndarray, mass: np.ndarray) -> None:
     """M, symmetric, from crba's upper triangle M[r, c] (r <= c) = mass_transposed[c, r]."""
     n = mass.shape[0]
@@ -84,7 +75,7 @@ def read_state(i: int, q_state: np.ndarray, placement: np.ndarray, velocity: np.
         q[i, r] = q_state[r]
     for k in range(len(joints)):
         j = joints[k]
-        _copy_placement(placement, j, rotation[i, k], translation[i, k])
+        joint_placement(placement, j, rotation[i, k], translation[i, k])
         for r in range(6):
             joint_velocity[i, k, r] = velocity[j, r]
     if with_mass:
