@@ -225,10 +225,14 @@ class TippingMonitor:
         self.body_mass = np.array([model.inertias[j].mass for j in heavy])
         self.body_lever = np.array([model.inertias[j].lever for j in heavy]).reshape(-1, 3)
         # The static moments M_em = -u_e . ((c_m - s_e) x W_m) of the weights W_m = m_m g about the edges (s_e, u_e)
-        # are M_em = s_e . (W_m x u_e) - c_m . (W_m x u_e): the weights' arms W x u and the constant part, once.
+        # are M_em = s_e . (W_m x u_e) - a_em . c_m, with the arms a_em = W_m x u_e and the centres
+        # c_m = R_m lever_m + t_m: linear in the body's oMi buffer p_m (R column-major, then t), a_em . c_m =
+        # sum_k A_mek p_mk. The constant part and A, once.
         weight = self.body_mass[:, None] * self.polygon.gravity[None, :]
-        self._arms = np.cross(weight[None, :, :], self.polygon.direction[:, None, :])  # (e, m, 3)
-        self._static = (self._arms * self.polygon.start[:, None, :]).sum(axis=-1)  # (e, m)
+        arms = np.cross(weight[None, :, :], self.polygon.direction[:, None, :])  # (e, m, 3)
+        self._static = (arms * self.polygon.start[:, None, :]).sum(axis=-1).T.copy()  # (m, e)
+        lever = np.concatenate([self.body_lever, np.ones((len(heavy), 1))], axis=1)  # (m, 4): [lever, 1]
+        self._moment_rows = np.einsum("emr,mc->mecr", arms, lever).reshape(len(heavy), -1, 12)  # (m, e, 12)
         self._views = DataViews(model, self.data)
         self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
         self._pin = pin
@@ -249,20 +253,18 @@ class TippingMonitor:
     def _state(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[float, int, float]:
         """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge.
 
-        The bodies' centres c = R_j lever_j + t_j from the joints' placements of the closed configuration (read
-        through the views of the monitor's own pinocchio Data).
+        The bodies' moments from the joints' placements of the closed configuration (read through the views of the
+        monitor's own pinocchio Data), one product with the precomputed rows of their static moments.
         """
         self._pin.forwardKinematics(self.system.model, self.data, self.system.configuration(t, x))
-        rotation, translation = self._views.rotation, self._views.translation
-        joints = self.body_joints
-        centres = (rotation[joints] * self.body_lever[:, None, :]).sum(axis=-1) + translation[joints]
-        moments = self._static - (self._arms * centres[None, :, :]).sum(axis=-1)  # (SupportPolygon.moments at a = 0)
-        restoring = np.maximum(moments, 0.0).sum(axis=-1).tolist()
-        overturning = np.maximum(-moments, 0.0).sum(axis=-1).tolist()
+        placement = self._views.placement[self.body_joints][:, :, None]  # (m, 12, 1)
+        moments = self._static - (self._moment_rows @ placement)[:, :, 0]  # (m, e): SupportPolygon.moments at a = 0
+        restoring = np.maximum(moments, 0.0).sum(axis=0).tolist()
+        overturning = np.maximum(-moments, 0.0).sum(axis=0).tolist()
         ratio = [r / o if o > 0.0 else math.inf for r, o in zip(restoring, overturning, strict=True)]
         k = min(range(len(ratio)), key=ratio.__getitem__) if edge is None else edge
         joint = int(self.pad_joints[self.polygon.edges[k][0]])
-        turn = self._pin.log3(rotation[joint] @ self.start_rotation[joint].T)
+        turn = self._pin.log3(self._views.rotation[joint] @ self.start_rotation[joint].T)
         return float(ratio[k]), k, float(self.polygon.direction[k] @ turn)
 
     def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:
