@@ -161,7 +161,7 @@ class System:
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
         """The pinocchio configuration q at (t, x), the loops closed, shape (nq,)."""
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False)
+        self.rigid.kinematics(record, with_mass=False, velocity=False)
         return record.q[0].copy()
 
     # ------------------------------------------------------------------------------------------------ dynamics
@@ -209,11 +209,7 @@ class System:
         residual = self.derivative.accelerations(record, a_free)
         loops = self.rigid.loop_reactions
         if loops.active:
-            every = slice(None)
-            record.multipliers = loops.multipliers(record, residual, every)
-            record.total_wrench = loops.wrench(record, record.multipliers, every)
-            residual = residual - loops.generalized(record, record.multipliers)
-            record.drive_load = residual[:, self.assembly.prescribed]
+            loops.reactions(record, residual)
         else:
             record.total_wrench = record.wrench
 
@@ -367,7 +363,7 @@ class System:
     def closed_state(self, t: float, x: np.ndarray) -> np.ndarray:
         """X with the loops' dependent coordinates replaced by their closed values at (t, x)."""
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False)
+        self.rigid.kinematics(record, with_mass=False, velocity=False)
         out = np.array(x, dtype=float)
         out[self.layout.dependent] = record.dq[0, self.assembly.dependent]
         return out
