@@ -242,7 +242,7 @@ class Derivative:
     """The packed index of the state and the reduced equations, and the calls of their kernels.
 
     The arrays these write are allocated once per batch size (valid until the next evaluation of that size, as
-    the record is); x' is a new array each time (an integrator keeps it).
+    the record is). The forward evaluation runs these kernels in its stages (stages.py).
     """
 
     def __init__(self, assembly: Assembly) -> None:
@@ -271,8 +271,7 @@ class Derivative:
             if len(self._scratch) > 8:
                 self._scratch.clear()
             arrays = self._scratch[b] = {
-                "rhs_free": np.empty((b, self.n_free)), "a": np.empty((b, nv)), "residual": np.empty((b, nv)),
-                "drive_load": np.empty((b, self.n_prescribed)), "exp_jacobian": np.empty((b, self.n_flyers, 6, 6)),
+                "a": np.empty((b, nv)), "residual": np.empty((b, nv)), "drive_load": np.empty((b, self.n_prescribed)),
             }
         return arrays
 
@@ -280,11 +279,6 @@ class Derivative:
         """The record's dq, v and a_known from its states and the prescribed motion (:func:`unpack_states`)."""
         unpack_states(np.ascontiguousarray(record.states), np.ascontiguousarray(record.motion),
                       self.prescribed_reference, self.index, record.dq, record.v, record.a_known)
-
-    def rhs(self, record: Evaluation) -> None:
-        """record.rhs_free = T^T (tau_joint - b), (b, nF)."""
-        record.rhs_free = self._arrays(record.batch)["rhs_free"]
-        reduced_rhs(record.joint_tau, record.bias, record.transfer, self.index, self.loops, record.rhs_free)
 
     def accelerations(self, record: Evaluation, a_free: np.ndarray | None) -> np.ndarray:
         """record.a (a_known + T a_F; None: record.a as it is) and the residual r = b + M (a - a_known) - tau.
@@ -308,46 +302,26 @@ class Derivative:
                                           self._none if a_free is None else a_free, self.loops, record.bias,
                                           record.mass, record.joint_tau, record.friction_tau, record.a, residual,
                                           record.drive_load):
-            raise SolverError(f"t={float(record.times[0]):.6g} s: the accelerations are not finite "
-                              "(the state diverged)")
+            raise self.diverged(record)
         return residual
 
-    def xdot(self, record: Evaluation, dissipated: np.ndarray, drive_power: np.ndarray) -> np.ndarray:
-        """The derivatives x' of the record's states, (b, layout.size) (a new array).
+    @staticmethod
+    def diverged(record: Evaluation) -> SolverError:
+        """The error of a record whose accelerations are not finite."""
+        return SolverError(f"t={float(record.times[0]):.6g} s: the accelerations are not finite (the state diverged)")
 
-        Args:
-            record: The evaluation (a_F, the bristles and supports).
-            dissipated: Power taken out by dampers and friction [W], (b,).
-            drive_power: Power the drives and winches deliver [W], (b,).
+    def singular_flyer(self, record: Evaluation, state: int) -> SolverError:
+        """The error of a record whose free-flyer rate is singular in the given state."""
+        first = next(int(idx) for idx, _ in self.assembly.lie_blocks)
+        return SolverError(f"t={float(record.times[state]):.6g} s: the free-flyer rate of joint at v[{first}] is "
+                           "singular (a rotation of a multiple of 2 pi in one state)")
 
-        Raises:
-            SolverError: If a free-flyer rate is singular (a rotation of a multiple of 2 pi).
-        """
-        layout, b = self.layout, record.batch
-        xdot = np.empty((b, layout.size))
-        bristle_rate = slip_rate = self._none
-        if layout.n_friction:
-            assert record.bristles is not None
-            bristle_rate = np.ascontiguousarray(record.bristles.rate)
-        if layout.n_slip:
-            assert record.supports is not None
-            slip_rate = np.ascontiguousarray(record.supports.slip_rate.reshape(b, -1))
-        singular = state_derivative(record.v, record.a_free, self.index, self._exp_jacobians(record), bristle_rate,
-                                    slip_rate, np.ascontiguousarray(dissipated, dtype=float),
-                                    np.ascontiguousarray(drive_power, dtype=float), xdot)
-        if singular >= 0:
-            first = next(int(idx) for idx, _ in self.assembly.lie_blocks)
-            raise SolverError(f"t={float(record.times[singular]):.6g} s: the free-flyer rate of joint at v[{first}] "
-                              "is singular (a rotation of a multiple of 2 pi in one state)")
-        return xdot
-
-    def _exp_jacobians(self, record: Evaluation) -> np.ndarray:
-        """J_exp6 of every free-flyer's increments of the states, (b, k, 6, 6) (pinocchio, per state).
+    def exp_jacobians(self, record: Evaluation, out: np.ndarray) -> np.ndarray:
+        """J_exp6 of every free-flyer's increments of the states into out, (b, k, 6, 6) (pinocchio, per state).
 
         The states that share state 0's configuration (record.shared) take its matrices.
         """
         b, dq = record.batch, record.dq
-        out = self._arrays(b)["exp_jacobian"]
         if not self.n_flyers:
             return out
         shared = record.shared

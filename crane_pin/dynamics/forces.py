@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .elements.drives import DriveLoads, delivered_power
+from .elements.drives import DriveLoads
 from .elements.line_forces import LineState, line_law
 from .elements.supports import SupportForces, support_law
 from .jit import kernel
@@ -28,13 +28,14 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["ElementForces", "point_element_forces"]
+__all__ = ["ElementForces", "element_column", "element_sum", "point_element_forces"]
 
 # The kernel's index (ElementForces.index): the offsets of the outputs in a state's row, by name (where each array
 # of the state starts), then the sizes, then per point its joint and wrench joint.
 POSITION, VELOCITY, FORCE, DEFLECTION, PHI, SLIP_RATE, PATCH, SUPPORT_SUMS = 0, 1, 2, 3, 4, 5, 6, 7
 REST, STIFFNESS, REEL_RATE, LENGTH, RATE, TENSION, DIRECTION, LINE_SUMS, END = 8, 9, 10, 11, 12, 13, 14, 15, 16
 SLIP_START, N_POINTS, N_SUPPORTS, N_LINES, N_PADS, POINTS = 17, 18, 19, 20, 21, 22
+DISSIPATION, ELASTIC_ENERGY, WINCH_POWER = 0, 1, 2  # the columns of the supports' and the lines' sums
 
 
 @kernel
@@ -96,6 +97,47 @@ def point_element_forces(rotation: np.ndarray, translation: np.ndarray, joint_ve
         for p in range(n):
             if points[p, 1] >= 0:
                 add_point_wrench(rotation[i, points[p, 0]], local[p], force[p], wrench[i, points[p, 1]])
+
+
+@kernel
+def element_sum(out: np.ndarray, index: np.ndarray, column: int, drives: np.ndarray, drive_loads: bool,
+                total: np.ndarray) -> None:
+    """The supports' and the lines' sums of a column (DISSIPATION [W], ELASTIC_ENERGY [J]), with the drives' part.
+
+    Per state: supports + lines, + drives when drive loads act; without supports and lines, the drives' part.
+
+    Args:
+        out: The outputs of the point elements (:func:`point_element_forces`), (b, index[END]).
+        index: ElementForces.index.
+        column: DISSIPATION or ELASTIC_ENERGY.
+        drives: The drives' part, (b,).
+        drive_loads: Whether flexible or force drives or damped joints act.
+        total: (b,), written.
+    """
+    n_supports, n_lines = index[N_SUPPORTS], index[N_LINES]
+    supports_at, lines_at = index[SUPPORT_SUMS] + column, index[LINE_SUMS] + column
+    for i in range(len(total)):
+        row = out[i]
+        if n_supports and n_lines:
+            value = row[supports_at] + row[lines_at]
+        elif n_supports:
+            value = row[supports_at]
+        elif n_lines:
+            value = row[lines_at]
+        else:
+            total[i] = drives[i]
+            continue
+        if drive_loads:
+            value += drives[i]
+        total[i] = value
+
+
+@kernel
+def element_column(out: np.ndarray, index: np.ndarray, column: int, values: np.ndarray) -> None:
+    """The lines' sum of a column (WINCH_POWER [W]) per state into values (b,), zero without line elements."""
+    lines_at = index[LINE_SUMS] + column
+    for i in range(len(values)):
+        values[i] = out[i, lines_at] if index[N_LINES] else 0.0
 
 
 class _Outputs:
@@ -164,10 +206,14 @@ class ElementForces:
                                       self.lines.params.reshape(-1)])
         damped = assembly.damped
         self._drive_index, self._drive_params = self.drives.kernel_arrays(damped, assembly.joint_damping[damped])
-        self._drive_loads = len(self._drive_index) > 0  # flexible or force drives, or damped joints
+        self.drive_loads = len(self._drive_index) > 0  # flexible or force drives, or damped joints
         self._hoisted = bool(self.lines.reeled)
         self._outputs: dict[int, _Outputs] = {}
         self._events: dict[int, _Outputs] = {}
+
+    def new_outputs(self, b: int) -> _Outputs:
+        """New output arrays of batch size b (the forward stages keep their own: stages.ForwardPlan)."""
+        return _Outputs(self, b)
 
     def _arrays(self, b: int, events: bool = False) -> _Outputs:
         """The output arrays of batch size b (the switching functions' apart)."""
@@ -197,25 +243,28 @@ class ElementForces:
         if outputs.supports is not None:
             record.supports = outputs.supports
 
-    def apply(self, record: Evaluation) -> None:
-        """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau."""
-        outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
+    def apply(self, record: Evaluation, outputs: _Outputs | None = None) -> None:
+        """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau.
+
+        Args:
+            record: The evaluation (its kinematics).
+            outputs: The arrays to write (:meth:`new_outputs`; default: this object's of the batch size). Without
+                point elements the wrenches stay zero, without drive loads joint_tau does (nothing else writes them).
+        """
+        if outputs is None:
+            outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
         if self.points.n:
             self._point_elements(record, outputs, False)
             if outputs.lines is not None:
                 record.lines = outputs.lines
-        else:
-            outputs.wrench[...] = 0.0
-        record.wrench = outputs.wrench
-        if self._drive_loads:
+        record.wrench, record.element_out = outputs.wrench, outputs.out
+        if self.drive_loads:
             times = record.times
             if not (len(times) == 1 and (times[0], record.at_rest) == outputs.drive_time):  # Newton iterations share t
                 self.drives.reference(times, outputs.drive, at_rest=record.at_rest)
                 outputs.drive_time = (float(times[0]), record.at_rest) if len(times) == 1 else None
             self.drives.evaluate(record.q, record.v, outputs.drive, outputs.joint_tau, self._drive_index,
                                  self._drive_params)
-        else:
-            outputs.joint_tau[...] = 0.0
         record.drive = outputs.drive
         record.joint_tau = outputs.joint_tau
 
@@ -224,37 +273,9 @@ class ElementForces:
         self._point_elements(record, self._events.get(record.batch) or self._arrays(record.batch, True), True)
 
     def elastic_energy(self, record: Evaluation) -> np.ndarray:
-        """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,)."""
-        drive, supports, lines = record.drive, record.supports, record.lines
-        assert drive is not None
-        return self._sum(drive.elastic_energy, None if supports is None else supports.elastic_energy,
-                         None if lines is None else lines.elastic_energy)
-
-    def dissipation(self, record: Evaluation) -> np.ndarray:
-        """Power taken out by the dampers of the drives, supports, springs and ropes [W], shape (b,)."""
-        drive, supports, lines = record.drive, record.supports, record.lines
-        assert drive is not None
-        return self._sum(drive.dissipation, None if supports is None else supports.dissipation,
-                         None if lines is None else lines.dissipation)
-
-    def _sum(self, drives: np.ndarray, supports: np.ndarray | None, lines: np.ndarray | None) -> np.ndarray:
-        """A new array: the supports' and lines' parts that the record has, and the drives' when they act."""
-        if supports is not None:
-            total = supports + lines if lines is not None else supports.copy()
-        elif lines is not None:
-            total = lines.copy()
-        else:
-            return drives.copy()
-        if self._drive_loads:
-            total += drives
-        return total
-
-    def drive_power(self, record: Evaluation) -> np.ndarray:
-        """Power the drives and winches deliver [W], shape (b,)."""
-        drive, lines = record.drive, record.lines
+        """Energy in the springs of the drives, supports, springs and ropes [J], shape (b,) (:func:`element_sum`)."""
+        drive = record.drive
         assert drive is not None
         out = np.empty(record.batch)
-        winch = lines.winch_power if lines is not None else (self._outputs.get(record.batch)
-                                                             or self._arrays(record.batch)).zeros
-        delivered_power(record.drive_load, record.motion, drive.power, winch, out)
+        element_sum(record.element_out, self.index, ELASTIC_ENERGY, drive.elastic_energy, self.drive_loads, out)
         return out

@@ -669,14 +669,24 @@ class FrictionLoop:
         for c, (k, _) in enumerate(assembly.cut_friction):
             source[k] = -c - 1
         self._has_joints = len(joints) > 0
+        self._has_elements = n > 0
         friction_q = np.asarray(assembly.friction_q, dtype=np.int64)
-        self._forward_index = np.concatenate([friction_q, source, self.moving])
+        self.forward_index = np.concatenate([friction_q, source, self.moving])
         self._inverse_index = np.concatenate([friction_q, source, np.arange(n, dtype=np.int64)])
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
-        self._none = np.zeros((0, 0, 6))
+        self.no_reactions = np.zeros((0, 0, 6))
         self._forward: dict[int, _Buffers] = {}
         self._inverse: dict[int, _Buffers] = {}
         self._friction_joints = np.asarray(assembly.friction_joints, dtype=np.int64)
+
+    def new_buffers(self, b: int, inverse: bool) -> _Buffers:
+        """A new buffer of the kernels for batch size b (the forward stages keep their own: stages.ForwardPlan)."""
+        asm, n = self.assembly, self.friction.n
+        n_active = (n if self._loops else 0) if inverse else len(self.moving)
+        n_free = 0 if inverse else asm.n_free
+        layout = np.array([b, n, asm.model.nv, n_free, n_active, 1 + n_active, len(asm.wrench_joints),
+                           len(asm.cut_friction), self.layout.z.start, self.layout.normal.start], dtype=np.int64)
+        return _Buffers(layout)
 
     def _buffers(self, b: int, inverse: bool) -> _Buffers:
         """The kernels' buffer of batch size b, made on first use."""
@@ -685,12 +695,7 @@ class FrictionLoop:
         if buffers is None:
             if len(cache) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 cache.clear()
-            asm, n = self.assembly, self.friction.n
-            n_active = (n if self._loops else 0) if inverse else len(self.moving)
-            n_free = 0 if inverse else asm.n_free
-            layout = np.array([b, n, asm.model.nv, n_free, n_active, 1 + n_active, len(asm.wrench_joints),
-                               len(asm.cut_friction), self.layout.z.start, self.layout.normal.start], dtype=np.int64)
-            buffers = cache[b] = _Buffers(layout)
+            buffers = cache[b] = self.new_buffers(b, inverse)
         return buffers
 
     # ------------------------------------------------------------------------------------------------ reactions
@@ -703,35 +708,33 @@ class FrictionLoop:
             wrench: The trials' element and cut-joint wrenches, (b T, nW, 6).
         """
         if not self._has_joints:
-            return self._none
+            return self.no_reactions
         return self.rigid.trial_reactions(record, a, wrench, self._friction_joints, self._loops)
 
     # ------------------------------------------------------------------------------------------------ forward
-    def forward(self, record: Evaluation, iterate: bool = True) -> np.ndarray:
-        """The free accelerations with friction, and the friction in the record.
+    def trials(self, iterate: bool) -> bool:
+        """Whether a forward evaluation solves the normal forces: iterate, or always with the iterated loop.
 
-        Args:
-            record: An evaluation with the kinematics, forces, bias, factor and rhs_free.
-            iterate: Solve the normal forces (False: take the lagged ones of the state).
-
-        Returns:
-            a_F, shape (b, nF).
+        Without friction elements there is nothing to solve (the stages' kernels run with n = 0: the one solve).
         """
-        buffers = self._forward.get(record.batch) or self._buffers(record.batch, False)
-        trials = iterate or self._trials_always
-        loops = self._loops
-        forward_trials(self.params, self._forward_index, buffers.layout, record.states, record.friction_rows,
-                       record.v, record.transfer, np.ascontiguousarray(record.rhs_free), record.factor,
-                       record.a_known, record.wrench, record.joint_tau, trials, loops, buffers.flat)
+        return self._has_elements and (iterate or self._trials_always)
+
+    def trial_reactions(self, record: Evaluation, buffers: _Buffers) -> np.ndarray:
+        """The trials' data.f of the friction joints after the forward trials (stages.reduced_stage)."""
+        return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
+
+    def finish(self, record: Evaluation, buffers: _Buffers) -> None:
+        """After friction_solve: its counts into the statistics, the normal forces and the friction into the record."""
+        counts = buffers.counts
+        if counts[1]:  # the fixed point ran
+            stats = self.stats
+            stats.friction_iterations += int(counts[0])
+            stats.friction_max_iterations = max(stats.friction_max_iterations, int(counts[1]))
+            stats.friction_unconverged += int(counts[2])
+            stats.friction_max_residual = max(stats.friction_max_residual, float(counts[3]))
+        record.normal, record.friction_torque, record.friction_force = buffers.normal, buffers.torque, buffers.force
+        record.friction_tau = buffers.friction_tau
         record.bristles = buffers.record_bristles
-        reactions = self._none
-        if trials:
-            if loops:
-                self._loop_trials(record, buffers)
-            reactions = self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
-        self._normal_forces(record, buffers, reactions, self._forward_index, len(self.moving),
-                            ITERATE if trials else LAGGED, True)
-        return buffers.a_free
 
     def _loop_trials(self, record: Evaluation, buffers: _Buffers) -> None:
         loop_trials(buffers.layout, record.bias, record.a_known, record.mass, self._dependent, record.loop_solve,
@@ -777,12 +780,4 @@ class FrictionLoop:
         """
         friction_solve(self.params, index, buffers.layout, n_active, mode, accelerations, self.tol, self.max_iter,
                        record.q, reactions, record.states, record.friction_rows, buffers.flat)
-        counts = buffers.counts
-        if counts[1]:  # the fixed point ran
-            stats = self.stats
-            stats.friction_iterations += int(counts[0])
-            stats.friction_max_iterations = max(stats.friction_max_iterations, int(counts[1]))
-            stats.friction_unconverged += int(counts[2])
-            stats.friction_max_residual = max(stats.friction_max_residual, float(counts[3]))
-        record.normal, record.friction_torque, record.friction_force = buffers.normal, buffers.torque, buffers.force
-        record.friction_tau = buffers.friction_tau
+        self.finish(record, buffers)

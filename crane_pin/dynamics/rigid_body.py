@@ -367,7 +367,7 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-             joints: np.ndarray | None = None) -> np.ndarray:
+             joints: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
         """The generalized forces of pinocchio's rnea with fext for the states in rows; with joints, their data.f.
 
         Args:
@@ -376,15 +376,16 @@ class RigidBody:
             wrench: External wrenches on the wrench joints, (len(rows), nW, 6).
             rows: States of the batch (default: all).
             joints: Joints whose reactions to return.
+            out: Where to write the generalized forces (len(rows), nv) (default: a new array).
 
         Returns:
             Generalized forces (len(rows), nv), or reactions (len(rows), len(joints), 6) [f, m] in joint frames.
         """
-        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints)
+        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints, out=out)
         return tau if reactions is None else reactions
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-                  joints: np.ndarray | None = None, *, with_tau: bool = False
+                  joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
 
@@ -395,7 +396,7 @@ class RigidBody:
         model, data, fext, views = self.model, self.data, self.fext, self.views
         n = record.batch if rows is None else len(rows)
         want_tau = joints is None or with_tau
-        tau = np.empty((n, model.nv) if want_tau else (0, model.nv))
+        tau = out if out is not None else np.empty((n, model.nv) if want_tau else (0, model.nv))
         forces = None if joints is None else np.empty((n, model.njoints, 6))
         fext_rows, source = self._wrench_source(wrench)
         fext_view, f, tau_data = self._fext_view, views.f, views.tau

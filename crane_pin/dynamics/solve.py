@@ -142,13 +142,21 @@ class ReducedSolve:
             if len(self._factors) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 self._factors.clear()
             factor = self._factors[b] = np.zeros((b, len(self.free), len(self.free)))
-        state, pivot = reduced_cholesky(mass, transfer, self.free, self.loops, factor)
+        self.check(*reduced_cholesky(mass, transfer, self.free, self.loops, factor), times)
+        return factor
+
+    @staticmethod
+    def check(state: int, pivot: int, times: np.ndarray) -> None:
+        """Raise if :func:`reduced_cholesky` found a state whose M_F is not positive definite (state >= 0).
+
+        Raises:
+            SolverError: Naming the state's time and the pivot.
+        """
         if state >= 0:
             raise SolverError(
                 f"t={float(times[state]):.6g} s: the mass matrix of the free coordinates is not positive definite "
                 f"(pivot {pivot}): a body without mass on a free joint, or a diverged state"
             )
-        return factor
 
     def solve(self, factor: Any, rhs: np.ndarray) -> np.ndarray:
         """(T^T M T)^-1 rhs for rhs of shape (b, nF, k), a new array."""

@@ -47,6 +47,7 @@ from .friction_loop import FrictionLoop
 from .outputs import Outputs
 from .rigid_body import SAME_Q, SAME_QV, RigidBody
 from .solve import ReducedSolve
+from .stages import ForwardStages
 from .state import EvaluationStats, StateLayout
 from .states import initial_state, state_from, state_names
 from .workspace import Evaluation, Workspace
@@ -81,6 +82,7 @@ class System:
             asm.model.nq, asm.model.nv, len(asm.points.unique), asm.friction_rows, len(asm.loops.kept),
             len(asm.wrench_joints), len(asm.cut_friction), asm.selection, 2 * len(asm.loops),
         )
+        self.stages = ForwardStages(asm, self.rigid, self.forces, self.friction_loop, self.derivative, self.workspace)
         self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
         self._all_joints = np.arange(asm.model.njoints)
@@ -140,10 +142,12 @@ class System:
         """Forget the memo of the prescribed motion: a drive's profile was extended (crane_pin/control)."""
         self._motion_time = np.nan
 
-    def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False) -> Evaluation:
+    def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False,
+                arrays: dict[str, np.ndarray] | None = None) -> Evaluation:
         """A record with q's increments, v and the known accelerations of the states (dependent ones: guesses).
 
         at_rest: the prescribed drives held where their profiles are at ``times``, at zero rate (v_P = a_P = 0).
+        arrays: the record's arrays (default: the workspace's of the batch size).
         """
         asm = self.assembly
         if at_rest:
@@ -154,7 +158,7 @@ class System:
             motion = asm.drives.prescribed_motion(times)
             if len(times) == 1:
                 self._motion_time, self._motion = float(times[0]), motion
-        record = self.workspace.record(times, states, motion, at_rest)
+        record = self.workspace.record(times, states, motion, at_rest, arrays)
         self.derivative.unpack(record)
         return record
 
@@ -181,41 +185,18 @@ class System:
         Returns:
             The evaluation record (valid until the next evaluation of the same batch size).
         """
-        asm, rigid = self.assembly, self.rigid
         self.stats.evaluations += len(times)
-        record = self._record(times, states, at_rest)
+        plan = self.stages.plan(len(times))
+        record = self._record(times, states, at_rest, plan.arrays)
         record.shared = shared
-        rigid.kinematics(record, shared=shared)
-        self.forces.apply(record)
-        record.bias = rigid.rnea(record, record.a_known, record.wrench)
-        record.factor = self.reduced.factor(record.mass, record.transfer, times)
-        self.derivative.rhs(record)
-        if asm.friction.n:
-            a_free = self.friction_loop.forward(record, iterate=iterate or not asm.layout.lagged)
-        else:
-            a_free = self.reduced.solve(record.factor, record.rhs_free[..., None])[..., 0]
-            self.workspace.frictionless(record)
-        self._reactions(record, a_free)
-        if derivative:
-            dissipated = self.forces.dissipation(record)
-            if asm.friction.n:
-                assert record.bristles is not None
-                dissipated = dissipated + asm.friction.power(record.bristles, record.friction_force)
-            record.xdot = self.derivative.xdot(record, dissipated, self.forces.drive_power(record))
+        self.rigid.kinematics(record, shared=shared)
+        self.forces.apply(record, plan.elements)
+        self.stages.run(record, plan, iterate, derivative)
         return record
 
-    def _reactions(self, record: Evaluation, a_free: np.ndarray | None) -> None:
-        """The accelerations a_known + T a_F (None: record.a as it is), drive loads, with loops the reactions."""
-        residual = self.derivative.accelerations(record, a_free)
-        loops = self.rigid.loop_reactions
-        if loops.active:
-            every = slice(None)
-            record.multipliers = loops.multipliers(record, residual, every)
-            record.total_wrench = loops.wrench(record, record.multipliers, every)
-            residual = residual - loops.generalized(record, record.multipliers)
-            record.drive_load = residual[:, self.assembly.prescribed]
-        else:
-            record.total_wrench = record.wrench
+    def _reactions(self, record: Evaluation) -> None:
+        """Of a given motion (record.a): the residual, the drive loads and, with loops, the reactions."""
+        self.stages.reactions(record, self.derivative.accelerations(record, None))
 
     def evaluate(self, t: float, x: np.ndarray) -> np.ndarray:
         """One evaluation of the equations of motion: x' = f(t, x).
@@ -432,7 +413,7 @@ class System:
                 record, record.a, None if self._loops else record.joint_reactions[:, asm.friction_joints])
         else:
             self.workspace.frictionless(record)
-        self._reactions(record, None)
+        self._reactions(record)
         return record
 
     def inverse_dynamics(

@@ -31,7 +31,7 @@ _REQUIRED = (
 _COMPUTED = (
     "a", "point_velocity", "wrench", "joint_tau", "bias", "rhs_free", "normal", "friction_torque",
     "friction_force", "friction_tau", "multipliers", "total_wrench", "drive_load", "a_free", "xdot",
-    "joint_reactions",
+    "joint_reactions", "element_out",
 )
 
 
@@ -69,6 +69,7 @@ class Evaluation:
         drive_load: (b, nP) loads of the prescribed drives.
         a_free: (b, nF); xdot: (b, layout.size).
         joint_reactions: (b, njoints, 6) data.f of every joint (inverse dynamics without loops).
+        element_out: (b, k) the point elements' outputs, which supports and lines view (forces.py).
         shared: (b,) what each state shares with state 0 (RigidBody.kinematics: a Jacobian's columns), or None.
     """
 
@@ -107,6 +108,7 @@ class Evaluation:
     a_free: np.ndarray
     xdot: np.ndarray
     joint_reactions: np.ndarray
+    element_out: np.ndarray
     supports: SupportForces | None
     lines: LineState | None
     drive: DriveLoads | None
@@ -153,24 +155,28 @@ class Workspace:
         self._arrays: dict[int, dict[str, np.ndarray]] = {}
         self._frictionless: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
+    def allocate(self, b: int) -> dict[str, np.ndarray]:
+        """New arrays of batch size b (the forward stages keep their own: stages.ForwardPlan)."""
+        nq, nv, m, rows, n_wrench, n_cut = self.sizes
+        return {
+            "dq": np.zeros((b, nv)), "q": np.zeros((b, nq)), "v": np.zeros((b, nv)),
+            "a_known": np.zeros((b, nv)), "mass": np.zeros((b, nv, nv)),
+            "transfer": np.repeat(self.selection[None], b, axis=0),
+            "rotation": np.zeros((b, m, 3, 3)), "translation": np.zeros((b, m, 3)),
+            "joint_velocity": np.zeros((b, m, 6)),
+            "friction_rows": np.repeat(self.friction_rows[None], b, axis=0),
+            "loop_jacobian": np.zeros((b, rows, nv)), "loop_solve": np.zeros((b, rows, rows)),
+            "loop_wrench_matrix": np.zeros((b, n_wrench, 6, rows)),
+            "cut_reaction_matrix": np.zeros((b, n_cut, 6, rows)),
+            "cut_rotation": np.zeros((b, self.n_cut_frames, 3, 3)),
+            "cut_translation": np.zeros((b, self.n_cut_frames, 3)),
+        }
+
     def arrays(self, b: int) -> dict[str, np.ndarray]:
         """The preallocated arrays of batch size b (created on first use)."""
         arrays = self._arrays.get(b)
         if arrays is None:
-            nq, nv, m, rows, n_wrench, n_cut = self.sizes
-            arrays = {
-                "dq": np.zeros((b, nv)), "q": np.zeros((b, nq)), "v": np.zeros((b, nv)),
-                "a_known": np.zeros((b, nv)), "mass": np.zeros((b, nv, nv)),
-                "transfer": np.repeat(self.selection[None], b, axis=0),
-                "rotation": np.zeros((b, m, 3, 3)), "translation": np.zeros((b, m, 3)),
-                "joint_velocity": np.zeros((b, m, 6)),
-                "friction_rows": np.repeat(self.friction_rows[None], b, axis=0),
-                "loop_jacobian": np.zeros((b, rows, nv)), "loop_solve": np.zeros((b, rows, rows)),
-                "loop_wrench_matrix": np.zeros((b, n_wrench, 6, rows)),
-                "cut_reaction_matrix": np.zeros((b, n_cut, 6, rows)),
-                "cut_rotation": np.zeros((b, self.n_cut_frames, 3, 3)),
-                "cut_translation": np.zeros((b, self.n_cut_frames, 3)),
-            }
+            arrays = self.allocate(b)
             if len(self._arrays) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 self._arrays.clear()
             self._arrays[b] = arrays
@@ -191,9 +197,11 @@ class Workspace:
         record.friction_tau = arrays[0]
         record.normal = record.friction_torque = record.friction_force = arrays[1]
 
-    def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray, at_rest: bool = False) -> Evaluation:
-        """A fresh record over the arrays of batch size len(times)."""
-        arrays = self.arrays(len(times))
+    def record(self, times: np.ndarray, states: np.ndarray, motion: np.ndarray, at_rest: bool = False,
+               arrays: dict[str, np.ndarray] | None = None) -> Evaluation:
+        """A fresh record over the arrays of batch size len(times) (or over the given ones: :meth:`allocate`)."""
+        if arrays is None:
+            arrays = self.arrays(len(times))
         # C-contiguous states: the kernels that read them compile one specialization (and build_system warms it)
         arrays["times"], arrays["states"], arrays["motion"] = times, np.ascontiguousarray(states), motion
         return Evaluation(arrays, at_rest)

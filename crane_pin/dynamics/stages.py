@@ -1,0 +1,258 @@
+"""The stages of a forward evaluation: the concerns' kernels composed between two pinocchio passes.
+
+An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
+the bias; rnea of the friction trials), and kernels between those passes. A kernel's call costs its dispatch (numba
+unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its arguments, which
+cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow each other with no
+pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated once
+(:class:`ForwardPlan`):
+
+    reduced_stage     after the bias rnea: M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the
+                      bristles and the free accelerations a_F = a_0 + D N_m with the friction trials
+                      (friction_loop.forward_trials; with loops the trials' multipliers, loop_trials)
+    solved_stage      after the trials' rnea: the normal forces and the friction (friction_loop.friction_solve),
+                      a = a_known + T a_F, the residual r and the drive loads (derivative.py)
+    derivative_stage  after the loop reactions: the dissipated and delivered powers (forces.py, the elements'
+                      sums; friction) and x' (derivative.state_derivative)
+
+Without friction elements the same kernels run with n = 0: the "trials" are the one solve M_F a_F = rhs_F, and the
+friction arrays are empty. Each stage is one code path for one state, a Jacobian's columns and Radau's stage batches.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .derivative import accelerations_and_residual, reduced_rhs, state_derivative
+from .elements.drives import delivered_power
+from .elements.friction import friction_powers
+from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum
+from .friction_loop import ITERATE, LAGGED, buffer_fields, forward_trials, friction_solve, loop_trials
+from .jit import kernel
+from .solve import ReducedSolve, reduced_cholesky
+
+if TYPE_CHECKING:
+    from .assembly import Assembly
+    from .derivative import Derivative
+    from .forces import ElementForces, _Outputs
+    from .friction_loop import FrictionLoop, _Buffers
+    from .rigid_body import RigidBody
+    from .workspace import Evaluation, Workspace
+
+__all__ = ["ForwardPlan", "derivative_stage", "reduced_stage", "solved_stage"]
+
+
+# ---------------------------------------------------------------------------------------------------- kernels
+@kernel
+def reduced_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, derivative_index: np.ndarray,
+                  loops: bool, joint_tau: np.ndarray, bias: np.ndarray, factor: np.ndarray, rhs_free: np.ndarray,
+                  params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, states: np.ndarray,
+                  rows: np.ndarray, v: np.ndarray, a_known: np.ndarray, wrench: np.ndarray, trials: bool,
+                  flat: np.ndarray, dependent: np.ndarray, loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray,
+                  cut_reaction_matrix: np.ndarray) -> tuple[int, int]:
+    """The reduced factor and right-hand side, and the friction trials (module docstring).
+
+    Returns:
+        (state, pivot) of the first state whose M_F is not positive definite (nothing else is computed), or (-1, 0).
+    """
+    state, pivot = reduced_cholesky(mass, transfer, free, loops, factor)
+    if state >= 0:
+        return state, pivot
+    reduced_rhs(joint_tau, bias, transfer, derivative_index, loops, rhs_free)
+    forward_trials(params, friction_index, layout, states, rows, v, transfer, rhs_free, factor, a_known, wrench,
+                   joint_tau, trials, loops, flat)
+    if trials and loops:
+        loop_trials(layout, bias, a_known, mass, dependent, loop_solve, loop_wrench_matrix, wrench,
+                    cut_reaction_matrix, flat)
+    return -1, 0
+
+
+@kernel
+def solved_stage(params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, n_active: int, mode: int,
+                 tol: float, max_iter: int, q: np.ndarray, joint_reactions: np.ndarray, states: np.ndarray,
+                 rows: np.ndarray, flat: np.ndarray, a_known: np.ndarray, transfer: np.ndarray,
+                 derivative_index: np.ndarray, loops: bool, bias: np.ndarray, mass: np.ndarray,
+                 joint_tau: np.ndarray, a: np.ndarray, residual: np.ndarray, drive_load: np.ndarray) -> bool:
+    """The normal forces, the friction and a_F, then a, the residual r and the drive loads r_P (module docstring).
+
+    Returns:
+        Whether a_F is finite (else a, r and r_P are not computed: the state diverged).
+    """
+    friction_solve(params, friction_index, layout, n_active, mode, True, tol, max_iter, q, joint_reactions, states,
+                   rows, flat)
+    fields = buffer_fields(flat, layout)
+    return accelerations_and_residual(a_known, transfer, derivative_index, fields[8], loops, bias, mass, joint_tau,
+                                      fields[7], a, residual, drive_load)
+
+
+@kernel
+def derivative_stage(v: np.ndarray, derivative_index: np.ndarray, exp_jacobian: np.ndarray, flat: np.ndarray,
+                     layout: np.ndarray, element_out: np.ndarray, element_index: np.ndarray, drive_loads: bool,
+                     drive_dissipation: np.ndarray, drive_power: np.ndarray, prescribed_load: np.ndarray,
+                     motion: np.ndarray, dissipated: np.ndarray, delivered: np.ndarray, power: np.ndarray,
+                     xdot: np.ndarray) -> int:
+    """The powers of b states and their x' (derivative.state_derivative) into xdot.
+
+        P_dissipated = P_supports + P_lines (+ P_drives) + sum_k F_k v_c,k       (forces.element_sum; the friction)
+        P_delivered = sum_P tau_P dq_dr,P/dt + P_drives + P_winches              (drives.delivered_power)
+
+    Args:
+        v: The record's velocities, (b, nv).
+        derivative_index: Derivative.index.
+        exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6).
+        flat: The friction loop's buffer (bristles, friction forces, a_F).
+        layout: Its layout.
+        element_out: The point elements' outputs (forces.py), (b, END).
+        element_index: ElementForces.index.
+        drive_loads: Whether flexible or force drives or damped joints act.
+        drive_dissipation: Their dissipated power [W], (b,).
+        drive_power: Their delivered power [W], (b,).
+        prescribed_load: The prescribed drives' loads [N] or [N m], (b, nP).
+        motion: Their motion, (3, b, nP).
+        dissipated: The dissipated power [W], (b,), written.
+        delivered: The delivered power [W], (b,), written.
+        power: Scratch, (b,).
+        xdot: x', (b, layout.size), written.
+
+    Returns:
+        -1, or the first state whose free-flyer rate is singular.
+    """
+    fields = buffer_fields(flat, layout)
+    bristles, friction_out, a_free = fields[0], fields[6], fields[8]
+    element_sum(element_out, element_index, DISSIPATION, drive_dissipation, drive_loads, dissipated)
+    if bristles.shape[2]:
+        friction_powers(friction_out[2], bristles[0], power)
+        for i in range(len(power)):
+            dissipated[i] = dissipated[i] + power[i]
+    element_column(element_out, element_index, WINCH_POWER, power)
+    delivered_power(prescribed_load, motion, drive_power, power, delivered)
+    slip_rate = element_out[:, element_index[SLIP_RATE] : element_index[PATCH]]
+    return state_derivative(v, a_free, derivative_index, exp_jacobian, bristles[1], slip_rate, dissipated, delivered,
+                            xdot)
+
+
+# ---------------------------------------------------------------------------------------------------- arrays
+class ForwardPlan:
+    """The arrays of the forward evaluations of one batch size b, allocated once, and the stages' constants.
+
+    The record's arrays (Workspace.allocate), the point elements' outputs, the friction loop's buffer and the
+    reduced equations' arrays: the forward path writes only these (a record is valid until the next evaluation of
+    the same batch size).
+    """
+
+    def __init__(self, assembly: Assembly, workspace: Workspace, forces: ElementForces, friction_loop: FrictionLoop,
+                 derivative: Derivative, b: int) -> None:
+        nv, n_free = assembly.model.nv, assembly.n_free
+        self.arrays = workspace.allocate(b)
+        self.elements: _Outputs = forces.new_outputs(b)
+        self.friction: _Buffers = friction_loop.new_buffers(b, False)
+        self.bias, self.a, self.residual = np.empty((b, nv)), np.empty((b, nv)), np.empty((b, nv))
+        self.factor, self.rhs_free = np.zeros((b, n_free, n_free)), np.empty((b, n_free))
+        self.drive_load = np.empty((b, len(assembly.drives.prescribed)))
+        self.exp_jacobian = np.empty((b, derivative.n_flyers, 6, 6))
+        self.dissipated, self.delivered, self.power = np.empty(b), np.empty(b), np.empty(b)
+
+
+
+
+class ForwardStages:
+    """The forward evaluation of a record from its kinematics and element forces on: the stages and the passes.
+
+    Args:
+        assembly: The built system.
+        rigid: Its pinocchio passes.
+        forces: Its element forces.
+        friction_loop: Its friction loop.
+        derivative: Its reduced equations and derivative assembly.
+        workspace: Its record arrays.
+    """
+
+    def __init__(self, assembly: Assembly, rigid: RigidBody, forces: ElementForces, friction_loop: FrictionLoop,
+                 derivative: Derivative, workspace: Workspace) -> None:
+        self.assembly, self.rigid, self.forces = assembly, rigid, forces
+        self.friction_loop, self.derivative, self.workspace = friction_loop, derivative, workspace
+        self.loop_reactions = rigid.loop_reactions
+        self._loops = bool(self.loop_reactions.active)
+        self._free = np.asarray(assembly.free, dtype=np.int64)
+        self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
+        self._prescribed = np.asarray(assembly.prescribed, dtype=np.int64)
+        self._plans: dict[int, ForwardPlan] = {}
+
+    def plan(self, b: int) -> ForwardPlan:
+        """The arrays of batch size b (made on first use)."""
+        plan = self._plans.get(b)
+        if plan is None:
+            if len(self._plans) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
+                self._plans.clear()
+            plan = self._plans[b] = ForwardPlan(self.assembly, self.workspace, self.forces, self.friction_loop,
+                                                self.derivative, b)
+        return plan
+
+    def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool) -> None:
+        """The bias, the reduced solve with the friction, the accelerations and reactions and (derivative) x'.
+
+        Args:
+            record: The evaluation over the plan's arrays, with its kinematics and element forces.
+            plan: The arrays of its batch size.
+            iterate: Solve the friction loop even with the lagged loop (FrictionLoop.trials).
+            derivative: Compute x' (record.xdot).
+
+        Raises:
+            SolverError: If a reduced mass matrix is not positive definite, the accelerations are not finite, or a
+                free-flyer rate is singular.
+        """
+        friction_loop, buffers, derivative_index = self.friction_loop, plan.friction, self.derivative.index
+        loops, mass, transfer, a_known = self._loops, record.mass, record.transfer, record.a_known
+        states, rows, joint_tau, wrench, flat = (record.states, record.friction_rows, record.joint_tau, record.wrench,
+                                                 buffers.flat)
+        record.bias = bias = self.rigid.rnea(record, a_known, wrench, out=plan.bias)
+        record.factor, record.rhs_free = plan.factor, plan.rhs_free
+        trials = friction_loop.trials(iterate)
+        state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias,
+                                     plan.factor, plan.rhs_free, friction_loop.params, friction_loop.forward_index,
+                                     buffers.layout, states, rows, record.v, a_known, wrench, trials, flat,
+                                     self._dependent, record.loop_solve, record.loop_wrench_matrix,
+                                     record.cut_reaction_matrix)
+        if state >= 0:
+            ReducedSolve.check(state, pivot, record.times)
+        reactions = friction_loop.trial_reactions(record, buffers) if trials else friction_loop.no_reactions
+        record.a, record.a_free, record.drive_load = plan.a, buffers.a_free, plan.drive_load
+        if not solved_stage(friction_loop.params, friction_loop.forward_index, buffers.layout,
+                            len(friction_loop.moving), ITERATE if trials else LAGGED, friction_loop.tol,
+                            friction_loop.max_iter, record.q, reactions, states, rows, flat, a_known, transfer,
+                            derivative_index, loops, bias, mass, joint_tau, plan.a, plan.residual, plan.drive_load):
+            raise self.derivative.diverged(record)
+        friction_loop.finish(record, buffers)
+        self.reactions(record, plan.residual)
+        if not derivative:
+            return
+        drive = record.drive
+        assert drive is not None
+        xdot = np.empty((record.batch, self.assembly.layout.size))  # (a new array: an integrator keeps it)
+        exp_jacobian = self.derivative.exp_jacobians(record, plan.exp_jacobian)
+        singular = derivative_stage(record.v, derivative_index, exp_jacobian, flat, buffers.layout,
+                                    record.element_out, self.forces.index, self.forces.drive_loads,
+                                    drive.dissipation, drive.power, record.drive_load, record.motion, plan.dissipated,
+                                    plan.delivered, plan.power, xdot)
+        if singular >= 0:
+            raise self.derivative.singular_flyer(record, singular)
+        record.xdot = xdot
+
+    def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
+        """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
+
+        Args:
+            record: The evaluation with its accelerations and drive loads r_P.
+            residual: r = b + M (a - a_known) - tau, (b, nv).
+        """
+        loops = self.loop_reactions
+        if loops.active:
+            every = slice(None)
+            record.multipliers = loops.multipliers(record, residual, every)
+            record.total_wrench = loops.wrench(record, record.multipliers, every)
+            residual = residual - loops.generalized(record, record.multipliers)
+            record.drive_load = residual[:, self._prescribed]
+        else:
+            record.total_wrench = record.wrench
