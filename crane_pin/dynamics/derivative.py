@@ -258,6 +258,7 @@ class Derivative:
                                        for i in (asm.free, asm.prescribed, asm.dependent))
         flyers = np.array(asm.lie_blocks, dtype=np.int64).reshape(-1, 2)
         self.n_free, self.n_prescribed, self.n_flyers = len(free), len(prescribed), len(flyers)
+        self._flyer_blocks = [(m, slice(int(first), int(first) + 6)) for m, (first, _) in enumerate(asm.lie_blocks)]
         self.index = np.concatenate([[len(free), len(prescribed), len(dependent), len(flyers)], asm.layout.offsets,
                                      free, prescribed, dependent, flyers.reshape(-1)]).astype(np.int64)
         self.prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
@@ -326,9 +327,9 @@ class Derivative:
             return out
         shared = record.shared
         rows = range(b) if shared is None else [0, *np.flatnonzero(shared[1:] == 0) + 1]
-        for m, (first, _) in enumerate(self.assembly.lie_blocks):
+        for m, block in self._flyer_blocks:
             for i in rows:
-                out[i, m] = pin.Jexp6(dq[i, first : first + 6])
+                out[i, m] = pin.Jexp6(dq[i, block])
         if shared is not None:
             out[1:][shared[1:] != 0] = out[0]
         return out

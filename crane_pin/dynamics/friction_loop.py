@@ -600,6 +600,22 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
 
 
 @kernel
+def tally_counts(counts: np.ndarray, totals: np.ndarray) -> None:
+    """Add a call's counts of :func:`friction_solve` to the totals (EvaluationStats.friction), if the fixed point ran.
+
+    totals = [iterations (summed), the largest count of an evaluation, states without a fixed point (summed), the
+    largest change (a NaN change is kept only if it came first, as Python's max keeps its first argument)].
+    """
+    if counts[1]:
+        totals[0] += counts[0]
+        if counts[1] > totals[1]:
+            totals[1] = counts[1]
+        totals[2] += counts[2]
+        if counts[3] > totals[3]:
+            totals[3] = counts[3]
+
+
+@kernel
 def _finish(params: np.ndarray, moving: np.ndarray, accelerations: bool, bristles: np.ndarray, rows: np.ndarray,
             solution: np.ndarray, out: np.ndarray, friction_tau: np.ndarray, a_free: np.ndarray) -> None:
     """The friction of the normal forces out[0] into out[1:], friction_tau = g^T tau_f and a_F = a_0 + D N_m."""
@@ -724,14 +740,7 @@ class FrictionLoop:
         return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
 
     def finish(self, record: Evaluation, buffers: _Buffers) -> None:
-        """After friction_solve: its counts into the statistics, the normal forces and the friction into the record."""
-        counts = buffers.counts
-        if counts[1]:  # the fixed point ran
-            stats = self.stats
-            stats.friction_iterations += int(counts[0])
-            stats.friction_max_iterations = max(stats.friction_max_iterations, int(counts[1]))
-            stats.friction_unconverged += int(counts[2])
-            stats.friction_max_residual = max(stats.friction_max_residual, float(counts[3]))
+        """After friction_solve: the normal forces, the friction and the bristles into the record."""
         record.normal, record.friction_torque, record.friction_force = buffers.normal, buffers.torque, buffers.force
         record.friction_tau = buffers.friction_tau
         record.bristles = buffers.record_bristles
@@ -780,4 +789,5 @@ class FrictionLoop:
         """
         friction_solve(self.params, index, buffers.layout, n_active, mode, accelerations, self.tol, self.max_iter,
                        record.q, reactions, record.states, record.friction_rows, buffers.flat)
+        tally_counts(buffers.counts, self.stats.friction)
         self.finish(record, buffers)

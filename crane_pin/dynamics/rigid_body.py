@@ -204,6 +204,7 @@ class RigidBody:
         joints = self.wrench_joints
         span = (int(joints.min()), int(joints.max()) + 1) if len(joints) else (0, 0)
         self._wrench_span = (*span, bool(np.array_equal(joints, np.arange(*span))))
+        self._fext_rows = slice(*span) if self._wrench_span[2] else self.wrench_joints  # (_wrench_source)
         self._every: dict[int, np.ndarray] = {}  # b -> arange(b)
         subspace = constant_subspaces(model)
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
@@ -464,8 +465,7 @@ class RigidBody:
         The wrench joints lo..hi-1 in a row (the points of one body): a slice (a basic copy per state); else the
         joints themselves (a scatter per state; the vector's other rows stay zero, as nothing writes them).
         """
-        lo, hi, contiguous = self._wrench_span
-        return (slice(lo, hi) if contiguous else self.wrench_joints), wrench
+        return self._fext_rows, wrench
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.

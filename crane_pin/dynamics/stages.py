@@ -29,7 +29,15 @@ from .derivative import accelerations_and_residual, reduced_rhs, state_derivativ
 from .elements.drives import delivered_power
 from .elements.friction import friction_powers
 from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum
-from .friction_loop import ITERATE, LAGGED, buffer_fields, forward_trials, friction_solve, loop_trials
+from .friction_loop import (
+    ITERATE,
+    LAGGED,
+    buffer_fields,
+    forward_trials,
+    friction_solve,
+    loop_trials,
+    tally_counts,
+)
 from .jit import kernel
 from .solve import ReducedSolve, reduced_cholesky
 
@@ -72,10 +80,12 @@ def reduced_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
 @kernel
 def solved_stage(params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, n_active: int, mode: int,
                  tol: float, max_iter: int, q: np.ndarray, joint_reactions: np.ndarray, states: np.ndarray,
-                 rows: np.ndarray, flat: np.ndarray, a_known: np.ndarray, transfer: np.ndarray,
+                 rows: np.ndarray, flat: np.ndarray, totals: np.ndarray, a_known: np.ndarray, transfer: np.ndarray,
                  derivative_index: np.ndarray, loops: bool, bias: np.ndarray, mass: np.ndarray,
                  joint_tau: np.ndarray, a: np.ndarray, residual: np.ndarray, drive_load: np.ndarray) -> bool:
     """The normal forces, the friction and a_F, then a, the residual r and the drive loads r_P (module docstring).
+
+    The fixed point's counts are added to totals (EvaluationStats.friction).
 
     Returns:
         Whether a_F is finite (else a, r and r_P are not computed: the state diverged).
@@ -83,6 +93,7 @@ def solved_stage(params: np.ndarray, friction_index: np.ndarray, layout: np.ndar
     friction_solve(params, friction_index, layout, n_active, mode, True, tol, max_iter, q, joint_reactions, states,
                    rows, flat)
     fields = buffer_fields(flat, layout)
+    tally_counts(fields[9], totals)
     return accelerations_and_residual(a_known, transfer, derivative_index, fields[8], loops, bias, mass, joint_tau,
                                       fields[7], a, residual, drive_load)
 
@@ -178,6 +189,8 @@ class ForwardStages:
         self._free = np.asarray(assembly.free, dtype=np.int64)
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._prescribed = np.asarray(assembly.prescribed, dtype=np.int64)
+        self._n_moving = len(friction_loop.moving)
+        self._totals = friction_loop.stats.friction
         self._plans: dict[int, ForwardPlan] = {}
 
     def plan(self, b: int) -> ForwardPlan:
@@ -204,25 +217,25 @@ class ForwardStages:
                 free-flyer rate is singular.
         """
         friction_loop, buffers, derivative_index = self.friction_loop, plan.friction, self.derivative.index
-        loops, mass, transfer, a_known = self._loops, record.mass, record.transfer, record.a_known
-        states, rows, joint_tau, wrench, flat = (record.states, record.friction_rows, record.joint_tau, record.wrench,
-                                                 buffers.flat)
+        loops, mass, transfer, a_known, q = self._loops, record.mass, record.transfer, record.a_known, record.q
+        states, rows, joint_tau, wrench = record.states, record.friction_rows, record.joint_tau, record.wrench
+        params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
+            buffers.flat
         record.bias = bias = self.rigid.rnea(record, a_known, wrench, out=plan.bias)
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
         trials = friction_loop.trials(iterate)
-        state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias,
-                                     plan.factor, plan.rhs_free, friction_loop.params, friction_loop.forward_index,
-                                     buffers.layout, states, rows, record.v, a_known, wrench, trials, flat,
-                                     self._dependent, record.loop_solve, record.loop_wrench_matrix,
-                                     record.cut_reaction_matrix)
+        state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
+                                     plan.rhs_free, params, friction_index, layout, states, rows, record.v, a_known,
+                                     wrench, trials, flat, self._dependent, record.loop_solve,
+                                     record.loop_wrench_matrix, record.cut_reaction_matrix)
         if state >= 0:
             ReducedSolve.check(state, pivot, record.times)
         reactions = friction_loop.trial_reactions(record, buffers) if trials else friction_loop.no_reactions
         record.a, record.a_free, record.drive_load = plan.a, buffers.a_free, plan.drive_load
-        if not solved_stage(friction_loop.params, friction_loop.forward_index, buffers.layout,
-                            len(friction_loop.moving), ITERATE if trials else LAGGED, friction_loop.tol,
-                            friction_loop.max_iter, record.q, reactions, states, rows, flat, a_known, transfer,
-                            derivative_index, loops, bias, mass, joint_tau, plan.a, plan.residual, plan.drive_load):
+        if not solved_stage(params, friction_index, layout, self._n_moving, ITERATE if trials else LAGGED,
+                            friction_loop.tol, friction_loop.max_iter, q, reactions, states, rows, flat,
+                            self._totals, a_known, transfer, derivative_index, loops, bias, mass, joint_tau, plan.a,
+                            plan.residual, plan.drive_load):
             raise self.derivative.diverged(record)
         friction_loop.finish(record, buffers)
         self.reactions(record, plan.residual)

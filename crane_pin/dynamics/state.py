@@ -95,16 +95,39 @@ class StateLayout:
                          self.n_dependent], dtype=np.int64)
 
 
-@dataclass
 class EvaluationStats:
-    """Counters of the right-hand side (solver statistics in the results file)."""
+    """Counters of the right-hand side (solver statistics in the results file).
 
-    evaluations: int = 0
-    friction_iterations: int = 0
-    friction_max_iterations: int = 0
-    friction_unconverged: int = 0
-    friction_max_residual: float = 0.0
+    The friction loop's counters are one array that its kernels add to (friction_loop.tally_counts): friction =
+    [iterations, the most iterations of one evaluation, trial states without a fixed point, the largest change].
+    """
+
+    def __init__(self) -> None:
+        self.evaluations = 0
+        self.friction = np.zeros(4)
+
+    @property
+    def friction_iterations(self) -> int:
+        """Iterations of the friction loop's fixed point (and Newton steps), summed over the evaluations."""
+        return int(self.friction[0])
+
+    @property
+    def friction_max_iterations(self) -> int:
+        """The most iterations of one evaluation."""
+        return int(self.friction[1])
+
+    @property
+    def friction_unconverged(self) -> int:
+        """Trial states without a fixed point (given the frictionless normal forces)."""
+        return int(self.friction[2])
+
+    @property
+    def friction_max_residual(self) -> float:
+        """The largest last change of the fixed point (relative)."""
+        return float(self.friction[3])
 
     def as_dict(self) -> dict[str, Any]:
         """The counters as a plain dict."""
-        return dict(self.__dict__)
+        return {"evaluations": self.evaluations, "friction_iterations": self.friction_iterations,
+                "friction_max_iterations": self.friction_max_iterations,
+                "friction_unconverged": self.friction_unconverged, "friction_max_residual": self.friction_max_residual}
