@@ -735,9 +735,21 @@ class FrictionLoop:
         """
         return self._has_elements and (iterate or self._trials_always)
 
-    def trial_reactions(self, record: Evaluation, buffers: _Buffers) -> np.ndarray:
-        """The trials' data.f of the friction joints after the forward trials (stages.reduced_stage)."""
-        return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
+    def trial_reactions(self, record: Evaluation, buffers: _Buffers, base: tuple[np.ndarray, np.ndarray] | None,
+                        out: np.ndarray) -> np.ndarray:
+        """The trials' data.f of the friction joints after the forward trials (stages.reduced_stage).
+
+        Args:
+            record: The evaluation.
+            buffers: The kernels' buffer (the trials).
+            base: The bias rnea's liMi and data.f of each state (RigidBody.rnea_pass keep): the trials are its
+                increments (RigidBody.trial_increments); None: RigidBody.trial_reactions.
+            out: With a base, the reactions' array, (b T, n_joint_friction, 6).
+        """
+        if base is None or not self._has_joints:
+            return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
+        return self.rigid.trial_increments(record, buffers.trial_a, buffers.trial_wrench, self._friction_joints,
+                                           self._loops, base, out)
 
     def finish(self, record: Evaluation, buffers: _Buffers) -> None:
         """After friction_solve: the normal forces, the friction and the bristles into the record."""

@@ -145,22 +145,29 @@ def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
 @kernel
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
-                        with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray) -> None:
-    """The reactions data.f of the trials of each state: trial 0's, and the others from it by increments.
+                        with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int) -> None:
+    """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
+
+    first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the
+    base is another rnea at the same q and v (the bias rnea, at base_a with base_wrench), every trial its increment.
 
     Args:
         tree: TreeTables.tree.
         subspace: TreeTables.subspace.
         inertia: TreeTables.inertia.
-        placement: Each state's liMi buffer after its trial-0 rnea, (b, njoints, 12); overwritten with oMi.
-        first: Each state's data.f after its trial-0 rnea, (b, njoints, 6).
+        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12); overwritten with oMi.
+        first: Each state's data.f after its base rnea, (b, njoints, 6).
         a: The trials' accelerations, (b count, nv), state by state.
         wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
         wrench_joints: The joints of the wrenches, (nW,).
-        with_wrench: Whether the trials' wrenches differ (with loops); else only the accelerations do.
+        with_wrench: Whether the trials' wrenches differ from the base's (with loops); else only the accelerations.
         joints: The joints whose reactions are wanted, (nJ,).
         count: Trials per state.
         out: (b count, nJ, 6) [f, m] in the joints' axes, written.
+        base_a: first_trial = 0: the base's accelerations, (b, nv) (else not read).
+        base_wrench: first_trial = 0 and with_wrench: the base's wrenches, (b, nW, 6) (else not read).
+        first_trial: The first trial that is an increment (0 or 1).
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
@@ -168,16 +175,19 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
     for s in range(placement.shape[0]):
         oM = placement[s]
         head = s * count
-        for k in range(joints.shape[0]):
-            for c in range(6):
-                out[head, k, c] = first[s, joints[k], c]
-        if count == 1:
+        if first_trial == 1:
+            for k in range(joints.shape[0]):
+                for c in range(6):
+                    out[head, k, c] = first[s, joints[k], c]
+        if count == first_trial:
             continue
         _compose(tree, oM)
-        for t in range(1, count):
+        a_base = a[head] if first_trial == 1 else base_a[s]
+        wrench_base = wrench[head] if first_trial == 1 else base_wrench[s]
+        for t in range(first_trial, count):
             row = head + t
             for i in range(nv):
-                dq[i] = a[row, i] - a[head, i]
+                dq[i] = a[row, i] - a_base[i]
             for i in range(1, nj):  # forward: da_i = da_parent + Ad(oMi) S_i dqdd_i
                 parent, start, width = tree[i, 0], tree[i, 1], tree[i, 2]
                 for c in range(6):
@@ -207,9 +217,9 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 for w in range(wrench_joints.shape[0]):
                     j = wrench_joints[w]
                     r = oM[j]
-                    _force_to_world(r, wrench[row, w, 0] - wrench[head, w, 0], wrench[row, w, 1] - wrench[head, w, 1],
-                                    wrench[row, w, 2] - wrench[head, w, 2], wrench[row, w, 3] - wrench[head, w, 3],
-                                    wrench[row, w, 4] - wrench[head, w, 4], wrench[row, w, 5] - wrench[head, w, 5],
+                    _force_to_world(r, wrench[row, w, 0] - wrench_base[w, 0], wrench[row, w, 1] - wrench_base[w, 1],
+                                    wrench[row, w, 2] - wrench_base[w, 2], wrench[row, w, 3] - wrench_base[w, 3],
+                                    wrench[row, w, 4] - wrench_base[w, 4], wrench[row, w, 5] - wrench_base[w, 5],
                                     r[9], r[10], r[11], local)
                     for c in range(6):
                         force[j, c] -= local[c]
@@ -226,7 +236,7 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 mx = force[j, 3] - (py * fz - pz * fy)
                 my = force[j, 4] - (pz * fx - px * fz)
                 mz = force[j, 5] - (px * fy - py * fx)
-                base, target = out[head, k], out[row, k]
+                base, target = first[s, j], out[row, k]
                 target[0] = base[0] + r[0] * fx + r[1] * fy + r[2] * fz
                 target[1] = base[1] + r[3] * fx + r[4] * fy + r[5] * fz
                 target[2] = base[2] + r[6] * fx + r[7] * fy + r[8] * fz

@@ -368,7 +368,8 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-             joints: np.ndarray | None = None, out: np.ndarray | None = None) -> np.ndarray:
+             joints: np.ndarray | None = None, out: np.ndarray | None = None,
+             keep: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """The generalized forces of pinocchio's rnea with fext for the states in rows; with joints, their data.f.
 
         Args:
@@ -378,17 +379,21 @@ class RigidBody:
             rows: States of the batch (default: all).
             joints: Joints whose reactions to return.
             out: Where to write the generalized forces (len(rows), nv) (default: a new array).
+            keep: Where to keep each state's liMi and data.f (:meth:`rnea_pass`).
 
         Returns:
             Generalized forces (len(rows), nv), or reactions (len(rows), len(joints), 6) [f, m] in joint frames.
         """
-        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints, out=out)
+        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints, out=out, keep=keep)
         return tau if reactions is None else reactions
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-                  joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, np.ndarray | None]:
+                  joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None,
+                  keep: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
+
+        keep: where to keep each state's liMi and data.f, (b, njoints, 12) and (b, njoints, 6): the base of
+        :meth:`trial_increments`.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
@@ -411,7 +416,41 @@ class RigidBody:
                 tau[k] = tau_data
             if forces is not None:
                 forces[k] = f
+            if keep is not None:
+                keep[0][k] = views.relative
+                keep[1][k] = f
         return tau, None if forces is None else forces[:, joints]
+
+    @property
+    def increments(self) -> bool:
+        """Whether the trials' reactions are increments of one rnea (:mod:`.reaction_increments`)."""
+        return self._tables is not None
+
+    def trial_increments(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
+                         varying_wrench: bool, base: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
+        """data.f of the joints for the trials of each state, as increments of the bias rnea (kept by rnea_pass).
+
+        The base is rnea(q, v, a_known, f_ext) with the element wrenches (record.a_known, record.wrench): no rnea
+        of a trial is needed (:attr:`increments` must hold).
+
+        Args:
+            record: The evaluation (a_known, wrench).
+            a: The trials' accelerations, (b T, nv), state by state.
+            wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
+            joints: The joints whose reactions to return.
+            varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
+            base: The bias rnea's liMi and data.f of each state (overwritten: oMi).
+            out: (b T, len(joints), 6), written.
+
+        Returns:
+            out: reactions [f, m] in joint frames.
+        """
+        tables = self._tables
+        assert tables is not None
+        reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
+                            self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
+                            record.wrench, 0)
+        return out
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
                         varying_wrench: bool) -> np.ndarray:
@@ -456,7 +495,7 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:

@@ -1,16 +1,17 @@
 """The stages of a forward evaluation: the concerns' kernels composed between two pinocchio passes.
 
 An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
-the bias; rnea of the friction trials), and kernels between those passes. A kernel's call costs its dispatch (numba
-unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its arguments, which
-cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow each other with no
-pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated once
-(:class:`ForwardPlan`):
+the bias, whose liMi and data.f are kept: the friction trials' reactions are their exact increments,
+reaction_increments.py, and need no rnea of their own), and kernels between those passes. A kernel's call costs
+its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its
+arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow
+each other with no pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated
+once (:class:`ForwardPlan`):
 
     reduced_stage     after the bias rnea: M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the
                       bristles and the free accelerations a_F = a_0 + D N_m with the friction trials
                       (friction_loop.forward_trials; with loops the trials' multipliers, loop_trials)
-    solved_stage      after the trials' rnea: the normal forces and the friction (friction_loop.friction_solve),
+    solved_stage      after the trials' reactions: the normal forces and the friction (friction_loop.friction_solve),
                       a = a_known + T a_F, the residual r and the drive loads (derivative.py)
     derivative_stage  after the loop reactions: the dissipated and delivered powers (forces.py, the elements'
                       sums; friction) and x' (derivative.state_derivative)
@@ -164,6 +165,9 @@ class ForwardPlan:
         self.drive_load = np.empty((b, len(assembly.drives.prescribed)))
         self.exp_jacobian = np.empty((b, derivative.n_flyers, 6, 6))
         self.dissipated, self.delivered, self.power = np.empty(b), np.empty(b), np.empty(b)
+        nj, trials = assembly.model.njoints, 1 + len(friction_loop.moving)
+        self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
+        self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
 
 
 
@@ -190,6 +194,7 @@ class ForwardStages:
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._prescribed = np.asarray(assembly.prescribed, dtype=np.int64)
         self._n_moving = len(friction_loop.moving)
+        self._increments = rigid.increments
         self._totals = friction_loop.stats.friction
         self._plans: dict[int, ForwardPlan] = {}
 
@@ -221,16 +226,18 @@ class ForwardStages:
         states, rows, joint_tau, wrench = record.states, record.friction_rows, record.joint_tau, record.wrench
         params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
             buffers.flat
-        record.bias = bias = self.rigid.rnea(record, a_known, wrench, out=plan.bias)
-        record.factor, record.rhs_free = plan.factor, plan.rhs_free
         trials = friction_loop.trials(iterate)
+        base = plan.base if trials and self._increments else None  # the trials as increments of the bias rnea
+        record.bias = bias = self.rigid.rnea(record, a_known, wrench, out=plan.bias, keep=base)
+        record.factor, record.rhs_free = plan.factor, plan.rhs_free
         state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
                                      plan.rhs_free, params, friction_index, layout, states, rows, record.v, a_known,
                                      wrench, trials, flat, self._dependent, record.loop_solve,
                                      record.loop_wrench_matrix, record.cut_reaction_matrix)
         if state >= 0:
             ReducedSolve.check(state, pivot, record.times)
-        reactions = friction_loop.trial_reactions(record, buffers) if trials else friction_loop.no_reactions
+        reactions = (friction_loop.trial_reactions(record, buffers, base, plan.trial_out) if trials
+                     else friction_loop.no_reactions)
         record.a, record.a_free, record.drive_load = plan.a, buffers.a_free, plan.drive_load
         if not solved_stage(params, friction_index, layout, self._n_moving, ITERATE if trials else LAGGED,
                             friction_loop.tol, friction_loop.max_iter, q, reactions, states, rows, flat,
