@@ -146,7 +146,7 @@ def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
-                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int) -> None:
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, compose: bool) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the
@@ -156,7 +156,8 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
         tree: TreeTables.tree.
         subspace: TreeTables.subspace.
         inertia: TreeTables.inertia.
-        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12); overwritten with oMi.
+        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12); overwritten with oMi (compose),
+            or its oMi buffer (not compose: after a forwardKinematics at the same q).
         first: Each state's data.f after its base rnea, (b, njoints, 6).
         a: The trials' accelerations, (b count, nv), state by state.
         wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
@@ -168,6 +169,7 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
         base_a: first_trial = 0: the base's accelerations, (b, nv) (else not read).
         base_wrench: first_trial = 0 and with_wrench: the base's wrenches, (b, nW, 6) (else not read).
         first_trial: The first trial that is an increment (0 or 1).
+        compose: Whether placement holds liMi (to compose into oMi) or oMi already.
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
@@ -181,7 +183,8 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                     out[head, k, c] = first[s, joints[k], c]
         if count == first_trial:
             continue
-        _compose(tree, oM)
+        if compose:
+            _compose(tree, oM)
         a_base = a[head] if first_trial == 1 else base_a[s]
         wrench_base = wrench[head] if first_trial == 1 else base_wrench[s]
         for t in range(first_trial, count):

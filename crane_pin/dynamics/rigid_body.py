@@ -449,7 +449,7 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0)
+                            record.wrench, 0, True)
         return out
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
@@ -495,7 +495,7 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, True)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -507,10 +507,12 @@ class RigidBody:
         return self._fext_rows, wrench
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
-        """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
+        """Per state forwardKinematics(q, v, a), and the reactions of rnea(q, v, a, f_ext) with the total wrenches.
 
         The placements, velocities and accelerations (without gravity) are read after forwardKinematics (rnea
-        updates neither oMi nor a gravity-free data.a), the reactions data.f after rnea.
+        updates neither oMi nor a gravity-free data.a). The reactions data.f: when the evaluation kept its bias
+        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches), as its exact increments to
+        (a, total wrenches) (:mod:`.reaction_increments`, over the batch); else one rnea per state.
 
         Args:
             record: The evaluation (q, v, a, total_wrench).
@@ -523,7 +525,9 @@ class RigidBody:
         model, data, fext, views = self.model, self.data, self.fext, self.views
         b, nj = record.batch, model.njoints
         placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
-        forces = np.empty((b, nj, 6))
+        base, tables = record.rnea_base, self._tables
+        incremental = base is not None and tables is not None
+        forces = None if incremental else np.empty((b, nj, 6))
         fext_rows, source = self._wrench_source(record.total_wrench)
         fext_view, f = self._fext_view, views.f
         q, v, a = record.q, record.v, record.a
@@ -532,8 +536,17 @@ class RigidBody:
             placement[i] = views.placement
             velocity[i] = views.v
             acceleration[i] = views.a
-            fext_view[fext_rows] = source[i]
-            pin.rnea(model, data, q[i], v[i], a[i], fext)
-            forces[i] = f
-        return {"reactions": forces[:, reaction_joints], "placement": placement, "velocity": velocity,
-                "acceleration": acceleration}
+            if forces is not None:
+                fext_view[fext_rows] = source[i]
+                pin.rnea(model, data, q[i], v[i], a[i], fext)
+                forces[i] = f
+        if forces is None:
+            assert base is not None and tables is not None
+            reactions = np.empty((b, len(reaction_joints), 6))
+            reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, base[1], a,
+                                record.total_wrench, self.wrench_joints, self.loop_reactions.active,
+                                np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known,
+                                record.wrench, 0, False)
+        else:
+            reactions = forces[:, reaction_joints]
+        return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}

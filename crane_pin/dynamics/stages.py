@@ -227,8 +227,10 @@ class ForwardStages:
         params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
             buffers.flat
         trials = friction_loop.trials(iterate)
-        base = plan.base if trials and self._increments else None  # the trials as increments of the bias rnea
+        # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
+        base = plan.base if self._increments and (trials or not derivative) else None
         record.bias = bias = self.rigid.rnea(record, a_known, wrench, out=plan.bias, keep=base)
+        record.rnea_base = base
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
         state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
                                      plan.rhs_free, params, friction_index, layout, states, rows, record.v, a_known,
