@@ -19,10 +19,11 @@ range) gets a deterministic, finite answer: the normal forces of the frictionles
 
 An evaluation runs a handful of kernels over the batch: :func:`forward_trials` (the bristles, the columns a_0, D
 solved with the reduced mass matrix's factor, the trials' accelerations) or :func:`inverse_trials`, with loops
-:func:`loop_trials` (the trials' multipliers, cut-joint wrenches and reactions), then the trials' rnea in Python
-(RigidBody.rnea), then :func:`friction_solve` (the fixed point, the friction and the free accelerations). What they
-write goes into one float64 array per batch size, carved into its fields by :func:`buffer_fields` (the same views
-for the kernels and for the record).
+:func:`loop_trials` (the trials' multipliers, cut-joint wrenches and reactions), then the trials' reactions (in the
+forward evaluation the exact increments of its bias rnea, RigidBody.trial_increments; in the inverse dynamics
+RigidBody.trial_reactions), then :func:`friction_solve` (the fixed point, the friction and the free accelerations).
+The forward evaluation calls them inside its stage kernels (stages.py). What they write goes into one float64 array
+per batch size, carved into its fields by :func:`buffer_fields` (the same views for the kernels and for the record).
 """
 
 from __future__ import annotations

@@ -345,7 +345,7 @@ class RigidBody:
         placement, velocity, mass_t = views.placement, views.v, views.mass_transposed
         rotation, translation, joint_velocity, mass = (record.rotation, record.translation, record.joint_velocity,
                                                        record.mass)
-        for i in rows:
+        for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
             if new:
                 q_i = pin.integrate(model, q_ref, dq[i]) if close else q[i]
