@@ -234,10 +234,7 @@ class ElementForces:
                 assert lines is not None
                 self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
                 outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
-        states = record.states
-        if not states.flags.c_contiguous:
-            states = np.ascontiguousarray(states)
-        point_element_forces(record.rotation, record.translation, record.joint_velocity, states, self.index,
+        point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states, self.index,
                              self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
         record.point_velocity = outputs.point_velocity
         if outputs.supports is not None:
