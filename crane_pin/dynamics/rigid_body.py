@@ -411,7 +411,7 @@ class RigidBody:
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
         q, v = record.q, record.v
         index = None if rows is None else rows.tolist()
-        relative, (kept_relative, kept_f) = views.relative, (keep if keep is not None else (None, None))
+        relative = views.relative
         for k in range(n):  # (indexing: iterating numpy rows through zip costs microseconds)
             i = k if index is None else index[k]
             fext_view[fext_rows] = source[k]  # one basic copy each way around rnea: its buffers are the views' memory
@@ -420,9 +420,9 @@ class RigidBody:
                 tau[k] = tau_data
             if forces is not None:
                 forces[k] = f
-            if kept_f is not None:
-                kept_relative[k] = relative
-                kept_f[k] = f
+            if keep is not None:
+                keep[0][k] = relative
+                keep[1][k] = f
         return tau, None if forces is None else forces[:, joints]
 
     @property
