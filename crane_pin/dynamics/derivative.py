@@ -278,7 +278,7 @@ class Derivative:
 
     def unpack(self, record: Evaluation) -> None:
         """The record's dq, v and a_known from its states and the prescribed motion (:func:`unpack_states`)."""
-        unpack_states(np.ascontiguousarray(record.states), np.ascontiguousarray(record.motion),
+        unpack_states(record.states, np.ascontiguousarray(record.motion),  # (states: C-contiguous, Workspace.record)
                       self.prescribed_reference, self.index, record.dq, record.v, record.a_known)
 
     def accelerations(self, record: Evaluation, a_free: np.ndarray | None) -> np.ndarray:

@@ -371,8 +371,7 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ dynamics
     def rnea(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-             joints: np.ndarray | None = None, out: np.ndarray | None = None,
-             keep: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+             joints: np.ndarray | None = None) -> np.ndarray:
         """The generalized forces of pinocchio's rnea with fext for the states in rows; with joints, their data.f.
 
         Args:
@@ -381,13 +380,11 @@ class RigidBody:
             wrench: External wrenches on the wrench joints, (len(rows), nW, 6).
             rows: States of the batch (default: all).
             joints: Joints whose reactions to return.
-            out: Where to write the generalized forces (len(rows), nv) (default: a new array).
-            keep: Where to keep each state's liMi and data.f (:meth:`rnea_pass`).
 
         Returns:
             Generalized forces (len(rows), nv), or reactions (len(rows), len(joints), 6) [f, m] in joint frames.
         """
-        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints, out=out, keep=keep)
+        tau, reactions = self.rnea_pass(record, a, wrench, rows, joints)
         return tau if reactions is None else reactions
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
@@ -395,8 +392,9 @@ class RigidBody:
                   keep: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
 
-        keep: where to keep each state's liMi and data.f, (b, njoints, 12) and (b, njoints, 6): the base of
-        :meth:`trial_increments`.
+        out: where to write the generalized forces (default: a new array). keep: where to keep each state's liMi
+        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of :meth:`trial_increments` and of the output
+        pass's reactions.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
