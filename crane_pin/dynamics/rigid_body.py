@@ -228,6 +228,7 @@ class RigidBody:
         joints = self.wrench_joints
         span = (int(joints.min()), int(joints.max()) + 1) if len(joints) else (0, 0)
         self._wrench_span = (*span, bool(np.array_equal(joints, np.arange(*span))))
+        self._fext_rows = slice(*span) if self._wrench_span[2] else self.wrench_joints  # (_wrench_source)
         self._every: dict[int, np.ndarray] = {}  # b -> arange(b)
         subspace = constant_subspaces(model)
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
@@ -269,6 +270,9 @@ class RigidBody:
         """
         b = record.batch
         closing = loops and self.loop_reactions.active
+        if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
+            self._open_pass(record, self._rows(b), None, with_mass, close)
+            return
         if shared is None:
             fresh = moving = self._rows(b)
             kind = None
@@ -373,7 +377,7 @@ class RigidBody:
         placement, velocity, mass_t = views.placement, views.v, views.mass_transposed
         rotation, translation, joint_velocity, mass = (record.rotation, record.translation, record.joint_velocity,
                                                        record.mass)
-        for i in rows:
+        for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
             if new:
                 q_i = pin.integrate(model, q_ref, dq[i]) if close else q[i]
@@ -418,9 +422,13 @@ class RigidBody:
         return tau if reactions is None else reactions
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
-                  joints: np.ndarray | None = None, *, with_tau: bool = False
-                  ) -> tuple[np.ndarray, np.ndarray | None]:
+                  joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None,
+                  keep: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
+
+        out: where to write the generalized forces (default: a new array). keep: where to keep each state's liMi
+        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of :meth:`trial_increments` and of the output
+        pass's reactions.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
@@ -429,12 +437,13 @@ class RigidBody:
         model, data, fext, views = self.model, self.data, self.fext, self.views
         n = record.batch if rows is None else len(rows)
         want_tau = joints is None or with_tau
-        tau = np.empty((n, model.nv) if want_tau else (0, model.nv))
+        tau = out if out is not None else np.empty((n, model.nv) if want_tau else (0, model.nv))
         forces = None if joints is None else np.empty((n, model.njoints, 6))
         fext_rows, source = self._wrench_source(wrench)
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
         q, v = record.q, record.v
         index = None if rows is None else rows.tolist()
+        relative = views.relative
         for k in range(n):  # (indexing: iterating numpy rows through zip costs microseconds)
             i = k if index is None else index[k]
             fext_view[fext_rows] = source[k]  # one basic copy each way around rnea: its buffers are the views' memory
@@ -443,7 +452,41 @@ class RigidBody:
                 tau[k] = tau_data
             if forces is not None:
                 forces[k] = f
+            if keep is not None:
+                keep[0][k] = relative
+                keep[1][k] = f
         return tau, None if forces is None else forces[:, joints]
+
+    @property
+    def increments(self) -> bool:
+        """Whether the trials' reactions are increments of one rnea (:mod:`.reaction_increments`)."""
+        return self._tables is not None
+
+    def trial_increments(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
+                         varying_wrench: bool, base: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
+        """data.f of the joints for the trials of each state, as increments of the bias rnea (kept by rnea_pass).
+
+        The base is rnea(q, v, a_known, f_ext) with the element wrenches (record.a_known, record.wrench): no rnea
+        of a trial is needed (:attr:`increments` must hold).
+
+        Args:
+            record: The evaluation (a_known, wrench).
+            a: The trials' accelerations, (b T, nv), state by state.
+            wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
+            joints: The joints whose reactions to return.
+            varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
+            base: The bias rnea's liMi and data.f of each state (overwritten: oMi).
+            out: (b T, len(joints), 6), written.
+
+        Returns:
+            out: reactions [f, m] in joint frames.
+        """
+        tables = self._tables
+        assert tables is not None
+        reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
+                            self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
+                            record.wrench, 0, True)
+        return out
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
                         varying_wrench: bool) -> np.ndarray:
@@ -488,7 +531,7 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, True)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -497,14 +540,15 @@ class RigidBody:
         The wrench joints lo..hi-1 in a row (the points of one body): a slice (a basic copy per state); else the
         joints themselves (a scatter per state; the vector's other rows stay zero, as nothing writes them).
         """
-        lo, hi, contiguous = self._wrench_span
-        return (slice(lo, hi) if contiguous else self.wrench_joints), wrench
+        return self._fext_rows, wrench
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
-        """Per state forwardKinematics(q, v, a) and rnea(q, v, a, f_ext) with the total wrenches.
+        """Per state forwardKinematics(q, v, a), and the reactions of rnea(q, v, a, f_ext) with the total wrenches.
 
         The placements, velocities and accelerations (without gravity) are read after forwardKinematics (rnea
-        updates neither oMi nor a gravity-free data.a), the reactions data.f after rnea.
+        updates neither oMi nor a gravity-free data.a). The reactions data.f: when the evaluation kept its bias
+        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches), as its exact increments to
+        (a, total wrenches) (:mod:`.reaction_increments`, over the batch); else one rnea per state.
 
         Args:
             record: The evaluation (q, v, a, total_wrench).
@@ -517,7 +561,9 @@ class RigidBody:
         model, data, fext, views = self.model, self.data, self.fext, self.views
         b, nj = record.batch, model.njoints
         placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
-        forces = np.empty((b, nj, 6))
+        base, tables = record.rnea_base, self._tables
+        incremental = base is not None and tables is not None
+        forces = None if incremental else np.empty((b, nj, 6))
         fext_rows, source = self._wrench_source(record.total_wrench)
         fext_view, f = self._fext_view, views.f
         q, v, a = record.q, record.v, record.a
@@ -526,8 +572,17 @@ class RigidBody:
             placement[i] = views.placement
             velocity[i] = views.v
             acceleration[i] = views.a
-            fext_view[fext_rows] = source[i]
-            pin.rnea(model, data, q[i], v[i], a[i], fext)
-            forces[i] = f
-        return {"reactions": forces[:, reaction_joints], "placement": placement, "velocity": velocity,
-                "acceleration": acceleration}
+            if forces is not None:
+                fext_view[fext_rows] = source[i]
+                pin.rnea(model, data, q[i], v[i], a[i], fext)
+                forces[i] = f
+        if forces is None:
+            assert base is not None and tables is not None
+            reactions = np.empty((b, len(reaction_joints), 6))
+            reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, base[1], a,
+                                record.total_wrench, self.wrench_joints, self.loop_reactions.active,
+                                np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known,
+                                record.wrench, 0, False)
+        else:
+            reactions = forces[:, reaction_joints]
+        return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}
