@@ -11,8 +11,9 @@ Two things differ, neither in the arithmetic of a step:
 
 - the Newton matrix is factored and solved by the core's LU kernels (crane_pin/dynamics/linalg.py: partial
   pivoting, as LAPACK's getrf/getrs, 1-5 us for the 25 states of the forest crane against 7-17 us through
-  scipy.linalg), so that a bdf run never imports scipy (0.3-0.5 s of a process's start-up);
-- the step's loop reuses its arrays and skips the generic solver's wrappers.
+  scipy.linalg's wrappers);
+- it is crane-pin's module, so a bdf run never imports scipy.integrate (0.2-0.25 s of a process's start-up, on
+  top of the scipy.linalg that numba imports anyway), and the step's loop skips the generic solver's wrappers.
 
 The interface is the part of scipy's OdeSolver that :class:`crane_pin.integrators.ScipyStepper` uses: ``step()``
 (returns a message on failure), ``dense_output()``, and ``t``, ``y``, ``t_old``, ``t_bound``, ``status``,

@@ -3,7 +3,7 @@
 The port is checked against scipy's own BDF: with the same LU routines inside, both take the same steps to the bit,
 so the algorithm is the same; with their own LUs (LAPACK's getrf against the core's elimination) they differ only by
 rounding. Its accuracy is checked on a linear stiff system against exp(A t) x0, and a bdf run of the forest crane
-is checked not to import scipy.integrate (0.2-0.5 s of a process's start-up).
+is checked not to import scipy.integrate (0.2-0.25 s of a process's start-up).
 """
 
 from __future__ import annotations
