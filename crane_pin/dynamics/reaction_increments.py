@@ -1,4 +1,4 @@
-"""Joint reactions of trial motions as exact increments of one rnea (the friction loop's trials).
+"""Joint reactions of trial motions as exact increments of one rnea (the friction loop's trials, the output samples).
 
 The friction loop needs the joint reactions of 1 + n trials per state that share q and v and differ only in the
 accelerations and, with loops, in the external wrenches (PHYSICS.md, the friction-reaction loop). rnea is affine in
@@ -10,7 +10,9 @@ tree without them,
 
 with S_i the joint's motion subspace and I_i the body's spatial inertia, both carried to the world axes by oMi.
 data.f[i] of a trial is then data.f[i] of trial 0 plus dF_i in the joint's own axes. So one pinocchio rnea per
-state (trial 0) and one kernel for all increments replace one rnea per trial.
+state (trial 0) and one kernel for all increments replace one rnea per trial. The output samples are one trial of
+the bias rnea (the true a and the total wrenches): the same kernel gives their reactions, and, from the bias rnea's
+data.a_gf, the joints' spatial accelerations of the true motion (no forwardKinematics(q, v, a) per sample).
 
 This holds for the joints whose motion subspace S is constant in their own axes (revolute, prismatic, free-flyer,
 translation, spherical: every joint of the shipped cranes); :func:`constant_subspaces` tells, and the friction loop
@@ -143,21 +145,55 @@ def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
 
 
 @kernel
+def _joint_accelerations(placement: np.ndarray, kept: np.ndarray, increment: np.ndarray, out: np.ndarray) -> None:
+    """Every joint's spatial acceleration in its axes, a_i = a_gf_i + X_i (da_i + g) (:func:`reaction_increments`).
+
+    Args:
+        placement: oMi of the joints, (njoints, 12).
+        kept: The base rnea's data.a_gf, (njoints, 6); its row 0 (the universe) is -g.
+        increment: da_i, world axes about the origin, (njoints, 6) (row 0 zero).
+        out: (njoints, 6) [a, alpha], written.
+    """
+    gx, gy, gz = -kept[0, 0], -kept[0, 1], -kept[0, 2]
+    for i in range(placement.shape[0]):
+        r, d = placement[i], increment[i]
+        px, py, pz = r[9], r[10], r[11]
+        ux = d[0] + gx - (py * d[5] - pz * d[4])
+        uy = d[1] + gy - (pz * d[3] - px * d[5])
+        uz = d[2] + gz - (px * d[4] - py * d[3])
+        out[i, 0] = kept[i, 0] + r[0] * ux + r[1] * uy + r[2] * uz
+        out[i, 1] = kept[i, 1] + r[3] * ux + r[4] * uy + r[5] * uz
+        out[i, 2] = kept[i, 2] + r[6] * ux + r[7] * uy + r[8] * uz
+        out[i, 3] = kept[i, 3] + r[0] * d[3] + r[1] * d[4] + r[2] * d[5]
+        out[i, 4] = kept[i, 4] + r[3] * d[3] + r[4] * d[4] + r[5] * d[5]
+        out[i, 5] = kept[i, 5] + r[6] * d[3] + r[7] * d[4] + r[8] * d[5]
+
+
+@kernel
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
-                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, compose: bool) -> None:
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray,
+                        base_accel: np.ndarray, accel_out: np.ndarray) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the
     base is another rnea at the same q and v (the bias rnea, at base_a with base_wrench), every trial its increment.
 
+    With base_accel (the base rnea's data.a_gf), the joints' spatial accelerations of every trial too, without
+    gravity, in the joints' axes (what forwardKinematics(q, v, a) leaves in data.a): rnea's a_gf_i = a_i - X_i g
+    starts from a_gf_0 = -g, so
+
+        a_i = a_gf_i + X_i (da_i + g),    X_i (v, w) = (R_i^T (v - p_i x w), R_i^T w)    (oMi = (R_i, p_i))
+
+    with da_i the trial's increment of the spatial acceleration (world axes, about the origin) and g = (-a_gf_0, 0).
+
     Args:
         tree: TreeTables.tree.
         subspace: TreeTables.subspace.
         inertia: TreeTables.inertia.
-        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12); overwritten with oMi (compose),
-            or its oMi buffer (not compose: after a forwardKinematics at the same q).
+        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12) (not written unless it is
+            composed itself).
         first: Each state's data.f after its base rnea, (b, njoints, 6).
         a: The trials' accelerations, (b count, nv), state by state.
         wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
@@ -169,13 +205,18 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
         base_a: first_trial = 0: the base's accelerations, (b, nv) (else not read).
         base_wrench: first_trial = 0 and with_wrench: the base's wrenches, (b, nW, 6) (else not read).
         first_trial: The first trial that is an increment (0 or 1).
-        compose: Whether placement holds liMi (to compose into oMi) or oMi already.
+        composed: The placements oMi composed from placement, (b, njoints, 12), written when a state has
+            increments (it may be placement itself: composed in place).
+        base_accel: Each state's data.a_gf after its base rnea, (b, njoints, 6), or (0, 0, 6): no accelerations.
+        accel_out: The trials' joint accelerations [a, alpha] in the joints' axes, (b count, njoints, 6), written
+            with base_accel (first_trial = 0 only).
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
     local, dq = np.zeros(6), np.zeros(nv)
+    with_accel = base_accel.shape[0] > 0
     for s in range(placement.shape[0]):
-        oM = placement[s]
+        oM = composed[s]
         head = s * count
         if first_trial == 1:
             for k in range(joints.shape[0]):
@@ -183,8 +224,11 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                     out[head, k, c] = first[s, joints[k], c]
         if count == first_trial:
             continue
-        if compose:
-            _compose(tree, oM)
+        relative = placement[s]
+        for i in range(nj):
+            for c in range(12):
+                oM[i, c] = relative[i, c]
+        _compose(tree, oM)
         a_base = a[head] if first_trial == 1 else base_a[s]
         wrench_base = wrench[head] if first_trial == 1 else base_wrench[s]
         for t in range(first_trial, count):
@@ -214,6 +258,8 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 accel[i, 3] = accel[parent, 3] + wx
                 accel[i, 4] = accel[parent, 4] + wy
                 accel[i, 5] = accel[parent, 5] + wz
+            if with_accel:
+                _joint_accelerations(oM, base_accel[s], accel, accel_out[row])
             for i in range(1, nj):
                 _inertia_times(inertia, i, oM, accel[i], force[i])
             if with_wrench:  # - d f_ext, carried to world axes

@@ -233,6 +233,8 @@ class RigidBody:
         subspace = constant_subspaces(model)
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
+        self._no_accel = np.zeros((0, 0, 6))  # (the trials' increments write no accelerations)
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
 
     def _rows(self, b: int) -> np.ndarray:
@@ -423,12 +425,12 @@ class RigidBody:
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
                   joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None,
-                  keep: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                  keep: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
 
         out: where to write the generalized forces (default: a new array). keep: where to keep each state's liMi
-        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of :meth:`trial_increments` and of the output
-        pass's reactions.
+        and data.f, (b, njoints, 12) and (b, njoints, 6), and (four arrays: for the output samples) its data.a_gf
+        and data.v, (b, njoints, 6) each: the base of :meth:`trial_increments` and of :meth:`output_pass`.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
@@ -443,7 +445,8 @@ class RigidBody:
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
         q, v = record.q, record.v
         index = None if rows is None else rows.tolist()
-        relative = views.relative
+        relative, a_gf, velocity = views.relative, views.a_gf, views.v
+        samples = keep is not None and len(keep) > 2
         for k in range(n):  # (indexing: iterating numpy rows through zip costs microseconds)
             i = k if index is None else index[k]
             fext_view[fext_rows] = source[k]  # one basic copy each way around rnea: its buffers are the views' memory
@@ -455,6 +458,9 @@ class RigidBody:
             if keep is not None:
                 keep[0][k] = relative
                 keep[1][k] = f
+                if samples:  # (rnea writes data.v and data.a_gf as forwardKinematics would, not oMi nor data.a)
+                    keep[2][k] = a_gf
+                    keep[3][k] = velocity
         return tau, None if forces is None else forces[:, joints]
 
     @property
@@ -463,7 +469,7 @@ class RigidBody:
         return self._tables is not None
 
     def trial_increments(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
-                         varying_wrench: bool, base: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
+                         varying_wrench: bool, base: tuple[np.ndarray, ...], out: np.ndarray) -> np.ndarray:
         """data.f of the joints for the trials of each state, as increments of the bias rnea (kept by rnea_pass).
 
         The base is rnea(q, v, a_known, f_ext) with the element wrenches (record.a_known, record.wrench): no rnea
@@ -475,7 +481,7 @@ class RigidBody:
             wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
             joints: The joints whose reactions to return.
             varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
-            base: The bias rnea's liMi and data.f of each state (overwritten: oMi).
+            base: The bias rnea's liMi and data.f of each state (kept as they are: the output pass reads them).
             out: (b T, len(joints), 6), written.
 
         Returns:
@@ -485,8 +491,17 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, True)
+                            record.wrench, 0, self._placements(record.batch), self._no_accel, self._no_accel)
         return out
+
+    def _placements(self, b: int) -> np.ndarray:
+        """Scratch for the oMi of b states that the increments compose from a kept liMi (allocated once per b)."""
+        placements = self._composed.get(b)
+        if placements is None:
+            if len(self._composed) > 8:
+                self._composed.clear()
+            placements = self._composed[b] = np.empty((b, self.model.njoints, 12))
+        return placements
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
                         varying_wrench: bool) -> np.ndarray:
@@ -531,7 +546,8 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, True)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement,
+                            self._no_accel, self._no_accel)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -543,27 +559,42 @@ class RigidBody:
         return self._fext_rows, wrench
 
     def output_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
-        """Per state forwardKinematics(q, v, a), and the reactions of rnea(q, v, a, f_ext) with the total wrenches.
+        """The joints' placements, velocities, accelerations and the reactions of the true motion a, per state.
 
-        The placements, velocities and accelerations (without gravity) are read after forwardKinematics (rnea
-        updates neither oMi nor a gravity-free data.a). The reactions data.f: when the evaluation kept its bias
-        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches), as its exact increments to
-        (a, total wrenches) (:mod:`.reaction_increments`, over the batch); else one rnea per state.
+        The reactions are those of rnea(q, v, a, f_ext) with the total wrenches. When the evaluation kept its bias
+        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi, data.f, data.a_gf
+        and data.v), all of them come from one kernel over the batch, with no pinocchio call: oMi composed from
+        liMi, the velocities data.v (the same as forwardKinematics(q, v)'s), the reactions and the accelerations as
+        the exact increments from (a_known, element wrenches) to (a, total wrenches) (:mod:`.reaction_increments`).
+        Else per state forwardKinematics(q, v, a) and rnea.
 
         Args:
             record: The evaluation (q, v, a, total_wrench).
             reaction_joints: Joints whose reactions data.f to return.
 
         Returns:
-            reactions (b, r, 6) [f, m] in joint frames; placement (b, nj, 12) (the oMi buffer of each state:
-            :attr:`DataViews.placement`), velocity and acceleration (b, nj, 6) of every joint (joint frames).
+            reactions (b, r, 6) [f, m] in joint frames; placement (b, nj, 12) (oMi buffers, laid out as
+            :attr:`DataViews.placement`), velocity and acceleration (b, nj, 6) of every joint (joint frames; the
+            accelerations without gravity, as forwardKinematics leaves data.a).
         """
+        base, tables = record.rnea_base, self._tables
+        if base is None or tables is None or len(base) < 4:
+            return self._output_rnea_pass(record, reaction_joints)
+        b, nj = record.batch, self.model.njoints
+        placement, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6))
+        reactions = np.empty((b, len(reaction_joints), 6))
+        reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], record.a,
+                            record.total_wrench, self.wrench_joints, self.loop_reactions.active,
+                            np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known, record.wrench,
+                            0, placement, base[2], acceleration)
+        return {"reactions": reactions, "placement": placement, "velocity": base[3], "acceleration": acceleration}
+
+    def _output_rnea_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`output_pass` without a kept bias rnea: per state forwardKinematics(q, v, a) and rnea."""
         model, data, fext, views = self.model, self.data, self.fext, self.views
         b, nj = record.batch, model.njoints
         placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
-        base, tables = record.rnea_base, self._tables
-        incremental = base is not None and tables is not None
-        forces = None if incremental else np.empty((b, nj, 6))
+        forces = np.empty((b, nj, 6))
         fext_rows, source = self._wrench_source(record.total_wrench)
         fext_view, f = self._fext_view, views.f
         q, v, a = record.q, record.v, record.a
@@ -572,17 +603,8 @@ class RigidBody:
             placement[i] = views.placement
             velocity[i] = views.v
             acceleration[i] = views.a
-            if forces is not None:
-                fext_view[fext_rows] = source[i]
-                pin.rnea(model, data, q[i], v[i], a[i], fext)
-                forces[i] = f
-        if forces is None:
-            assert base is not None and tables is not None
-            reactions = np.empty((b, len(reaction_joints), 6))
-            reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, base[1], a,
-                                record.total_wrench, self.wrench_joints, self.loop_reactions.active,
-                                np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known,
-                                record.wrench, 0, False)
-        else:
-            reactions = forces[:, reaction_joints]
-        return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}
+            fext_view[fext_rows] = source[i]
+            pin.rnea(model, data, q[i], v[i], a[i], fext)
+            forces[i] = f
+        return {"reactions": forces[:, reaction_joints], "placement": placement, "velocity": velocity,
+                "acceleration": acceleration}
