@@ -37,12 +37,12 @@ a_v = sqrt((k_x a_wx)^2 + (k_y a_wy)^2 + (k_z a_wz)^2) with k = (1.4, 1.4, 1) fo
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from functools import cache
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .scenario import DEFAULT_COMFORT_POINT
 
@@ -209,12 +209,54 @@ def bilinear(numerator: np.ndarray, denominator: np.ndarray, c: float) -> tuple[
     return b / a[0], a / a[0]
 
 
+def _filter_sections(sos: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray, sums: np.ndarray) -> None:
+    """The kernel of :func:`sos_filter`: x (n,) through the sections into out (n,), state (k, 4) carried in place.
+
+    Each section's recursion, sample by sample in the order of a forward substitution of its banded system,
+    y[n] = ((b0 x[n] + b1 x[n-1] + b2 x[n-2]) - a2 y[n-2]) - a1 y[n-1]. With sums (3,): sums of out^2 and out^4
+    and the peak |out| accumulated (SeatComfort); (0,): none.
+    """
+    n = x.shape[0]
+    for i in range(n):
+        out[i] = x[i]
+    for k in range(sos.shape[0]):
+        b0, b1, b2, a1, a2 = sos[k, 0], sos[k, 1], sos[k, 2], sos[k, 4], sos[k, 5]
+        x1, x2, y1, y2 = state[k, 0], state[k, 1], state[k, 2], state[k, 3]
+        for i in range(n):
+            value = out[i]
+            y = ((b0 * value + b1 * x1 + b2 * x2) - a2 * y2) - a1 * y1
+            x2, x1, y2, y1 = x1, value, y1, y
+            out[i] = y
+        state[k, 0], state[k, 1], state[k, 2], state[k, 3] = x1, x2, y1, y2
+    if sums.shape[0]:
+        square, fourth, peak = 0.0, 0.0, sums[2]
+        for i in range(n):
+            e2 = out[i] * out[i]
+            square += e2
+            fourth += e2 * e2
+            peak = max(peak, abs(out[i]))
+        sums[0] += square
+        sums[1] += fourth
+        sums[2] = peak
+
+
+@cache
+def _compiled_filter() -> Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]:
+    """:func:`_filter_sections` as a numba kernel, made on first use (reading stored results needs no numba)."""
+    from .dynamics.jit import kernel
+
+    return kernel(_filter_sections)
+
+
+_NO_SUMS = np.zeros(0)
+
+
 def sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Filter x through second-order sections, each y[n] = b0 x[n] + b1 x[n-1] + b2 x[n-2] - a1 y[n-1] - a2 y[n-2].
 
-    Each section's recursion is the lower-triangular banded system (1, a1, a2 on the diagonals) y = rhs, solved by
-    forward substitution (LAPACK dtbtrs: the recursion itself, O(n)); the state carries the last two inputs and
-    outputs of every section from block to block (zero: from rest).
+    The sections run one after the other over the block, each its recursion sample by sample (a compiled kernel);
+    the state carries the last two inputs and outputs of every section from block to block (zero: from rest), so
+    that any split of a record into blocks gives the same bits.
 
     Args:
         sos: Sections ``[b0, b1, b2, 1, a1, a2]``, shape (k, 6).
@@ -224,29 +266,11 @@ def sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray) -> tuple[np.nd
     Returns:
         The filtered samples (n,), and the new state (k, 4).
     """
-    signal = np.asarray(x, dtype=float)
-    new_state = np.empty_like(state)
-    n = len(signal)
-    if n == 0:
-        return signal.copy(), state.copy()
-    for k, (b0, b1, b2, _, a1, a2) in enumerate(sos):
-        x1, x2, y1, y2 = state[k]
-        extended = np.concatenate([[x2, x1], signal])
-        rhs = np.empty(n + 2)  # the two carried outputs are the system's first rows (unknowns fixed to them), so
-        rhs[:2] = y2, y1  # that every block runs the recursion the same way, and any split gives the same bits
-        rhs[2:] = b0 * extended[2:] + b1 * extended[1:-1] + b2 * extended[:-2]
-        band = np.zeros((3, n + 2))
-        band[0] = 1.0
-        band[1, 1:-1] = a1
-        band[2, :-2] = a2
-        band[1, 0] = 0.0  # (row 1 is y1 itself; row 2 takes a1 y1 + a2 y2)
-        solved, info = lapack.dtbtrs(band, rhs[:, None], uplo="L")
-        if info != 0:
-            raise ValueError(f"sos_filter: the section {k} cannot be solved (LAPACK info {info})")
-        out = solved[2:]
-        new_state[k] = extended[-1], extended[-2], solved[-1, 0], solved[-2, 0]
-        signal = out[:, 0]
-    return signal, new_state
+    signal = np.ascontiguousarray(x, dtype=float)
+    new_state = np.array(state, dtype=float)
+    out = np.empty(len(signal))
+    _compiled_filter()(np.ascontiguousarray(sos, dtype=float), signal, new_state, out, _NO_SUMS)
+    return out, new_state
 
 
 def _check_rate(fs: float) -> None:
@@ -333,9 +357,7 @@ class SeatComfort:
         self.k = k
         self._sos = [weighting_sos(self.fs, w) for w in AXIS_WEIGHTINGS]
         self._state = [np.zeros((sos.shape[0], 4)) for sos in self._sos]
-        self._square = np.zeros(3)
-        self._fourth = np.zeros(3)
-        self._peak = np.zeros(3)
+        self._sums = np.zeros((3, 3))  # per axis: sum of a_w^2, sum of a_w^4, peak |a_w|
         self.count = 0
 
     def add(self, acc: np.ndarray) -> None:
@@ -347,11 +369,11 @@ class SeatComfort:
         array = _check_signal(acc, "acc")
         if array.ndim != 2 or array.shape[1] != 3:
             raise ValueError(f"acc shape={array.shape}: must be (n, 3) [m/s^2]")
+        columns = np.ascontiguousarray(array.T)
+        weighted = np.empty(array.shape[0])
+        run = _compiled_filter()
         for i in range(3):
-            weighted, self._state[i] = sos_filter(self._sos[i], array[:, i], self._state[i])
-            self._square[i] += float(np.dot(weighted, weighted))
-            self._fourth[i] += float(np.sum(weighted**4))
-            self._peak[i] = max(self._peak[i], float(np.max(np.abs(weighted))))
+            run(self._sos[i], columns[i], self._state[i], weighted, self._sums[i])
         self.count += array.shape[0]
 
     def values(self) -> dict[str, float]:
@@ -362,14 +384,14 @@ class SeatComfort:
         """
         if self.count == 0:
             raise ValueError("acc: the acceleration must be a non-empty array of finite values [m/s^2]")
-        rms = np.sqrt(self._square / self.count)
-        vdv = (self._fourth / self.fs) ** 0.25
+        rms = np.sqrt(self._sums[:, 0] / self.count)
+        vdv = (self._sums[:, 1] / self.fs) ** 0.25
         out: dict[str, float] = {}
         for i, axis in enumerate("xyz"):
             out[f"a_w{axis}"] = float(rms[i])
         out["a_v"] = float(math.sqrt(sum((self.k[i] * rms[i]) ** 2 for i in range(3))))
         for i, axis in enumerate("xyz"):
-            out[f"crest_{axis}"] = float(self._peak[i] / rms[i]) if rms[i] > 0.0 else math.nan
+            out[f"crest_{axis}"] = float(self._sums[i, 2] / rms[i]) if rms[i] > 0.0 else math.nan
         for i, axis in enumerate("xyz"):
             out[f"vdv_{axis}"] = float(vdv[i])
         out["duration"] = self.count / self.fs
