@@ -1,9 +1,9 @@
 """The output samples against pinocchio itself: every dataset that the output pass feeds, for real run states.
 
 System.sample_batch takes the placements, velocities, accelerations and joint reactions of a sample from the
-evaluation's bias rnea (RigidBody.output_pass: oMi composed from liMi, data.v, and the exact increments from
-(a_known, element wrenches) to (a, total wrenches) of data.a_gf and data.f), with no pinocchio call of its own. Here
-the same states go through pinocchio directly:
+evaluation's bias rnea (RigidBody.output_pass: oMi composed from its liMi, the joints' velocities and accelerations
+by their recursion from liMi, the reactions as the exact increments of its data.f from (a_known, element wrenches)
+to (a, total wrenches)), with no pinocchio call of its own. Here the same states go through pinocchio directly:
 
 - forwardKinematics(q, v, a) with a frame at each output point and body CoG: oMf, getFrameVelocity and
   getFrameClassicalAcceleration (LOCAL_WORLD_ALIGNED) give points/* and bodies/* (position, velocity, acceleration;

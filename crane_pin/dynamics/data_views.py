@@ -1,4 +1,4 @@
-"""Zero-copy numpy views of pinocchio's per-joint arrays (data.f, v, a, a_gf, oMi, liMi, oMf, fext).
+"""Zero-copy numpy views of pinocchio's per-joint arrays (data.f, data.v, data.a, data.oMi, data.oMf, fext).
 
 Pinocchio keeps these as contiguous std::vectors of fixed-size Eigen objects: a Force or a Motion is 6 doubles
 [linear, angular], an SE3 is 12 doubles (the rotation column-major, then the translation). Reading them one Python
@@ -64,9 +64,7 @@ class DataViews:
     Attributes:
         f: (njoints, 6) wrench parent -> child in the joint frame [f, m], after rnea.
         v: (njoints, 6) spatial velocity in the joint frame [v, w], after forwardKinematics.
-        a: (njoints, 6) spatial acceleration in the joint frame, after forwardKinematics with a.
-        a_gf: (njoints, 6) rnea's spatial acceleration with gravity, a - X_i g, in the joint frame, after rnea
-            (which leaves data.a as it was).
+        a: (njoints, 6) spatial acceleration in the joint frame, after forwardKinematics with a (or rnea).
         rotation: (njoints, 3, 3) world rotation of each joint frame (oMi).
         translation: (njoints, 3) world position of each joint frame [m].
         frame_rotation, frame_translation: the same for the frames (oMf), after updateFramePlacements.
@@ -96,7 +94,6 @@ class DataViews:
         self.f = _buffer_view(data.f[0].vector, nj, 6)
         self.v = _buffer_view(data.v[0].vector, nj, 6)
         self.a = _buffer_view(data.a[0].vector, nj, 6)
-        self.a_gf = _buffer_view(data.a_gf[0].vector, nj, 6)
         self.placement = _buffer_view(data.oMi[0].rotation, nj, 12)
         self.relative = _buffer_view(data.liMi[0].rotation, nj, 12)
         placements = self.placement.reshape(nj, 4, 3)
@@ -123,7 +120,6 @@ class DataViews:
             _contiguous([data.f[j].vector for j in range(nj)], 48),
             _contiguous([data.v[j].vector for j in range(nj)], 48),
             _contiguous([data.a[j].vector for j in range(nj)], 48),
-            _contiguous([data.a_gf[j].vector for j in range(nj)], 48),
             _contiguous([data.oMi[j].rotation for j in range(nj)], 96),
             _contiguous([data.liMi[j].rotation for j in range(nj)], 96),
             _contiguous([data.oMf[k].rotation for k in range(nf)], 96),
@@ -134,7 +130,6 @@ class DataViews:
         relative = _buffer_view(data.liMi[0].rotation, nj, 12).reshape(nj, 4, 3)
         frames = _buffer_view(data.oMf[0].rotation, nf, 12).reshape(nf, 4, 3)
         f = _buffer_view(data.f[0].vector, nj, 6)
-        a_gf = _buffer_view(data.a_gf[0].vector, nj, 6)
         return bool(
             all(np.array_equal(placements[j, :3].T, data.oMi[j].rotation) for j in range(nj))
             and all(np.array_equal(placements[j, 3], data.oMi[j].translation) for j in range(nj))
@@ -142,5 +137,4 @@ class DataViews:
             and all(np.array_equal(relative[j, 3], data.liMi[j].translation) for j in range(nj))
             and all(np.array_equal(frames[k, :3].T, data.oMf[k].rotation) for k in range(nf))
             and all(np.array_equal(f[j], data.f[j].vector) for j in range(nj))
-            and all(np.array_equal(a_gf[j], data.a_gf[j].vector) for j in range(nj))
         )

@@ -11,8 +11,8 @@ tree without them,
 with S_i the joint's motion subspace and I_i the body's spatial inertia, both carried to the world axes by oMi.
 data.f[i] of a trial is then data.f[i] of trial 0 plus dF_i in the joint's own axes. So one pinocchio rnea per
 state (trial 0) and one kernel for all increments replace one rnea per trial. The output samples are one trial of
-the bias rnea (the true a and the total wrenches): the same kernel gives their reactions, and, from the bias rnea's
-data.a_gf, the joints' spatial accelerations of the true motion (no forwardKinematics(q, v, a) per sample).
+the bias rnea (the true a and the total wrenches): the same kernel gives their reactions and, from the kept liMi,
+the joints' placements, velocities and accelerations (no forwardKinematics(q, v, a) per sample).
 
 This holds for the joints whose motion subspace S is constant in their own axes (revolute, prismatic, free-flyer,
 translation, spherical: every joint of the shipped cranes); :func:`constant_subspaces` tells, and the friction loop
@@ -145,28 +145,61 @@ def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
 
 
 @kernel
-def _joint_accelerations(placement: np.ndarray, kept: np.ndarray, increment: np.ndarray, out: np.ndarray) -> None:
-    """Every joint's spatial acceleration in its axes, a_i = a_gf_i + X_i (da_i + g) (:func:`reaction_increments`).
+def _motion_to_child(relative: np.ndarray, motion: np.ndarray, out: np.ndarray) -> None:
+    """A parent's spatial motion (v, w) in a child's axes, liMi = (R, p): out = (R^T (v - p x w), R^T w)."""
+    px, py, pz = relative[9], relative[10], relative[11]
+    wx, wy, wz = motion[3], motion[4], motion[5]
+    ux, uy, uz = motion[0] - (py * wz - pz * wy), motion[1] - (pz * wx - px * wz), motion[2] - (px * wy - py * wx)
+    for c in range(3):
+        out[c] = relative[3 * c] * ux + relative[3 * c + 1] * uy + relative[3 * c + 2] * uz
+        out[3 + c] = relative[3 * c] * wx + relative[3 * c + 1] * wy + relative[3 * c + 2] * wz
+
+
+@kernel
+def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, v: np.ndarray, a: np.ndarray,
+                  velocity: np.ndarray, acceleration: np.ndarray, own: np.ndarray) -> None:
+    """Every joint's spatial velocity and acceleration in its own axes (data.v, data.a of forwardKinematics(q, v, a)).
+
+    With constant motion subspaces (so no bias acceleration c_J = dS/dt dq), parents first:
+
+        v_i = X_i v_parent + S_i dq_i,    a_i = X_i a_parent + S_i ddq_i + v_i x (S_i dq_i)
+
+    with X_i the parent's motion carried into joint i's axes by liMi (:func:`_motion_to_child`) and
+    (v, w) x (v_J, w_J) = (w x v_J + v x w_J, w x w_J). The universe (joint 0) is at rest.
 
     Args:
-        placement: oMi of the joints, (njoints, 12).
-        kept: The base rnea's data.a_gf, (njoints, 6); its row 0 (the universe) is -g.
-        increment: da_i, world axes about the origin, (njoints, 6) (row 0 zero).
-        out: (njoints, 6) [a, alpha], written.
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        relative: liMi of the joints, (njoints, 12).
+        v: Velocities, (nv,).
+        a: Accelerations, (nv,).
+        velocity: (njoints, 6) [v, w], written.
+        acceleration: (njoints, 6) [a, alpha] (without gravity), written.
+        own: Scratch for a joint's own velocity S_i dq_i, (6,).
     """
-    gx, gy, gz = -kept[0, 0], -kept[0, 1], -kept[0, 2]
-    for i in range(placement.shape[0]):
-        r, d = placement[i], increment[i]
-        px, py, pz = r[9], r[10], r[11]
-        ux = d[0] + gx - (py * d[5] - pz * d[4])
-        uy = d[1] + gy - (pz * d[3] - px * d[5])
-        uz = d[2] + gz - (px * d[4] - py * d[3])
-        out[i, 0] = kept[i, 0] + r[0] * ux + r[1] * uy + r[2] * uz
-        out[i, 1] = kept[i, 1] + r[3] * ux + r[4] * uy + r[5] * uz
-        out[i, 2] = kept[i, 2] + r[6] * ux + r[7] * uy + r[8] * uz
-        out[i, 3] = kept[i, 3] + r[0] * d[3] + r[1] * d[4] + r[2] * d[5]
-        out[i, 4] = kept[i, 4] + r[3] * d[3] + r[4] * d[4] + r[5] * d[5]
-        out[i, 5] = kept[i, 5] + r[6] * d[3] + r[7] * d[4] + r[8] * d[5]
+    for c in range(6):
+        velocity[0, c] = 0.0
+        acceleration[0, c] = 0.0
+    for i in range(1, tree.shape[0]):
+        parent, start, width = tree[i, 0], tree[i, 1], tree[i, 2]
+        vi, ai = velocity[i], acceleration[i]
+        _motion_to_child(relative[i], velocity[parent], vi)
+        _motion_to_child(relative[i], acceleration[parent], ai)
+        for c in range(6):
+            own[c] = 0.0
+        for k in range(start, start + width):
+            for c in range(6):
+                own[c] += subspace[k, c] * v[k]
+                ai[c] += subspace[k, c] * a[k]
+        for c in range(6):
+            vi[c] += own[c]
+        jx, jy, jz, kx, ky, kz = own[0], own[1], own[2], own[3], own[4], own[5]
+        ai[0] += vi[4] * jz - vi[5] * jy + vi[1] * kz - vi[2] * ky
+        ai[1] += vi[5] * jx - vi[3] * jz + vi[2] * kx - vi[0] * kz
+        ai[2] += vi[3] * jy - vi[4] * jx + vi[0] * ky - vi[1] * kx
+        ai[3] += vi[4] * kz - vi[5] * ky
+        ai[4] += vi[5] * kx - vi[3] * kz
+        ai[5] += vi[3] * ky - vi[4] * kx
 
 
 @kernel
@@ -174,19 +207,15 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
                         base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray,
-                        base_accel: np.ndarray, accel_out: np.ndarray) -> None:
+                        v: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the
     base is another rnea at the same q and v (the bias rnea, at base_a with base_wrench), every trial its increment.
 
-    With base_accel (the base rnea's data.a_gf), the joints' spatial accelerations of every trial too, without
-    gravity, in the joints' axes (what forwardKinematics(q, v, a) leaves in data.a): rnea's a_gf_i = a_i - X_i g
-    starts from a_gf_0 = -g, so
-
-        a_i = a_gf_i + X_i (da_i + g),    X_i (v, w) = (R_i^T (v - p_i x w), R_i^T w)    (oMi = (R_i, p_i))
-
-    with da_i the trial's increment of the spatial acceleration (world axes, about the origin) and g = (-a_gf_0, 0).
+    With v (the states' velocities; first_trial = 0 and count = 1: the output samples), also every joint's velocity
+    and the acceleration of the trial in the joint's axes, as forwardKinematics(q, v, a) leaves data.v and data.a
+    (:func:`joint_motions`, from the kept liMi).
 
     Args:
         tree: TreeTables.tree.
@@ -207,14 +236,14 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
         first_trial: The first trial that is an increment (0 or 1).
         composed: The placements oMi composed from placement, (b, njoints, 12), written when a state has
             increments (it may be placement itself: composed in place).
-        base_accel: Each state's data.a_gf after its base rnea, (b, njoints, 6), or (0, 0, 6): no accelerations.
-        accel_out: The trials' joint accelerations [a, alpha] in the joints' axes, (b count, njoints, 6), written
-            with base_accel (first_trial = 0 only).
+        v: The states' velocities, (b, nv), or (0, 0): no joint motions.
+        velocity: The joints' velocities [v, w] in their axes, (b, njoints, 6), written with v.
+        acceleration: The trial's joints' accelerations [a, alpha] in their axes, (b, njoints, 6), written with v.
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
     local, dq = np.zeros(6), np.zeros(nv)
-    with_accel = base_accel.shape[0] > 0
+    with_motions = v.shape[0] > 0
     for s in range(placement.shape[0]):
         oM = composed[s]
         head = s * count
@@ -258,8 +287,8 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 accel[i, 3] = accel[parent, 3] + wx
                 accel[i, 4] = accel[parent, 4] + wy
                 accel[i, 5] = accel[parent, 5] + wz
-            if with_accel:
-                _joint_accelerations(oM, base_accel[s], accel, accel_out[row])
+            if with_motions:
+                joint_motions(tree, subspace, relative, v[s], a[row], velocity[s], acceleration[row], local)
             for i in range(1, nj):
                 _inertia_times(inertia, i, oM, accel[i], force[i])
             if with_wrench:  # - d f_ext, carried to world axes

@@ -234,7 +234,7 @@ class RigidBody:
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
-        self._no_accel = np.zeros((0, 0, 6))  # (the trials' increments write no accelerations)
+        self._no_v, self._no_motions = np.zeros((0, 0)), np.zeros((0, 0, 6))  # (the trials need no joint motions)
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
 
     def _rows(self, b: int) -> np.ndarray:
@@ -425,12 +425,12 @@ class RigidBody:
 
     def rnea_pass(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, rows: np.ndarray | None = None,
                   joints: np.ndarray | None = None, *, with_tau: bool = False, out: np.ndarray | None = None,
-                  keep: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                  keep: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
 
         out: where to write the generalized forces (default: a new array). keep: where to keep each state's liMi
-        and data.f, (b, njoints, 12) and (b, njoints, 6), and (four arrays: for the output samples) its data.a_gf
-        and data.v, (b, njoints, 6) each: the base of :meth:`trial_increments` and of :meth:`output_pass`.
+        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of :meth:`trial_increments` and of
+        :meth:`output_pass`.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
@@ -445,8 +445,7 @@ class RigidBody:
         fext_view, f, tau_data = self._fext_view, views.f, views.tau
         q, v = record.q, record.v
         index = None if rows is None else rows.tolist()
-        relative, a_gf, velocity = views.relative, views.a_gf, views.v
-        samples = keep is not None and len(keep) > 2
+        relative = views.relative
         for k in range(n):  # (indexing: iterating numpy rows through zip costs microseconds)
             i = k if index is None else index[k]
             fext_view[fext_rows] = source[k]  # one basic copy each way around rnea: its buffers are the views' memory
@@ -458,9 +457,6 @@ class RigidBody:
             if keep is not None:
                 keep[0][k] = relative
                 keep[1][k] = f
-                if samples:  # (rnea writes data.v and data.a_gf as forwardKinematics would, not oMi nor data.a)
-                    keep[2][k] = a_gf
-                    keep[3][k] = velocity
         return tau, None if forces is None else forces[:, joints]
 
     @property
@@ -469,7 +465,7 @@ class RigidBody:
         return self._tables is not None
 
     def trial_increments(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
-                         varying_wrench: bool, base: tuple[np.ndarray, ...], out: np.ndarray) -> np.ndarray:
+                         varying_wrench: bool, base: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
         """data.f of the joints for the trials of each state, as increments of the bias rnea (kept by rnea_pass).
 
         The base is rnea(q, v, a_known, f_ext) with the element wrenches (record.a_known, record.wrench): no rnea
@@ -491,7 +487,8 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, self._placements(record.batch), self._no_accel, self._no_accel)
+                            record.wrench, 0, self._placements(record.batch), self._no_v, self._no_motions,
+                            self._no_motions)
         return out
 
     def _placements(self, b: int) -> np.ndarray:
@@ -547,7 +544,7 @@ class RigidBody:
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
                             self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement,
-                            self._no_accel, self._no_accel)
+                            self._no_v, self._no_motions, self._no_motions)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -562,11 +559,11 @@ class RigidBody:
         """The joints' placements, velocities, accelerations and the reactions of the true motion a, per state.
 
         The reactions are those of rnea(q, v, a, f_ext) with the total wrenches. When the evaluation kept its bias
-        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi, data.f, data.a_gf
-        and data.v), all of them come from one kernel over the batch, with no pinocchio call: oMi composed from
-        liMi, the velocities data.v (the same as forwardKinematics(q, v)'s), the reactions and the accelerations as
-        the exact increments from (a_known, element wrenches) to (a, total wrenches) (:mod:`.reaction_increments`).
-        Else per state forwardKinematics(q, v, a) and rnea.
+        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi and data.f), all of
+        them come from one kernel over the batch, with no pinocchio call (:func:`.reaction_increments`): oMi
+        composed from liMi, the joints' velocities and accelerations by their recursion from liMi (as
+        forwardKinematics(q, v, a) computes them), the reactions as the exact increments from (a_known, element
+        wrenches) to (a, total wrenches). Else per state forwardKinematics(q, v, a) and rnea.
 
         Args:
             record: The evaluation (q, v, a, total_wrench).
@@ -578,16 +575,16 @@ class RigidBody:
             accelerations without gravity, as forwardKinematics leaves data.a).
         """
         base, tables = record.rnea_base, self._tables
-        if base is None or tables is None or len(base) < 4:
+        if base is None or tables is None:
             return self._output_rnea_pass(record, reaction_joints)
         b, nj = record.batch, self.model.njoints
-        placement, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6))
+        placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
         reactions = np.empty((b, len(reaction_joints), 6))
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], record.a,
                             record.total_wrench, self.wrench_joints, self.loop_reactions.active,
                             np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known, record.wrench,
-                            0, placement, base[2], acceleration)
-        return {"reactions": reactions, "placement": placement, "velocity": base[3], "acceleration": acceleration}
+                            0, placement, record.v, velocity, acceleration)
+        return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}
 
     def _output_rnea_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
         """:meth:`output_pass` without a kept bias rnea: per state forwardKinematics(q, v, a) and rnea."""

@@ -167,7 +167,6 @@ class ForwardPlan:
         self.dissipated, self.delivered, self.power = np.empty(b), np.empty(b), np.empty(b)
         nj, trials = assembly.model.njoints, 1 + len(friction_loop.moving)
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
-        self.sample_base = (*self.base, np.empty((b, nj, 6)), np.empty((b, nj, 6)))  # and its a_gf, v: the outputs
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
 
 
@@ -230,9 +229,8 @@ class ForwardStages:
         trials = friction_loop.trials(iterate)
         # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
         base = plan.base if self._increments and (trials or not derivative) else None
-        keep = plan.sample_base if base is not None and not derivative else base  # (RigidBody.output_pass)
-        record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=keep)[0]
-        record.rnea_base = keep
+        record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
+        record.rnea_base = base
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
         state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
                                      plan.rhs_free, params, friction_index, layout, states, rows, record.v, a_known,

@@ -71,9 +71,8 @@ class Evaluation:
         joint_reactions: (b, njoints, 6) data.f of every joint (inverse dynamics without loops).
         element_out: (b, k) the point elements' outputs, which supports and lines view (forces.py).
         shared: (b,) what each state shares with state 0 (RigidBody.kinematics: a Jacobian's columns), or None.
-        rnea_base: the bias rnea's liMi and data.f of each state, (b, nj, 12), (b, nj, 6), and for the output
-            samples its data.a_gf and data.v, (b, nj, 6) each, when the evaluation kept them
-            (stages.ForwardStages.run), or None.
+        rnea_base: the bias rnea's liMi (or oMi) and data.f of each state, (b, nj, 12), (b, nj, 6), when the
+            evaluation kept them (stages.ForwardStages.run), or None.
     """
 
     times: np.ndarray
@@ -118,7 +117,7 @@ class Evaluation:
     bristles: Bristles | None
     factor: Any
     shared: np.ndarray | None
-    rnea_base: tuple[np.ndarray, ...] | None
+    rnea_base: tuple[np.ndarray, np.ndarray] | None
     at_rest: bool
 
     def __init__(self, arrays: dict[str, np.ndarray], at_rest: bool = False) -> None:
