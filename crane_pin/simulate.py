@@ -419,16 +419,20 @@ class _Recorder:
             self.arrays[name][: len(value)] = value
 
     def add(self, states: np.ndarray) -> None:
-        """Record the states of the next len(states) output times."""
+        """Record the states of the next len(states) output times; every whole batch of them is passed on.
+
+        The rest (fewer than BATCH states) waits for the next call or :meth:`flush`: the batches of a run keep one
+        size (the evaluation's arrays are allocated once per batch size).
+        """
         self.pending.append(np.array(states, dtype=float, copy=True))
         self.count += len(states)
         if self.count - self.done >= self.BATCH:
-            self.flush()
+            self.flush(whole=True)
 
-    def flush(self, batch: int | None = None) -> None:
-        """Compute the outputs of all recorded states and pass them on."""
+    def flush(self, batch: int | None = None, *, whole: bool = False) -> None:
+        """Compute the outputs of all recorded states (whole: of the whole batches only) and pass them on."""
         size = batch or self.BATCH
-        while self.done < self.count:
+        while self.count - self.done >= (size if whole else 1):
             states = np.concatenate(self.pending) if len(self.pending) > 1 else self.pending[0]
             take = min(len(states), size)
             stop = self.done + take
@@ -442,8 +446,9 @@ class _Recorder:
                 if self.writer is not None:
                     self.writer.append(sample)
                 if self.arrays is not None:
+                    rows, arrays = slice(self.done, stop), self.arrays
                     for name, value in sample.items():
-                        self.arrays[name][self.done : stop] = value
+                        arrays[name][rows] = value
                 if self.comfort is not None and self.comfort_name in sample:
                     try:
                         self.comfort.add(sample[self.comfort_name])

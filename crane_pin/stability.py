@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -98,18 +100,62 @@ class SupportPolygon:
         return -(u_cross_r * load[:, None, :, :]).sum(axis=-1)
 
     def margin(self, mass: np.ndarray, position: np.ndarray, acceleration: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The smallest margin over the edges and the critical edge.
+        """The smallest margin over the edges and the critical edge (the moments of :meth:`moments`, in a kernel).
+
+        Args:
+            mass: Body masses [kg], shape (m,).
+            position: Body CoM positions [m], shape (b, m, 3).
+            acceleration: Body CoM accelerations [m/s^2], shape (b, m, 3).
 
         Returns:
             (margin [-], shape (b,); index of the critical edge in :attr:`edges`, shape (b,)).
         """
-        moments = self.moments(mass, position, acceleration)
-        restoring = np.clip(moments, 0.0, None).sum(axis=-1)
-        overturning = np.clip(-moments, 0.0, None).sum(axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(overturning > 0.0, restoring / np.where(overturning > 0.0, overturning, 1.0), np.inf)
-        edge = np.argmin(ratio, axis=1)
-        return ratio[np.arange(len(ratio)), edge], edge
+        b = len(position)
+        margin, edge = np.empty(b), np.empty(b, dtype=np.int64)
+        _compiled_margins()(np.ascontiguousarray(mass, dtype=float), np.ascontiguousarray(position, dtype=float),
+                            np.ascontiguousarray(acceleration, dtype=float), self.gravity, self.start,
+                            self.direction, margin, edge)
+        return margin, edge
+
+
+def _margins(mass: np.ndarray, position: np.ndarray, acceleration: np.ndarray, gravity: np.ndarray,
+             start: np.ndarray, direction: np.ndarray, margin: np.ndarray, edge: np.ndarray) -> None:
+    """The kernel of :meth:`SupportPolygon.margin`: the margins of every state, with numpy's nan rules.
+
+    Per edge M = -(u x (c - s)) . m (g - a) of each body, summed into the restoring (M > 0) and the overturning (-M,
+    M < 0) moments; their ratio (inf without overturning, or with a nan moment); its minimum over the edges and the
+    first edge that has it (a nan ratio is the minimum, as numpy's argmin takes it).
+    """
+    for i in range(position.shape[0]):
+        best, best_edge = math.inf, 0
+        for e in range(start.shape[0]):
+            ux, uy, uz = direction[e, 0], direction[e, 1], direction[e, 2]
+            restoring, overturning, finite = 0.0, 0.0, True
+            for j in range(mass.shape[0]):
+                rx, ry, rz = position[i, j, 0] - start[e, 0], position[i, j, 1] - start[e, 1], \
+                    position[i, j, 2] - start[e, 2]
+                fx = mass[j] * (gravity[0] - acceleration[i, j, 0])
+                fy = mass[j] * (gravity[1] - acceleration[i, j, 1])
+                fz = mass[j] * (gravity[2] - acceleration[i, j, 2])
+                moment = -((uy * rz - uz * ry) * fx + (uz * rx - ux * rz) * fy + (ux * ry - uy * rx) * fz)
+                if moment > 0.0:
+                    restoring += moment
+                elif moment < 0.0:
+                    overturning -= moment
+                elif moment != moment:
+                    finite = False
+            ratio = restoring / overturning if finite and overturning > 0.0 else math.inf
+            if ratio < best or (ratio != ratio and best == best):
+                best, best_edge = ratio, e
+        margin[i], edge[i] = best, best_edge
+
+
+@cache
+def _compiled_margins() -> Callable[..., None]:
+    """:func:`_margins` as a numba kernel, made on first use (charts and reading results need no numba)."""
+    from .dynamics.jit import kernel
+
+    return kernel(_margins)
 
 
 # ---------------------------------------------------------------------------------------------------------------------

@@ -171,16 +171,16 @@ class Outputs:
             Dataset name -> array whose first axis is the batch.
         """
         asm = self.assembly
-        q, v, a = record.q, record.v, record.a
+        q, v, a = record.q.copy(), record.v.copy(), record.a.copy()  # (the datasets of a joint are views of these)
         passes = self.rigid.output_pass(record, self.joint_index)
         reactions = passes["reactions"]
-        out: dict[str, np.ndarray] = {"q": q.copy(), "v": v.copy(), "a": a.copy()}
+        out: dict[str, np.ndarray] = {"q": q, "v": v, "a": a}
         for k, ref in enumerate(self.joints):
             out[f"joints/{ref.name}/reaction"] = reactions[:, k]
             if ref.kind in ("revolute", "prismatic"):
-                out[f"joints/{ref.name}/position"] = q[:, ref.idx_q].copy()
-                out[f"joints/{ref.name}/velocity"] = v[:, ref.idx_v].copy()
-                out[f"joints/{ref.name}/acceleration"] = a[:, ref.idx_v].copy()
+                out[f"joints/{ref.name}/position"] = q[:, ref.idx_q]
+                out[f"joints/{ref.name}/velocity"] = v[:, ref.idx_v]
+                out[f"joints/{ref.name}/acceleration"] = a[:, ref.idx_v]
         out.update(self.friction_outputs(record))
         out.update(self.drive_outputs(record))
         out.update(self.element_outputs(record))
@@ -188,7 +188,7 @@ class Outputs:
         b = record.batch
         centres = np.empty((b, len(self._body_joints), 3))
         kinetic, potential, load_kinetic = np.empty(b), np.empty(b), np.empty(b)
-        body_energies(passes["placement"], self._body_joints, self._body_local, self.weight, v, record.mass,
+        body_energies(passes["placement"], self._body_joints, self._body_local, self.weight, record.v, record.mass,
                       passes["velocity"], self._load_joints, self.load_inertia, centres, kinetic, potential,
                       load_kinetic)
         if asm.load is not None:
@@ -218,12 +218,16 @@ class Outputs:
         return out
 
     def friction_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
-        """joints/<j>/normal_force, joints/<j>/friction and lugre/z."""
+        """joints/<j>/normal_force, joints/<j>/friction and lugre/z.
+
+        Each dataset of a kind is a view of one copy of the record's array (one copy per kind, not per element).
+        """
         asm = self.assembly
         out: dict[str, np.ndarray] = {}
+        normal, friction = record.normal.copy(), record.friction_torque.copy()
         for k, name in enumerate(asm.friction.names):
-            out[f"joints/{name}/normal_force"] = record.normal[:, k].copy()
-            out[f"joints/{name}/friction"] = record.friction_torque[:, k].copy()
+            out[f"joints/{name}/normal_force"] = normal[:, k]
+            out[f"joints/{name}/friction"] = friction[:, k]
         if asm.friction.n:
             out["lugre/z"] = record.states[:, asm.layout.z].copy()
         return out
@@ -233,12 +237,12 @@ class Outputs:
         drives, drive = self.assembly.drives, record.drive
         assert drive is not None
         out: dict[str, np.ndarray] = {}
-        for k, item in enumerate(drives.prescribed):
-            out[f"drives/{item.joint}/load"] = record.drive_load[:, k].copy()
-        for k, item in enumerate(drives.flexible):
-            out[f"drives/{item.joint}/load"] = drive.flexible[:, k].copy()
-        for k, item in enumerate(drives.force):
-            out[f"drives/{item.joint}/load"] = drive.force[:, k].copy()
+        for items, loads in ((drives.prescribed, record.drive_load), (drives.flexible, drive.flexible),
+                             (drives.force, drive.force)):
+            if items:
+                copied = loads.copy()
+                for k, item in enumerate(items):
+                    out[f"drives/{item.joint}/load"] = copied[:, k]
         return out
 
     def element_outputs(self, record: Evaluation) -> dict[str, np.ndarray]:
@@ -246,19 +250,21 @@ class Outputs:
         asm = self.assembly
         out: dict[str, np.ndarray] = {}
         if record.supports is not None:
+            force, contact = record.supports.force.copy(), record.supports.contact.copy()
             for k, name in enumerate(asm.supports.names):
-                out[f"supports/{name}/force"] = record.supports.force[:, k].copy()
-                out[f"supports/{name}/contact"] = record.supports.contact[:, k].copy()
+                out[f"supports/{name}/force"] = force[:, k]
+                out[f"supports/{name}/contact"] = contact[:, k]
         lines = record.lines
-        if lines is not None:
+        if lines is not None and len(asm.lines.names):
+            tension, length, u = lines.tension.copy(), lines.length.copy(), lines.direction
+            # angles of each rope (upper end to lower end) to the vertical, in world x-z and y-z, (b, n, 2)
+            sway = np.stack([np.arctan2(u[..., 0], -u[..., 2]), np.arctan2(u[..., 1], -u[..., 2])], -1)
             for k, name in enumerate(asm.lines.names):
                 kind = "ropes" if asm.lines.tension_only[k] else "springs"
-                out[f"{kind}/{name}/tension"] = lines.tension[:, k].copy()
-                out[f"{kind}/{name}/length"] = lines.length[:, k].copy()
-                if kind == "ropes":  # angles of the rope (upper end to lower end) to the vertical, in world x-z, y-z
-                    u = lines.direction[:, k]
-                    out[f"ropes/{name}/sway"] = np.stack([np.arctan2(u[:, 0], -u[:, 2]), np.arctan2(u[:, 1], -u[:, 2])],
-                                                         1)
+                out[f"{kind}/{name}/tension"] = tension[:, k]
+                out[f"{kind}/{name}/length"] = length[:, k]
+                if kind == "ropes":
+                    out[f"ropes/{name}/sway"] = sway[:, k]
         return out
 
     def _stability(self, record: Evaluation, centres: np.ndarray) -> dict[str, np.ndarray]:
