@@ -1,9 +1,10 @@
 """Output samples from an evaluation record: the results datasets of ARCHITECTURE.md.
 
 One function turns a record into every dataset; nothing here reads a previous evaluation. The joint reactions are
-those of rnea with all external wrenches (elements and cut joints): the exact increments of the evaluation's bias
-rnea (kept for the samples), else one rnea per state; the output points and body CoGs, the energies and the loop
-outputs take one forwardKinematics(q, v, a) per state (RigidBody.output_pass), and then a few kernels over the batch:
+those of rnea with all external wrenches (elements and cut joints); they, and the joints' placements, velocities and
+accelerations that the output points, the body CoGs and the energies take, come from the evaluation's bias rnea
+(kept for the samples) in one kernel call over the batch, with no pinocchio call (RigidBody.output_pass; without
+constant motion subspaces, forwardKinematics(q, v, a) and rnea per state), and then a few kernels over the batch:
 
     r = R p + t,   dr/dt = R (v + w x p),   d2r/dt2 = R (a_o + w x v + alpha x p + w x (w x p))    (points, CoGs)
     T = 1/2 v^T M v,   V = -sum_j m_j g . c_j,   T_load = 1/2 nu^T I nu                           (energies)
