@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from .jit import kernel
 
-__all__ = ["TreeTables", "constant_subspaces", "reaction_increments"]
+__all__ = ["TreeTables", "constant_subspaces", "reaction_increments", "sample_increments"]
 
 
 def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
@@ -206,8 +206,37 @@ def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, 
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
-                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray,
-                        v: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray) -> None:
+    """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
+
+    The friction loop's trials: :func:`_increments` without the joints' motions (its arguments).
+    """
+    _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, count, out,
+                base_a, base_wrench, first_trial, composed, np.zeros((0, 0)), np.zeros((0, 0, 6)),
+                np.zeros((0, 0, 6)))
+
+
+@kernel
+def sample_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
+                      first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
+                      with_wrench: bool, joints: np.ndarray, out: np.ndarray, base_a: np.ndarray,
+                      base_wrench: np.ndarray, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
+                      acceleration: np.ndarray) -> None:
+    """The output samples' reactions, placements, joint velocities and accelerations, from the bias rnea of each state.
+
+    :func:`_increments` of one trial per state (the true a and the total wrenches) against the bias rnea (at
+    base_a = a_known with the element wrenches base_wrench), with the joints' motions (its arguments).
+    """
+    _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, 1, out,
+                base_a, base_wrench, 0, composed, v, velocity, acceleration)
+
+
+@kernel
+def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
+                first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray, with_wrench: bool,
+                joints: np.ndarray, count: int, out: np.ndarray, base_a: np.ndarray, base_wrench: np.ndarray,
+                first_trial: int, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
+                acceleration: np.ndarray) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the

@@ -31,7 +31,7 @@ from .cuts.loops import (
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
-from .reaction_increments import TreeTables, constant_subspaces, reaction_increments
+from .reaction_increments import TreeTables, constant_subspaces, reaction_increments, sample_increments
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -234,7 +234,6 @@ class RigidBody:
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
-        self._no_v, self._no_motions = np.zeros((0, 0)), np.zeros((0, 0, 6))  # (the trials need no joint motions)
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
 
     def _rows(self, b: int) -> np.ndarray:
@@ -487,8 +486,7 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, self._placements(record.batch), self._no_v, self._no_motions,
-                            self._no_motions)
+                            record.wrench, 0, self._placements(record.batch))
         return out
 
     def _placements(self, b: int) -> np.ndarray:
@@ -543,8 +541,7 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement,
-                            self._no_v, self._no_motions, self._no_motions)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -560,7 +557,7 @@ class RigidBody:
 
         The reactions are those of rnea(q, v, a, f_ext) with the total wrenches. When the evaluation kept its bias
         rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi and data.f), all of
-        them come from one kernel over the batch, with no pinocchio call (:func:`.reaction_increments`): oMi
+        them come from one kernel over the batch, with no pinocchio call (:func:`.sample_increments`): oMi
         composed from liMi, the joints' velocities and accelerations by their recursion from liMi (as
         forwardKinematics(q, v, a) computes them), the reactions as the exact increments from (a_known, element
         wrenches) to (a, total wrenches). Else per state forwardKinematics(q, v, a) and rnea.
@@ -580,10 +577,10 @@ class RigidBody:
         b, nj = record.batch, self.model.njoints
         placement, velocity, acceleration = np.empty((b, nj, 12)), np.empty((b, nj, 6)), np.empty((b, nj, 6))
         reactions = np.empty((b, len(reaction_joints), 6))
-        reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], record.a,
-                            record.total_wrench, self.wrench_joints, self.loop_reactions.active,
-                            np.asarray(reaction_joints, dtype=np.int64), 1, reactions, record.a_known, record.wrench,
-                            0, placement, record.v, velocity, acceleration)
+        sample_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], record.a,
+                          record.total_wrench, self.wrench_joints, self.loop_reactions.active,
+                          np.asarray(reaction_joints, dtype=np.int64), reactions, record.a_known, record.wrench,
+                          placement, record.v, velocity, acceleration)
         return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}
 
     def _output_rnea_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:
