@@ -1,4 +1,4 @@
-"""Joint reactions of trial motions as exact increments of one rnea (the friction loop's trials).
+"""Joint reactions of trial motions as exact increments of one rnea (the friction loop's trials, the output samples).
 
 The friction loop needs the joint reactions of 1 + n trials per state that share q and v and differ only in the
 accelerations and, with loops, in the external wrenches (PHYSICS.md, the friction-reaction loop). rnea is affine in
@@ -10,7 +10,9 @@ tree without them,
 
 with S_i the joint's motion subspace and I_i the body's spatial inertia, both carried to the world axes by oMi.
 data.f[i] of a trial is then data.f[i] of trial 0 plus dF_i in the joint's own axes. So one pinocchio rnea per
-state (trial 0) and one kernel for all increments replace one rnea per trial.
+state (trial 0) and one kernel for all increments replace one rnea per trial. The output samples are one trial of
+the bias rnea (the true a and the total wrenches): the same kernel gives their reactions and, from the kept liMi,
+the joints' placements, velocities and accelerations (no forwardKinematics(q, v, a) per sample).
 
 This holds for the joints whose motion subspace S is constant in their own axes (revolute, prismatic, free-flyer,
 translation, spherical: every joint of the shipped cranes); :func:`constant_subspaces` tells, and the friction loop
@@ -24,7 +26,7 @@ import pinocchio as pin
 
 from .jit import kernel
 
-__all__ = ["TreeTables", "constant_subspaces", "reaction_increments"]
+__all__ = ["TreeTables", "constant_subspaces", "reaction_increments", "sample_increments"]
 
 
 def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
@@ -143,21 +145,113 @@ def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
 
 
 @kernel
+def _motion_to_child(relative: np.ndarray, motion: np.ndarray, out: np.ndarray) -> None:
+    """A parent's spatial motion (v, w) in a child's axes, liMi = (R, p): out = (R^T (v - p x w), R^T w)."""
+    px, py, pz = relative[9], relative[10], relative[11]
+    wx, wy, wz = motion[3], motion[4], motion[5]
+    ux, uy, uz = motion[0] - (py * wz - pz * wy), motion[1] - (pz * wx - px * wz), motion[2] - (px * wy - py * wx)
+    for c in range(3):
+        out[c] = relative[3 * c] * ux + relative[3 * c + 1] * uy + relative[3 * c + 2] * uz
+        out[3 + c] = relative[3 * c] * wx + relative[3 * c + 1] * wy + relative[3 * c + 2] * wz
+
+
+@kernel
+def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, v: np.ndarray, a: np.ndarray,
+                  velocity: np.ndarray, acceleration: np.ndarray, own: np.ndarray) -> None:
+    """Every joint's spatial velocity and acceleration in its own axes (data.v, data.a of forwardKinematics(q, v, a)).
+
+    With constant motion subspaces (so no bias acceleration c_J = dS/dt dq), parents first:
+
+        v_i = X_i v_parent + S_i dq_i,    a_i = X_i a_parent + S_i ddq_i + v_i x (S_i dq_i)
+
+    with X_i the parent's motion carried into joint i's axes by liMi (:func:`_motion_to_child`) and
+    (v, w) x (v_J, w_J) = (w x v_J + v x w_J, w x w_J). The universe (joint 0) is at rest.
+
+    Args:
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        relative: liMi of the joints, (njoints, 12).
+        v: Velocities, (nv,).
+        a: Accelerations, (nv,).
+        velocity: (njoints, 6) [v, w], written.
+        acceleration: (njoints, 6) [a, alpha] (without gravity), written.
+        own: Scratch for a joint's own velocity S_i dq_i, (6,).
+    """
+    for c in range(6):
+        velocity[0, c] = 0.0
+        acceleration[0, c] = 0.0
+    for i in range(1, tree.shape[0]):
+        parent, start, width = tree[i, 0], tree[i, 1], tree[i, 2]
+        vi, ai = velocity[i], acceleration[i]
+        _motion_to_child(relative[i], velocity[parent], vi)
+        _motion_to_child(relative[i], acceleration[parent], ai)
+        for c in range(6):
+            own[c] = 0.0
+        for k in range(start, start + width):
+            for c in range(6):
+                own[c] += subspace[k, c] * v[k]
+                ai[c] += subspace[k, c] * a[k]
+        for c in range(6):
+            vi[c] += own[c]
+        jx, jy, jz, kx, ky, kz = own[0], own[1], own[2], own[3], own[4], own[5]
+        ai[0] += vi[4] * jz - vi[5] * jy + vi[1] * kz - vi[2] * ky
+        ai[1] += vi[5] * jx - vi[3] * jz + vi[2] * kx - vi[0] * kz
+        ai[2] += vi[3] * jy - vi[4] * jx + vi[0] * ky - vi[1] * kx
+        ai[3] += vi[4] * kz - vi[5] * ky
+        ai[4] += vi[5] * kx - vi[3] * kz
+        ai[5] += vi[3] * ky - vi[4] * kx
+
+
+@kernel
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
-                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, compose: bool) -> None:
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray) -> None:
+    """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
+
+    The friction loop's trials: :func:`_increments` without the joints' motions (its arguments).
+    """
+    _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, count, out,
+                base_a, base_wrench, first_trial, composed, np.zeros((0, 0)), np.zeros((0, 0, 6)),
+                np.zeros((0, 0, 6)))
+
+
+@kernel
+def sample_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
+                      first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
+                      with_wrench: bool, joints: np.ndarray, out: np.ndarray, base_a: np.ndarray,
+                      base_wrench: np.ndarray, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
+                      acceleration: np.ndarray) -> None:
+    """The output samples' reactions, placements, joint velocities and accelerations, from the bias rnea of each state.
+
+    :func:`_increments` of one trial per state (the true a and the total wrenches) against the bias rnea (at
+    base_a = a_known with the element wrenches base_wrench), with the joints' motions (its arguments).
+    """
+    _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, 1, out,
+                base_a, base_wrench, 0, composed, v, velocity, acceleration)
+
+
+@kernel
+def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
+                first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray, with_wrench: bool,
+                joints: np.ndarray, count: int, out: np.ndarray, base_a: np.ndarray, base_wrench: np.ndarray,
+                first_trial: int, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
+                acceleration: np.ndarray) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     first_trial = 1: the base is trial 0 (its reactions are the base's), the others its increments; first_trial = 0: the
     base is another rnea at the same q and v (the bias rnea, at base_a with base_wrench), every trial its increment.
 
+    With v (the states' velocities; first_trial = 0 and count = 1: the output samples), also every joint's velocity
+    and the acceleration of the trial in the joint's axes, as forwardKinematics(q, v, a) leaves data.v and data.a
+    (:func:`joint_motions`, from the kept liMi).
+
     Args:
         tree: TreeTables.tree.
         subspace: TreeTables.subspace.
         inertia: TreeTables.inertia.
-        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12); overwritten with oMi (compose),
-            or its oMi buffer (not compose: after a forwardKinematics at the same q).
+        placement: Each state's liMi buffer after its base rnea, (b, njoints, 12) (not written unless it is
+            composed itself).
         first: Each state's data.f after its base rnea, (b, njoints, 6).
         a: The trials' accelerations, (b count, nv), state by state.
         wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
@@ -169,13 +263,18 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
         base_a: first_trial = 0: the base's accelerations, (b, nv) (else not read).
         base_wrench: first_trial = 0 and with_wrench: the base's wrenches, (b, nW, 6) (else not read).
         first_trial: The first trial that is an increment (0 or 1).
-        compose: Whether placement holds liMi (to compose into oMi) or oMi already.
+        composed: The placements oMi composed from placement, (b, njoints, 12), written when a state has
+            increments (it may be placement itself: composed in place).
+        v: The states' velocities, (b, nv), or (0, 0): no joint motions.
+        velocity: The joints' velocities [v, w] in their axes, (b, njoints, 6), written with v.
+        acceleration: The trial's joints' accelerations [a, alpha] in their axes, (b, njoints, 6), written with v.
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
     local, dq = np.zeros(6), np.zeros(nv)
+    with_motions = v.shape[0] > 0
     for s in range(placement.shape[0]):
-        oM = placement[s]
+        oM = composed[s]
         head = s * count
         if first_trial == 1:
             for k in range(joints.shape[0]):
@@ -183,8 +282,11 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                     out[head, k, c] = first[s, joints[k], c]
         if count == first_trial:
             continue
-        if compose:
-            _compose(tree, oM)
+        relative = placement[s]
+        for i in range(nj):
+            for c in range(12):
+                oM[i, c] = relative[i, c]
+        _compose(tree, oM)
         a_base = a[head] if first_trial == 1 else base_a[s]
         wrench_base = wrench[head] if first_trial == 1 else base_wrench[s]
         for t in range(first_trial, count):
@@ -214,6 +316,8 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 accel[i, 3] = accel[parent, 3] + wx
                 accel[i, 4] = accel[parent, 4] + wy
                 accel[i, 5] = accel[parent, 5] + wz
+            if with_motions:
+                joint_motions(tree, subspace, relative, v[s], a[row], velocity[s], acceleration[row], local)
             for i in range(1, nj):
                 _inertia_times(inertia, i, oM, accel[i], force[i])
             if with_wrench:  # - d f_ext, carried to world axes
