@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from .jit import kernel
 
-__all__ = ["TreeTables", "constant_subspaces", "reaction_increments"]
+__all__ = ["TreeTables", "constant_subspaces", "reaction_increments", "wrench_increments"]
 
 
 def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
@@ -117,6 +117,22 @@ def _force_to_world(r: np.ndarray, fx: float, fy: float, fz: float, nx: float, n
     out[3] = r[0] * nx + r[3] * ny + r[6] * nz + py * gz - pz * gy
     out[4] = r[1] * nx + r[4] * ny + r[7] * nz + pz * gx - px * gz
     out[5] = r[2] * nx + r[5] * ny + r[8] * nz + px * gy - py * gx
+
+
+@kernel
+def _force_to_joint(r: np.ndarray, force: np.ndarray, out: np.ndarray) -> None:
+    """A world wrench (f, n) about the origin, into the axes of a frame (R, p) about p: out = (R^T f, R^T (n - p x f))."""
+    fx, fy, fz = force[0], force[1], force[2]
+    px, py, pz = r[9], r[10], r[11]
+    mx = force[3] - (py * fz - pz * fy)
+    my = force[4] - (pz * fx - px * fz)
+    mz = force[5] - (px * fy - py * fx)
+    out[0] = r[0] * fx + r[1] * fy + r[2] * fz
+    out[1] = r[3] * fx + r[4] * fy + r[5] * fz
+    out[2] = r[6] * fx + r[7] * fy + r[8] * fz
+    out[3] = r[0] * mx + r[1] * my + r[2] * mz
+    out[4] = r[3] * mx + r[4] * my + r[5] * mz
+    out[5] = r[6] * mx + r[7] * my + r[8] * mz
 
 
 @kernel
@@ -231,18 +247,76 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
                 if parent > 0:
                     for c in range(6):
                         force[parent, c] += force[i, c]
-            for k in range(joints.shape[0]):  # into each joint's axes: R^T f, R^T (n - p x f)
+            for k in range(joints.shape[0]):  # into each joint's axes
                 j = joints[k]
-                r = oM[j]
-                fx, fy, fz = force[j, 0], force[j, 1], force[j, 2]
-                px, py, pz = r[9], r[10], r[11]
-                mx = force[j, 3] - (py * fz - pz * fy)
-                my = force[j, 4] - (pz * fx - px * fz)
-                mz = force[j, 5] - (px * fy - py * fx)
+                _force_to_joint(oM[j], force[j], local)
                 base, target = first[s, j], out[row, k]
-                target[0] = base[0] + r[0] * fx + r[1] * fy + r[2] * fz
-                target[1] = base[1] + r[3] * fx + r[4] * fy + r[5] * fz
-                target[2] = base[2] + r[6] * fx + r[7] * fy + r[8] * fz
-                target[3] = base[3] + r[0] * mx + r[1] * my + r[2] * mz
-                target[4] = base[4] + r[3] * mx + r[4] * my + r[5] * mz
-                target[5] = base[5] + r[6] * mx + r[7] * my + r[8] * mz
+                for c in range(6):
+                    target[c] = base[c] + local[c]
+
+
+@kernel
+def wrench_increments(tree: np.ndarray, subspace: np.ndarray, placement: np.ndarray, wrench: np.ndarray,
+                      wrench_joints: np.ndarray, tau: np.ndarray, forces: np.ndarray, with_forces: bool,
+                      bias: np.ndarray, kept: np.ndarray) -> None:
+    """The external wrenches' exact increments of an rnea without them: rnea(q, v, a, f_ext) from rnea(q, v, a, 0).
+
+    rnea subtracts f_ext,i from the body force of joint i, and data.f of a joint sums its subtree, so at the same
+    (q, v, a), with F_i = oMi f_ext,i in world axes about the origin and F_j^sub the sum over the subtree of j,
+
+        bias_j = tau_j - S_j^T (jMo F_j^sub)       (= tau - sum_i J_i^T f_ext,i)
+        kept_j = data.f_j - jMo F_j^sub            (data.f with the wrenches, in the joint's axes [f, m])
+
+    Args:
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        placement: Each state's oMi buffer, (b, njoints, 12).
+        wrench: The external wrenches on the wrench joints in their own axes [f, m], (b, nW, 6).
+        wrench_joints: Their joints, (nW,).
+        tau: rnea(q, v, a, 0) of each state, (b, nv).
+        forces: Its data.f, (b, njoints, 6) (read with_forces).
+        with_forces: Write kept.
+        bias: (b, nv), written.
+        kept: (b, njoints, 6), written with_forces.
+    """
+    nj = tree.shape[0]
+    force, local = np.zeros((nj, 6)), np.zeros(6)
+    loaded = np.zeros(nj, dtype=np.bool_)
+    for s in range(placement.shape[0]):
+        oM = placement[s]
+        for i in range(nj):
+            loaded[i] = False
+            for c in range(6):
+                force[i, c] = 0.0
+        for w in range(wrench_joints.shape[0]):
+            j = wrench_joints[w]
+            r = oM[j]
+            _force_to_world(r, wrench[s, w, 0], wrench[s, w, 1], wrench[s, w, 2], wrench[s, w, 3], wrench[s, w, 4],
+                            wrench[s, w, 5], r[9], r[10], r[11], local)
+            for c in range(6):
+                force[j, c] += local[c]
+            loaded[j] = True
+        for i in range(nj - 1, 0, -1):  # backward: the subtrees' sums
+            parent = tree[i, 0]
+            if loaded[i] and parent > 0:
+                for c in range(6):
+                    force[parent, c] += force[i, c]
+                loaded[parent] = True
+        for i in range(bias.shape[1]):
+            bias[s, i] = tau[s, i]
+        if with_forces:
+            for i in range(nj):
+                for c in range(6):
+                    kept[s, i, c] = forces[s, i, c]
+        for j in range(1, nj):
+            if not loaded[j]:
+                continue
+            _force_to_joint(oM[j], force[j], local)
+            for k in range(tree[j, 1], tree[j, 1] + tree[j, 2]):
+                total = 0.0
+                for c in range(6):
+                    total += subspace[k, c] * local[c]
+                bias[s, k] -= total
+            if with_forces:
+                for c in range(6):
+                    kept[s, j, c] -= local[c]

@@ -31,7 +31,7 @@ from .cuts.loops import (
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
-from .reaction_increments import TreeTables, constant_subspaces, reaction_increments
+from .reaction_increments import TreeTables, constant_subspaces, reaction_increments, wrench_increments
 
 if TYPE_CHECKING:
     from .assembly import Assembly
@@ -51,35 +51,126 @@ _OPEN_VELOCITY = ("joint_velocity",)
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
-@kernel
-def _copy_mass(mass_transposed: np.ndarray, mass: np.ndarray) -> None:
-    """M, symmetric, from crba's upper triangle M[r, c] (r <= c) = mass_transposed[c, r]."""
-    n = mass.shape[0]
-    for c in range(n):
-        for r in range(c + 1):
-            value = mass_transposed[c, r]
-            mass[r, c] = value
-            mass[c, r] = value
+VECTOR, UNBOUNDED, FREE = 0, 1, 2  # how pin.integrate steps a joint (RigidBody._integration_table)
 
 
 @kernel
-def read_state(i: int, q_state: np.ndarray, placement: np.ndarray, velocity: np.ndarray,
-               mass_transposed: np.ndarray, joints: np.ndarray, with_mass: bool, q: np.ndarray,
-               rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray, mass: np.ndarray) -> None:
-    """State i after forwardKinematics(q, v) (and crba) into the record: q, the points' joints, M.
+def _free_flyer_step(q_ref: np.ndarray, dq: np.ndarray, q: np.ndarray) -> None:
+    """q = q_ref exp6(dq) of a free-flyer: position (3) and unit quaternion (x, y, z, w), dq = [v, w] (6).
 
-    q[i] = q_state; rotation[i, k], translation[i, k] = R_j, t_j (oMi) and joint_velocity[i, k] = v_j [v, w] of
-    j = joints[k]; with_mass: mass[i] = M, symmetric (crba fills its upper triangle).
+    exp6 of (v, w), t = |w|: R_e = cos t I + (1 - cos t)/t^2 w w^T + sin t/t [w]x, p_e = sin t/t v +
+    (1 - sin t/t)/t^2 (w.v) w + (1 - cos t)/t^2 w x v (Taylor terms below t = 1e-4); then R = R_0 R_e,
+    p = p_0 + R_0 p_e, the quaternion of R on the reference's side (q . q_ref >= 0), normalized to first order
+    (q (3 - |q|^2)/2), as pinocchio's integrate.
     """
-    for r in range(q.shape[1]):
-        q[i, r] = q_state[r]
-    for k in range(len(joints)):
-        j = joints[k]
-        joint_placement(placement, j, rotation[i, k], translation[i, k])
-        for r in range(6):
-            joint_velocity[i, k, r] = velocity[j, r]
-    if with_mass:
-        _copy_mass(mass_transposed, mass[i])
+    vx, vy, vz, wx, wy, wz = dq[0], dq[1], dq[2], dq[3], dq[4], dq[5]
+    t2 = wx * wx + wy * wy + wz * wz
+    t = np.sqrt(t2)
+    if t < 1e-4:
+        a_wxv, a_v, a_w, diagonal = 0.5 - t2 / 24.0, 1.0 - t2 / 6.0, 1.0 / 6.0 - t2 / 120.0, 1.0 - t2 / 2.0
+    else:
+        ct, st = np.cos(t), np.sin(t)
+        a_wxv, a_v = (1.0 - ct) / t2, st / t
+        a_w, diagonal = (1.0 - a_v) / t2, ct
+    wv = a_w * (wx * vx + wy * vy + wz * vz)
+    ex = a_v * vx + wv * wx + a_wxv * (wy * vz - wz * vy)
+    ey = a_v * vy + wv * wy + a_wxv * (wz * vx - wx * vz)
+    ez = a_v * vz + wv * wz + a_wxv * (wx * vy - wy * vx)
+    e = np.empty((3, 3))
+    e[0, 0], e[0, 1], e[0, 2] = a_wxv * wx * wx + diagonal, a_wxv * wx * wy - a_v * wz, a_wxv * wx * wz + a_v * wy
+    e[1, 0], e[1, 1], e[1, 2] = a_wxv * wy * wx + a_v * wz, a_wxv * wy * wy + diagonal, a_wxv * wy * wz - a_v * wx
+    e[2, 0], e[2, 1], e[2, 2] = a_wxv * wz * wx - a_v * wy, a_wxv * wz * wy + a_v * wx, a_wxv * wz * wz + diagonal
+    x, y, z, w = q_ref[3], q_ref[4], q_ref[5], q_ref[6]
+    r0 = np.empty((3, 3))
+    r0[0, 0], r0[0, 1], r0[0, 2] = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)
+    r0[1, 0], r0[1, 1], r0[1, 2] = 2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)
+    r0[2, 0], r0[2, 1], r0[2, 2] = 2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)
+    m = np.empty((3, 3))
+    for r in range(3):
+        q[r] = q_ref[r] + r0[r, 0] * ex + r0[r, 1] * ey + r0[r, 2] * ez
+        for c in range(3):
+            m[r, c] = r0[r, 0] * e[0, c] + r0[r, 1] * e[1, c] + r0[r, 2] * e[2, c]
+    quaternion = np.empty(4)  # (x, y, z, w), Shepperd's choice of the largest term
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        root = np.sqrt(trace + 1.0)
+        quaternion[3] = 0.5 * root
+        root = 0.5 / root
+        quaternion[0] = (m[2, 1] - m[1, 2]) * root
+        quaternion[1] = (m[0, 2] - m[2, 0]) * root
+        quaternion[2] = (m[1, 0] - m[0, 1]) * root
+    else:
+        i = 0
+        if m[1, 1] > m[0, 0]:
+            i = 1
+        if m[2, 2] > m[i, i]:
+            i = 2
+        j, k = (i + 1) % 3, (i + 2) % 3
+        root = np.sqrt(m[i, i] - m[j, j] - m[k, k] + 1.0)
+        quaternion[i] = 0.5 * root
+        root = 0.5 / root
+        quaternion[3] = (m[k, j] - m[j, k]) * root
+        quaternion[j] = (m[j, i] + m[i, j]) * root
+        quaternion[k] = (m[k, i] + m[i, k]) * root
+    dot = quaternion[0] * x + quaternion[1] * y + quaternion[2] * z + quaternion[3] * w
+    norm2 = quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2
+    scale = (3.0 - norm2) / 2.0 if dot >= 0.0 else -(3.0 - norm2) / 2.0
+    for r in range(4):
+        q[3 + r] = quaternion[r] * scale
+
+
+@kernel
+def open_configurations(table: np.ndarray, q_ref: np.ndarray, dq: np.ndarray, rows: np.ndarray,
+                        fresh: np.ndarray, q: np.ndarray) -> None:
+    """q = integrate(q_ref, dq) of the fresh states in rows, state 0's q for the others (before the passes).
+
+    Per joint (table rows [kind, idx_q, idx_v, nq]): VECTOR q = q_ref + dq; UNBOUNDED (cos, sin) rotated by dq,
+    normalized to first order; FREE q_ref exp6(dq) (:func:`_free_flyer_step`).
+    """
+    for k in range(len(rows)):
+        i = rows[k]
+        if not fresh[i]:
+            for r in range(q.shape[1]):
+                q[i, r] = q[0, r]
+            continue
+        for m in range(table.shape[0]):
+            kind, iq, iv, nq = table[m, 0], table[m, 1], table[m, 2], table[m, 3]
+            if kind == VECTOR:
+                for r in range(nq):
+                    q[i, iq + r] = q_ref[iq + r] + dq[i, iv + r]
+            elif kind == UNBOUNDED:
+                c, s, angle = q_ref[iq], q_ref[iq + 1], dq[i, iv]
+                cos, sin = np.cos(angle), np.sin(angle)
+                c1, s1 = c * cos - s * sin, s * cos + c * sin
+                scale = (3.0 - (c1 * c1 + s1 * s1)) / 2.0
+                q[i, iq], q[i, iq + 1] = c1 * scale, s1 * scale
+            else:
+                _free_flyer_step(q_ref[iq : iq + 7], dq[i, iv : iv + 6], q[i, iq : iq + 7])
+
+
+@kernel
+def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: np.ndarray, velocity: np.ndarray,
+               joints: np.ndarray, rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray,
+               mass: np.ndarray) -> None:
+    """After the passes, the record's reads of the states in rows: the points' joints, M symmetric.
+
+    rotation[i, k], translation[i, k] = R_j, t_j of j = joints[k] from the oMi copy placement[i] (fresh states)
+    and joint_velocity[i, k] = v_j [v, w] from the data.v copy velocity[i]; with_mass: mass[i] of a fresh state
+    holds crba's upper triangle transposed, M[r, c] (r <= c) = mass[i, c, r], and is mirrored.
+    """
+    nv = mass.shape[1]
+    for k in range(len(rows)):
+        i = rows[k]
+        for m in range(len(joints)):
+            j = joints[m]
+            if fresh[i]:
+                joint_placement(placement[i], j, rotation[i, m], translation[i, m])
+            for r in range(6):
+                joint_velocity[i, m, r] = velocity[i, j, r]
+        if with_mass and fresh[i]:
+            for c in range(nv):
+                for r in range(c):
+                    mass[i, r, c] = mass[i, c, r]
 
 
 @kernel
@@ -190,6 +281,16 @@ def loop_velocity_terms(rows: np.ndarray, with_mass: np.ndarray, velocity: np.nd
             _dependent_values(a_known[i], loop_jacobian[i], loop_solve[i], dependent, kept_gamma, True, constraint)
 
 
+class _OpenBuffers(NamedTuple):
+    """The open pass's copies of b states: oMi, data.v, and the rnea without external wrenches (tau, data.f)."""
+
+    placement: np.ndarray  # (b, njoints, 12)
+    velocity: np.ndarray  # (b, njoints, 6)
+    tau: np.ndarray  # (b, nv)
+    forces: np.ndarray  # (b, njoints, 6)
+    fresh: np.ndarray  # (b,) bool: every state fresh (shared is None)
+
+
 class _LoopBuffers(NamedTuple):
     """The loop passes' scratch for b states: the closure's outputs, and copies of data.v, data.a, oMi."""
 
@@ -234,6 +335,42 @@ class RigidBody:
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
+        self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
+        self._integration = self._integration_table()  # None: pin.integrate per state
+        # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
+        self.single_pass = self._tables is not None and not self.loop_reactions.active
+
+    def _integration_table(self, trials: int = 3, seed: int = 0) -> np.ndarray | None:
+        """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
+
+        Returns:
+            None if a joint is of another kind (spherical, planar...) or the kernel does not reproduce
+            pin.integrate to 1e-12 at random configurations and increments.
+        """
+        model, rows = self.model, []
+        for joint in list(model.joints)[1:]:
+            name, nq, nv = joint.shortname(), joint.nq, joint.nv
+            if name == "JointModelFreeFlyer":
+                kind = FREE
+            elif name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
+                kind = UNBOUNDED
+            elif nq == nv:
+                kind = VECTOR
+            else:
+                return None
+            rows.append((kind, joint.idx_q, joint.idx_v, nq))
+        table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+        rng = np.random.default_rng(seed)
+        lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+        bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)
+        lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
+        every = np.ones(trials, dtype=np.bool_)
+        q_ref = pin.normalize(model, lower + (upper - lower) * rng.random(model.nq))
+        dq = np.vstack([rng.standard_normal((trials - 1, model.nv)), 1e-6 * rng.standard_normal(model.nv)])
+        q = np.empty((trials, model.nq))
+        open_configurations(table, q_ref, dq, np.arange(trials, dtype=np.int64), every, q)
+        expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
+        return table if np.abs(q - expected).max(initial=0.0) <= 1e-12 else None
 
     def _rows(self, b: int) -> np.ndarray:
         rows = self._every.get(b)
@@ -245,7 +382,8 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
-                   shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True) -> None:
+                   shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True,
+                   bias: bool = False) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -264,6 +402,9 @@ class RigidBody:
                 truck whose cylinders are on the crane), at the cost of the points' kinematics only.
             velocity: False: with closed loops, the configuration only (q, C, T, the placements; the velocity pass
                 with v_D, the points' velocities and a_D is left out).
+            bias: The forward evaluation's pass: with the single pass (:attr:`single_pass`) and with_mass, also
+                rnea(q, v, a_known) without external wrenches per state, the base of :meth:`wrench_bias`
+                (record.unforced; else None, and the bias is an rnea of its own, :meth:`rnea_pass`).
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -271,7 +412,7 @@ class RigidBody:
         b = record.batch
         closing = loops and self.loop_reactions.active
         if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
-            self._open_pass(record, self._rows(b), None, with_mass, close)
+            self._open_pass(record, self._rows(b), None, with_mass, close, bias)
             return
         if shared is None:
             fresh = moving = self._rows(b)
@@ -286,10 +427,16 @@ class RigidBody:
         if kind is not None and closing:  # (without the closure, the pass reads the placements of every state)
             self._copy_states(record, np.flatnonzero(kind == SAME_Q), _CONFIGURATION)
         if velocity or not closing:
-            self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing)
+            self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing,
+                                bias)
         if kind is not None:  # (state 0 is complete now)
-            self._copy_states(record, np.flatnonzero(kind == SAME_QV),
+            same_qv = np.flatnonzero(kind == SAME_QV)
+            self._copy_states(record, same_qv,
                               _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
+            if record.unforced is not None:  # (and the single pass's placements and rnea)
+                tau, placement, forces = record.unforced
+                self._copy_rows(np.flatnonzero(kind != 0), [placement])
+                self._copy_rows(same_qv, [tau, forces])
             if with_mass:
                 self._copy_states(record, np.flatnonzero(kind != 0), ("mass",))
 
@@ -331,7 +478,7 @@ class RigidBody:
         self.loop_reactions.configuration(record, rows, placements, close)
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                       close: bool, loops_active: bool) -> None:
+                       close: bool, loops_active: bool, bias: bool = False) -> None:
         """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask, None: all), crba.
 
         Without loops (or with loops_active False: left open) q = integrate(q_ref, dq) of the fresh states when
@@ -340,7 +487,7 @@ class RigidBody:
         data.v, data.a and oMi: the points' joints' velocities, M, and a_D = -C_D^-1 (C_P a_P + gamma).
         """
         if not loops_active:
-            self._open_pass(record, rows, fresh, with_mass, close)
+            self._open_pass(record, rows, fresh, with_mass, close, bias)
             return
         model, data, views, loops = self.model, self.data, self.views, self.assembly.loops
         closing = close and len(rows) > 0
@@ -366,29 +513,88 @@ class RigidBody:
                             self.point_joints, self._dependent, closing, record.loop_jacobian, record.loop_solve,
                             record.joint_velocity, mass, record.a_known)
 
-    def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                   close: bool) -> None:
-        """Without (closed) loops: per state q = integrate(q_ref, dq), forwardKinematics(q, v), crba, the reads.
+    def _open_buffers(self, b: int) -> _OpenBuffers:
+        """The open pass's copies for b states (allocated once per batch size)."""
+        buffers = self._open.get(b)
+        if buffers is None:
+            if len(self._open) > 8:
+                self._open.clear()
+            nj, nv = self.model.njoints, self.model.nv
+            buffers = self._open[b] = _OpenBuffers(np.zeros((b, nj, 12)), np.zeros((b, nj, 6)), np.zeros((b, nv)),
+                                                   np.zeros((b, nj, 6)), np.ones(b, dtype=np.bool_))
+        return buffers
 
-        A state that shares state 0's configuration (not fresh) takes its q; its M is copied afterwards.
+    def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
+                   close: bool, bias: bool) -> None:
+        """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
+
+        q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate per
+        state for the joints it does not cover). Per state, with ``bias`` and the single pass (:attr:`single_pass`,
+        with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v, a_known) without external
+        wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are kept for
+        :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies oMi, data.v
+        (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints and mirrors M
+        (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and no crba (its
+        placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
-        q, dq, v, joints = record.q, record.dq, record.v, self.point_joints
-        placement, velocity, mass_t = views.placement, views.v, views.mass_transposed
-        rotation, translation, joint_velocity, mass = (record.rotation, record.translation, record.joint_velocity,
-                                                       record.mass)
+        buffers = self._open_buffers(record.batch)
+        mask = buffers.fresh if fresh is None else fresh
+        q, dq, v, a_known, mass = record.q, record.dq, record.v, record.a_known, record.mass
+        table = self._integration
+        stepped = close and table is not None
+        if stepped:
+            open_configurations(table, q_ref, dq, rows, mask, q)
+        single = bias and with_mass and self.single_pass
+        placement, velocity, tau, forces = buffers.placement, buffers.velocity, buffers.tau, buffers.forces
+        view_placement, view_v, view_tau, view_f, mass_t = views.placement, views.v, views.tau, views.f, \
+            views.mass_transposed
+        world = pin.Convention.WORLD
         for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
-            if new:
-                q_i = pin.integrate(model, q_ref, dq[i]) if close else q[i]
-            else:  # the configuration of state 0 (done first)
-                q_i = q[0]
-            pin.forwardKinematics(model, data, q_i, v[i])
-            mass_now = with_mass and new
-            if mass_now:
-                pin.crba(model, data, q_i)
-            read_state(i, q_i, placement, velocity, mass_t, joints, mass_now, q, rotation, translation,
-                       joint_velocity, mass)
+            if stepped:
+                q_i = q[i]
+            elif not new:  # the configuration of state 0 (done first)
+                q[i] = q_i = q[0]
+            elif close:
+                q[i] = q_i = pin.integrate(model, q_ref, dq[i])
+            else:
+                q_i = q[i]
+            if single:
+                if new:
+                    pin.crba(model, data, q_i, world)
+                    mass[i] = mass_t
+                    placement[i] = view_placement
+                pin.rnea(model, data, q_i, v[i], a_known[i])
+                tau[i] = view_tau
+                forces[i] = view_f
+            else:
+                pin.forwardKinematics(model, data, q_i, v[i])
+                if new:
+                    placement[i] = view_placement
+                    if with_mass:
+                        pin.crba(model, data, q_i)
+                        mass[i] = mass_t
+            velocity[i] = view_v
+        open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation, record.translation,
+                   record.joint_velocity, mass)
+        record.unforced = (tau, placement, forces) if single else None
+
+    def wrench_bias(self, record: Evaluation, bias: np.ndarray, kept: np.ndarray | None) -> None:
+        """The bias rnea(q, v, a_known, f_ext) with the element wrenches, from the single pass's (record.unforced).
+
+        The wrenches' exact increments of rnea(q, v, a_known, 0) (:func:`.reaction_increments.wrench_increments`).
+
+        Args:
+            record: The evaluation after the single pass (:meth:`kinematics` with ``bias``) and the element forces.
+            bias: (b, nv), written.
+            kept: (b, njoints, 6), written with data.f of the bias rnea (the base of the increments), or None.
+        """
+        unforced, tables = record.unforced, self._tables
+        assert unforced is not None and tables is not None
+        tau, placement, forces = unforced
+        wrench_increments(tables.tree, tables.subspace, placement, record.wrench, self.wrench_joints, tau, forces,
+                          kept is not None, bias, forces if kept is None else kept)
 
     @staticmethod
     def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:
@@ -396,11 +602,15 @@ class RigidBody:
 
         Rows in a run (a Jacobian's velocity or bristle columns) are copied as a slice: a basic copy.
         """
+        RigidBody._copy_rows(rows, [getattr(record, name) for name in fields])
+
+    @staticmethod
+    def _copy_rows(rows: np.ndarray, arrays: list[np.ndarray]) -> None:
+        """Copy row 0 of each array into the rows (a slice when they are in a run: a basic copy)."""
         if len(rows):
             first, last = int(rows[0]), int(rows[-1])
             target = slice(first, last + 1) if last - first + 1 == len(rows) else rows
-            for name in fields:
-                array = getattr(record, name)
+            for array in arrays:
                 array[target] = array[0]
 
     # ------------------------------------------------------------------------------------------------ dynamics
@@ -475,7 +685,7 @@ class RigidBody:
             wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
             joints: The joints whose reactions to return.
             varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
-            base: The bias rnea's liMi and data.f of each state (overwritten: oMi).
+            base: The bias rnea's liMi (overwritten: oMi) or, record.base_world, oMi, and data.f of each state.
             out: (b T, len(joints), 6), written.
 
         Returns:
@@ -485,7 +695,7 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, True)
+                            record.wrench, 0, not record.base_world)
         return out
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,

@@ -229,7 +229,13 @@ class ForwardStages:
         trials = friction_loop.trials(iterate)
         # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
         base = plan.base if self._increments and (trials or not derivative) else None
-        record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
+        if record.unforced is not None:  # the single pass's rnea without the wrenches, and their increments
+            self.rigid.wrench_bias(record, plan.bias, None if base is None else base[1])
+            record.bias = bias = plan.bias
+            base = None if base is None else (record.unforced[1], base[1])
+            record.base_world = True
+        else:
+            record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
         record.rnea_base = base
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
         state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,

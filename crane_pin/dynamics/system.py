@@ -189,7 +189,7 @@ class System:
         plan = self.stages.plan(len(times))
         record = self._record(times, states, at_rest, plan.arrays)
         record.shared = shared
-        self.rigid.kinematics(record, shared=shared)
+        self.rigid.kinematics(record, shared=shared, bias=True)  # (and the bias rnea's base: stages.run)
         self.forces.apply(record, plan.elements)
         self.stages.run(record, plan, iterate, derivative)
         return record

@@ -71,8 +71,11 @@ class Evaluation:
         joint_reactions: (b, njoints, 6) data.f of every joint (inverse dynamics without loops).
         element_out: (b, k) the point elements' outputs, which supports and lines view (forces.py).
         shared: (b,) what each state shares with state 0 (RigidBody.kinematics: a Jacobian's columns), or None.
-        rnea_base: the bias rnea's liMi (or oMi) and data.f of each state, (b, nj, 12), (b, nj, 6), when the
-            evaluation kept them (stages.ForwardStages.run), or None.
+        rnea_base: the bias rnea's liMi (or oMi: base_world) and data.f of each state, (b, nj, 12), (b, nj, 6),
+            when the evaluation kept them (stages.ForwardStages.run), or None.
+        base_world: whether rnea_base holds oMi (the single pass, RigidBody.kinematics with bias) rather than liMi.
+        unforced: the single pass's rnea(q, v, a_known, 0) of each state: tau (b, nv), the oMi buffer
+            (b, nj, 12) and data.f (b, nj, 6), the base of RigidBody.wrench_bias; or None.
     """
 
     times: np.ndarray
@@ -118,6 +121,8 @@ class Evaluation:
     factor: Any
     shared: np.ndarray | None
     rnea_base: tuple[np.ndarray, np.ndarray] | None
+    base_world: bool
+    unforced: tuple[np.ndarray, np.ndarray, np.ndarray] | None
     at_rest: bool
 
     def __init__(self, arrays: dict[str, np.ndarray], at_rest: bool = False) -> None:
@@ -133,8 +138,9 @@ class Evaluation:
 
 for _name in _COMPUTED:  # the computed fields start empty: class attributes until an evaluation sets them
     setattr(Evaluation, _name, _EMPTY)
-for _name in ("supports", "lines", "drive", "bristles", "factor", "shared", "rnea_base"):
+for _name in ("supports", "lines", "drive", "bristles", "factor", "shared", "rnea_base", "unforced"):
     setattr(Evaluation, _name, None)
+Evaluation.base_world = False
 
 
 class Workspace:
