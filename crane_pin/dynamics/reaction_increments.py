@@ -24,7 +24,16 @@ import pinocchio as pin
 
 from .jit import kernel
 
-__all__ = ["TreeTables", "constant_subspaces", "reaction_increments", "wrench_increments"]
+__all__ = ["TreeTables", "constant_subspaces", "random_configurations", "reaction_increments", "wrench_increments"]
+
+
+def random_configurations(model: pin.Model, count: int, seed: int = 0) -> list[np.ndarray]:
+    """Count configurations, uniform within the position limits (unbounded coordinates in [-1, 1]), normalized."""
+    rng = np.random.default_rng(seed)
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)  # (free bodies: +-DBL_MAX)
+    lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
+    return [pin.normalize(model, lower + (upper - lower) * rng.random(model.nq)) for _ in range(count)]
 
 
 def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
@@ -34,13 +43,8 @@ def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.n
         None if any joint's S depends on its configuration (checked at random configurations).
     """
     data = model.createData()
-    rng = np.random.default_rng(seed)
     subspace: np.ndarray | None = None
-    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-    bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)  # (free bodies: +-DBL_MAX)
-    lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
-    for _ in range(trials):
-        q = pin.normalize(model, lower + (upper - lower) * rng.random(model.nq))
+    for q in random_configurations(model, trials, seed):
         pin.forwardKinematics(model, data, q)
         rows = np.zeros((model.nv, 6))
         for i in range(1, model.njoints):
@@ -121,7 +125,7 @@ def _force_to_world(r: np.ndarray, fx: float, fy: float, fz: float, nx: float, n
 
 @kernel
 def _force_to_joint(r: np.ndarray, force: np.ndarray, out: np.ndarray) -> None:
-    """A world wrench (f, n) about the origin, into the axes of a frame (R, p) about p: out = (R^T f, R^T (n - p x f))."""
+    """A world wrench (f, n) about the origin into the axes of a frame (R, p), about p: (R^T f, R^T (n - p x f))."""
     fx, fy, fz = force[0], force[1], force[2]
     px, py, pz = r[9], r[10], r[11]
     mx = force[3] - (py * fz - pz * fy)

@@ -31,13 +31,19 @@ from .cuts.loops import (
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
-from .reaction_increments import TreeTables, constant_subspaces, reaction_increments, wrench_increments
+from .reaction_increments import (
+    TreeTables,
+    constant_subspaces,
+    random_configurations,
+    reaction_increments,
+    wrench_increments,
+)
 
 if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["RigidBody", "SAME_Q", "SAME_QV"]
+__all__ = ["RigidBody", "SAME_Q", "SAME_QV", "integration_table", "open_configurations"]
 
 SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
 # The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
@@ -56,7 +62,7 @@ VECTOR, UNBOUNDED, FREE = 0, 1, 2  # how pin.integrate steps a joint (RigidBody.
 
 @kernel
 def _free_flyer_step(q_ref: np.ndarray, dq: np.ndarray, q: np.ndarray) -> None:
-    """q = q_ref exp6(dq) of a free-flyer: position (3) and unit quaternion (x, y, z, w), dq = [v, w] (6).
+    """Q = q_ref exp6(dq) of a free-flyer: position (3) and unit quaternion (x, y, z, w), dq = [v, w] (6).
 
     exp6 of (v, w), t = |w|: R_e = cos t I + (1 - cos t)/t^2 w w^T + sin t/t [w]x, p_e = sin t/t v +
     (1 - sin t/t)/t^2 (w.v) w + (1 - cos t)/t^2 w x v (Taylor terms below t = 1e-4); then R = R_0 R_e,
@@ -122,7 +128,7 @@ def _free_flyer_step(q_ref: np.ndarray, dq: np.ndarray, q: np.ndarray) -> None:
 @kernel
 def open_configurations(table: np.ndarray, q_ref: np.ndarray, dq: np.ndarray, rows: np.ndarray,
                         fresh: np.ndarray, q: np.ndarray) -> None:
-    """q = integrate(q_ref, dq) of the fresh states in rows, state 0's q for the others (before the passes).
+    """Q = integrate(q_ref, dq) of the fresh states in rows, state 0's q for the others (before the passes).
 
     Per joint (table rows [kind, idx_q, idx_v, nq]): VECTOR q = q_ref + dq; UNBOUNDED (cos, sin) rotated by dq,
     normalized to first order; FREE q_ref exp6(dq) (:func:`_free_flyer_step`).
@@ -154,17 +160,18 @@ def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: 
                mass: np.ndarray) -> None:
     """After the passes, the record's reads of the states in rows: the points' joints, M symmetric.
 
-    rotation[i, k], translation[i, k] = R_j, t_j of j = joints[k] from the oMi copy placement[i] (fresh states)
-    and joint_velocity[i, k] = v_j [v, w] from the data.v copy velocity[i]; with_mass: mass[i] of a fresh state
-    holds crba's upper triangle transposed, M[r, c] (r <= c) = mass[i, c, r], and is mirrored.
+    rotation[i, k], translation[i, k] = R_j, t_j of j = joints[k] from the oMi copy placement[i] (of a state that
+    is not fresh: placement[0], state 0's configuration) and joint_velocity[i, k] = v_j [v, w] from the data.v copy
+    velocity[i]; with_mass: mass[i] of a fresh state holds crba's upper triangle transposed, M[r, c] (r <= c) =
+    mass[i, c, r], and is mirrored.
     """
     nv = mass.shape[1]
     for k in range(len(rows)):
         i = rows[k]
+        source = placement[i] if fresh[i] else placement[0]
         for m in range(len(joints)):
             j = joints[m]
-            if fresh[i]:
-                joint_placement(placement[i], j, rotation[i, m], translation[i, m])
+            joint_placement(source, j, rotation[i, m], translation[i, m])
             for r in range(6):
                 joint_velocity[i, m, r] = velocity[i, j, r]
         if with_mass and fresh[i]:
@@ -281,6 +288,36 @@ def loop_velocity_terms(rows: np.ndarray, with_mass: np.ndarray, velocity: np.nd
             _dependent_values(a_known[i], loop_jacobian[i], loop_solve[i], dependent, kept_gamma, True, constraint)
 
 
+def integration_table(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
+    """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
+
+    Returns:
+        None if a joint is of another kind (spherical, planar...) or the kernel does not reproduce
+        pin.integrate to 1e-12 at random configurations and increments.
+    """
+    rows = []
+    for joint in list(model.joints)[1:]:
+        name, nq, nv = joint.shortname(), joint.nq, joint.nv
+        if name == "JointModelFreeFlyer":
+            kind = FREE
+        elif name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
+            kind = UNBOUNDED
+        elif nq == nv:
+            kind = VECTOR
+        else:
+            return None
+        rows.append((kind, joint.idx_q, joint.idx_v, nq))
+    table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+    q_ref = random_configurations(model, 1, seed)[0]
+    rng = np.random.default_rng(seed)
+    every = np.ones(trials, dtype=np.bool_)
+    dq = np.vstack([rng.standard_normal((trials - 1, model.nv)), 1e-6 * rng.standard_normal(model.nv)])
+    q = np.empty((trials, model.nq))
+    open_configurations(table, q_ref, dq, np.arange(trials, dtype=np.int64), every, q)
+    expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
+    return table if np.abs(q - expected).max(initial=0.0) <= 1e-12 else None
+
+
 class _OpenBuffers(NamedTuple):
     """The open pass's copies of b states: oMi, data.v, and the rnea without external wrenches (tau, data.f)."""
 
@@ -336,41 +373,9 @@ class RigidBody:
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
         self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
-        self._integration = self._integration_table()  # None: pin.integrate per state
+        self._integration = integration_table(model)  # None: pin.integrate per state
         # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
         self.single_pass = self._tables is not None and not self.loop_reactions.active
-
-    def _integration_table(self, trials: int = 3, seed: int = 0) -> np.ndarray | None:
-        """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
-
-        Returns:
-            None if a joint is of another kind (spherical, planar...) or the kernel does not reproduce
-            pin.integrate to 1e-12 at random configurations and increments.
-        """
-        model, rows = self.model, []
-        for joint in list(model.joints)[1:]:
-            name, nq, nv = joint.shortname(), joint.nq, joint.nv
-            if name == "JointModelFreeFlyer":
-                kind = FREE
-            elif name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
-                kind = UNBOUNDED
-            elif nq == nv:
-                kind = VECTOR
-            else:
-                return None
-            rows.append((kind, joint.idx_q, joint.idx_v, nq))
-        table = np.array(rows, dtype=np.int64).reshape(-1, 4)
-        rng = np.random.default_rng(seed)
-        lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-        bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)
-        lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
-        every = np.ones(trials, dtype=np.bool_)
-        q_ref = pin.normalize(model, lower + (upper - lower) * rng.random(model.nq))
-        dq = np.vstack([rng.standard_normal((trials - 1, model.nv)), 1e-6 * rng.standard_normal(model.nv)])
-        q = np.empty((trials, model.nq))
-        open_configurations(table, q_ref, dq, np.arange(trials, dtype=np.int64), every, q)
-        expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
-        return table if np.abs(q - expected).max(initial=0.0) <= 1e-12 else None
 
     def _rows(self, b: int) -> np.ndarray:
         rows = self._every.get(b)
@@ -543,7 +548,7 @@ class RigidBody:
         q, dq, v, a_known, mass = record.q, record.dq, record.v, record.a_known, record.mass
         table = self._integration
         stepped = close and table is not None
-        if stepped:
+        if table is not None and close:
             open_configurations(table, q_ref, dq, rows, mask, q)
         single = bias and with_mass and self.single_pass
         placement, velocity, tau, forces = buffers.placement, buffers.velocity, buffers.tau, buffers.forces

@@ -1,0 +1,109 @@
+"""The open cranes' single pinocchio pass: crba(q, WORLD) and rnea(q, v, a_known) without the external wrenches per
+state, then the wrenches' exact increments over the batch (reaction_increments.wrench_increments).
+
+rnea is affine in f_ext at fixed (q, v, a): the bias b = rnea(q, v, a_known, 0) - sum_i J_i^T f_ext,i and the kept
+reactions data.f_j - (subtree wrenches of j) must equal pinocchio's rnea(q, v, a_known, f_ext) and its data.f, for
+real run states of the forest crane (tests/data/corpus_*.npz) with friction on and off, one by one, as one batch
+and as a Jacobian's batch (whose columns share the configuration or the velocity with the first). The batched
+configurations q = integrate(q_ref, dq) must equal pin.integrate's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_corpus import _corpus, _system
+
+from crane_pin.dynamics.rigid_body import integration_table, open_configurations
+
+RELATIVE = 1e-10
+RNG = np.random.default_rng(20261221)
+
+
+def _rnea_with_wrenches(system, record) -> tuple[np.ndarray, np.ndarray]:
+    """Pinocchio's rnea(q, v, a_known, f_ext) of each state, and its data.f (b, njoints, 6)."""
+    rigid = system.rigid
+    model = rigid.model
+    data = model.createData()
+    fext = pin.StdVec_Force()
+    for _ in range(model.njoints):
+        fext.append(pin.Force.Zero())
+    tau, forces = [], []
+    for i in range(record.batch):
+        for w, j in enumerate(rigid.wrench_joints):
+            fext[int(j)] = pin.Force(record.wrench[i, w])
+        tau.append(pin.rnea(model, data, record.q[i], record.v[i], record.a_known[i], fext).copy())
+        forces.append(np.array([data.f[j].vector for j in range(model.njoints)]))
+    return np.array(tau), np.array(forces)
+
+
+def _assert_state_by_state(got: np.ndarray, want: np.ndarray, what: str) -> None:
+    for i in range(len(want)):
+        scale = float(np.abs(want[i]).max())
+        error = float(np.abs(got[i] - want[i]).max())
+        assert error <= RELATIVE * scale, f"{what}, state {i}: {error:.3g} of {scale:.3g}"
+
+
+@pytest.mark.parametrize("case", ["forest-set1", "forest-set2", "forest-nofriction"])
+def test_bias_and_kept_reactions_equal_rnea_with_the_wrenches(case: str) -> None:
+    corpus = _corpus(case)
+    system = _system(corpus)
+    assert system.rigid.single_pass
+    columns = corpus["columns_states"]
+    batches = [
+        (corpus["times"], corpus["states"], None),
+        (corpus["stress_times"], corpus["stress_states"], None),
+        (np.full(len(columns), float(corpus["columns_t"])), columns, system._jacobian_shared),
+    ]
+    batches += [(corpus["times"][k : k + 1], corpus["states"][k : k + 1], None) for k in (0, len(corpus["times"]) - 1)]
+    for times, states, shared in batches:
+        record = system.forward(np.asarray(times, dtype=float), states, shared=shared, derivative=False)
+        assert record.base_world and record.rnea_base is not None  # (the single pass ran, and kept data.f)
+        tau, forces = _rnea_with_wrenches(system, record)
+        what = f"{case}, {len(times)} states" + (" (Jacobian)" if shared is not None else "")
+        _assert_state_by_state(record.bias, tau, f"{what}: bias")
+        _assert_state_by_state(record.rnea_base[1], forces, f"{what}: data.f")
+        expected_q = [pin.integrate(system.rigid.model, system.assembly.q_ref, dq) for dq in record.dq]
+        assert np.abs(record.q - expected_q).max() <= 1e-14
+
+
+def test_bias_without_kept_reactions_is_rnea_with_the_wrenches() -> None:
+    corpus = _corpus("forest-nofriction")  # no friction trials: an evaluation with x' keeps no data.f
+    system = _system(corpus)
+    record = system.forward(np.asarray(corpus["times"], dtype=float), corpus["states"])
+    assert record.rnea_base is None and record.unforced is not None
+    _assert_state_by_state(record.bias, _rnea_with_wrenches(system, record)[0], "forest-nofriction, x'")
+
+
+def _model(*joints: pin.JointModel) -> pin.Model:
+    model, parent = pin.Model(), 0
+    for k, joint in enumerate(joints):
+        parent = model.addJoint(parent, joint, pin.SE3.Random(), f"j{k}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    return model
+
+
+def test_configurations_equal_pin_integrate() -> None:
+    model = _model(pin.JointModelFreeFlyer(), pin.JointModelRUBZ(), pin.JointModelPX(), pin.JointModelRY(),
+                   pin.JointModelRevoluteUnaligned(0.6, 0.0, 0.8), pin.JointModelTranslation())
+    table = integration_table(model)
+    assert table is not None
+    q_ref = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    dq = RNG.standard_normal((6, model.nv))
+    dq[1, 3:6] *= 1e-6  # the free-flyer's small-angle branch
+    dq[2, 3:6] = [0.0, np.pi - 1e-3, 0.0]  # about a half turn (the quaternion's trace <= 0)
+    dq[3, 3:6] = [3.0, -1.5, 2.0]  # past a half turn (3.9 rad): the quaternion keeps the reference's side
+    dq[4] = 0.0
+    q = np.empty((len(dq), model.nq))
+    fresh = np.ones(len(dq), dtype=np.bool_)
+    fresh[5] = False  # state 0's configuration
+    open_configurations(table, q_ref, dq, np.arange(len(dq), dtype=np.int64), fresh, q)
+    expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
+    expected[5] = expected[0]
+    assert np.abs(q - expected).max() <= 1e-15 * 8
+
+
+def test_a_joint_without_an_arithmetic_step_keeps_pin_integrate() -> None:
+    assert integration_table(_model(pin.JointModelRZ(), pin.JointModelSpherical())) is None
+    assert integration_table(_model(pin.JointModelRZ(), pin.JointModelPlanar())) is None
