@@ -534,7 +534,7 @@ class RigidBody:
         """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
 
         q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate per
-        state for the joints it does not cover). Per state, with ``bias`` and the single pass (:attr:`single_pass`,
+        state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass (:attr:`single_pass`,
         with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v, a_known) without external
         wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are kept for
         :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies oMi, data.v
@@ -547,8 +547,8 @@ class RigidBody:
         mask = buffers.fresh if fresh is None else fresh
         q, dq, v, a_known, mass = record.q, record.dq, record.v, record.a_known, record.mass
         table = self._integration
-        stepped = close and table is not None
-        if table is not None and close:
+        stepped = close and table is not None and len(rows) > 1  # (one state: pin.integrate costs less than a call)
+        if table is not None and stepped:
             open_configurations(table, q_ref, dq, rows, mask, q)
         single = bias and with_mass and self.single_pass
         placement, velocity, tau, forces = buffers.placement, buffers.velocity, buffers.tau, buffers.forces
