@@ -5,7 +5,8 @@ rnea is affine in f_ext at fixed (q, v, a): the bias b = rnea(q, v, a_known, 0) 
 reactions data.f_j - (subtree wrenches of j) must equal pinocchio's rnea(q, v, a_known, f_ext) and its data.f, for
 real run states of the forest crane (tests/data/corpus_*.npz) with friction on and off, one by one, as one batch
 and as a Jacobian's batch (whose columns share the configuration or the velocity with the first). The batched
-configurations q = integrate(q_ref, dq) must equal pin.integrate's.
+configurations q = integrate(q_ref, dq) must equal pin.integrate's (the arithmetic steps over the batch; a
+free-flyer's exponential stays pin.integrate's, to the bit).
 """
 
 from __future__ import annotations
@@ -85,25 +86,23 @@ def _model(*joints: pin.JointModel) -> pin.Model:
 
 
 def test_configurations_equal_pin_integrate() -> None:
-    model = _model(pin.JointModelFreeFlyer(), pin.JointModelRUBZ(), pin.JointModelPX(), pin.JointModelRY(),
-                   pin.JointModelRevoluteUnaligned(0.6, 0.0, 0.8), pin.JointModelTranslation())
+    model = _model(pin.JointModelRUBZ(), pin.JointModelPX(), pin.JointModelRY(),
+                   pin.JointModelRevoluteUnaligned(0.6, 0.0, 0.8), pin.JointModelTranslation(), pin.JointModelRUBX())
     table = integration_table(model)
     assert table is not None
     q_ref = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-    dq = RNG.standard_normal((6, model.nv))
-    dq[1, 3:6] *= 1e-6  # the free-flyer's small-angle branch
-    dq[2, 3:6] = [0.0, np.pi - 1e-3, 0.0]  # about a half turn (the quaternion's trace <= 0)
-    dq[3, 3:6] = [3.0, -1.5, 2.0]  # past a half turn (3.9 rad): the quaternion keeps the reference's side
-    dq[4] = 0.0
+    dq = 3.0 * RNG.standard_normal((5, model.nv))  # (the unbounded joints past a half turn)
+    dq[3] = 0.0
     q = np.empty((len(dq), model.nq))
     fresh = np.ones(len(dq), dtype=np.bool_)
-    fresh[5] = False  # state 0's configuration
+    fresh[4] = False  # state 0's configuration
     open_configurations(table, q_ref, dq, np.arange(len(dq), dtype=np.int64), fresh, q)
     expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
-    expected[5] = expected[0]
-    assert np.abs(q - expected).max() <= 1e-15 * 8
+    expected[4] = expected[0]
+    assert np.abs(q - expected).max() <= 4e-16
 
 
 def test_a_joint_without_an_arithmetic_step_keeps_pin_integrate() -> None:
+    assert integration_table(_model(pin.JointModelRZ(), pin.JointModelFreeFlyer())) is None
     assert integration_table(_model(pin.JointModelRZ(), pin.JointModelSpherical())) is None
     assert integration_table(_model(pin.JointModelRZ(), pin.JointModelPlanar())) is None

@@ -57,72 +57,7 @@ _OPEN_VELOCITY = ("joint_velocity",)
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
-VECTOR, UNBOUNDED, FREE = 0, 1, 2  # how pin.integrate steps a joint (RigidBody._integration_table)
-
-
-@kernel
-def _free_flyer_step(q_ref: np.ndarray, dq: np.ndarray, q: np.ndarray) -> None:
-    """Q = q_ref exp6(dq) of a free-flyer: position (3) and unit quaternion (x, y, z, w), dq = [v, w] (6).
-
-    exp6 of (v, w), t = |w|: R_e = cos t I + (1 - cos t)/t^2 w w^T + sin t/t [w]x, p_e = sin t/t v +
-    (1 - sin t/t)/t^2 (w.v) w + (1 - cos t)/t^2 w x v (Taylor terms below t = 1e-4); then R = R_0 R_e,
-    p = p_0 + R_0 p_e, the quaternion of R on the reference's side (q . q_ref >= 0), normalized to first order
-    (q (3 - |q|^2)/2), as pinocchio's integrate.
-    """
-    vx, vy, vz, wx, wy, wz = dq[0], dq[1], dq[2], dq[3], dq[4], dq[5]
-    t2 = wx * wx + wy * wy + wz * wz
-    t = np.sqrt(t2)
-    if t < 1e-4:
-        a_wxv, a_v, a_w, diagonal = 0.5 - t2 / 24.0, 1.0 - t2 / 6.0, 1.0 / 6.0 - t2 / 120.0, 1.0 - t2 / 2.0
-    else:
-        ct, st = np.cos(t), np.sin(t)
-        a_wxv, a_v = (1.0 - ct) / t2, st / t
-        a_w, diagonal = (1.0 - a_v) / t2, ct
-    wv = a_w * (wx * vx + wy * vy + wz * vz)
-    ex = a_v * vx + wv * wx + a_wxv * (wy * vz - wz * vy)
-    ey = a_v * vy + wv * wy + a_wxv * (wz * vx - wx * vz)
-    ez = a_v * vz + wv * wz + a_wxv * (wx * vy - wy * vx)
-    e = np.empty((3, 3))
-    e[0, 0], e[0, 1], e[0, 2] = a_wxv * wx * wx + diagonal, a_wxv * wx * wy - a_v * wz, a_wxv * wx * wz + a_v * wy
-    e[1, 0], e[1, 1], e[1, 2] = a_wxv * wy * wx + a_v * wz, a_wxv * wy * wy + diagonal, a_wxv * wy * wz - a_v * wx
-    e[2, 0], e[2, 1], e[2, 2] = a_wxv * wz * wx - a_v * wy, a_wxv * wz * wy + a_v * wx, a_wxv * wz * wz + diagonal
-    x, y, z, w = q_ref[3], q_ref[4], q_ref[5], q_ref[6]
-    r0 = np.empty((3, 3))
-    r0[0, 0], r0[0, 1], r0[0, 2] = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)
-    r0[1, 0], r0[1, 1], r0[1, 2] = 2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)
-    r0[2, 0], r0[2, 1], r0[2, 2] = 2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)
-    m = np.empty((3, 3))
-    for r in range(3):
-        q[r] = q_ref[r] + r0[r, 0] * ex + r0[r, 1] * ey + r0[r, 2] * ez
-        for c in range(3):
-            m[r, c] = r0[r, 0] * e[0, c] + r0[r, 1] * e[1, c] + r0[r, 2] * e[2, c]
-    quaternion = np.empty(4)  # (x, y, z, w), Shepperd's choice of the largest term
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0.0:
-        root = np.sqrt(trace + 1.0)
-        quaternion[3] = 0.5 * root
-        root = 0.5 / root
-        quaternion[0] = (m[2, 1] - m[1, 2]) * root
-        quaternion[1] = (m[0, 2] - m[2, 0]) * root
-        quaternion[2] = (m[1, 0] - m[0, 1]) * root
-    else:
-        i = 0
-        if m[1, 1] > m[0, 0]:
-            i = 1
-        if m[2, 2] > m[i, i]:
-            i = 2
-        j, k = (i + 1) % 3, (i + 2) % 3
-        root = np.sqrt(m[i, i] - m[j, j] - m[k, k] + 1.0)
-        quaternion[i] = 0.5 * root
-        root = 0.5 / root
-        quaternion[3] = (m[k, j] - m[j, k]) * root
-        quaternion[j] = (m[j, i] + m[i, j]) * root
-        quaternion[k] = (m[k, i] + m[i, k]) * root
-    dot = quaternion[0] * x + quaternion[1] * y + quaternion[2] * z + quaternion[3] * w
-    norm2 = quaternion[0] ** 2 + quaternion[1] ** 2 + quaternion[2] ** 2 + quaternion[3] ** 2
-    scale = (3.0 - norm2) / 2.0 if dot >= 0.0 else -(3.0 - norm2) / 2.0
-    for r in range(4):
-        q[3 + r] = quaternion[r] * scale
+VECTOR, UNBOUNDED = 0, 1  # how pin.integrate steps a joint (integration_table)
 
 
 @kernel
@@ -131,7 +66,7 @@ def open_configurations(table: np.ndarray, q_ref: np.ndarray, dq: np.ndarray, ro
     """Q = integrate(q_ref, dq) of the fresh states in rows, state 0's q for the others (before the passes).
 
     Per joint (table rows [kind, idx_q, idx_v, nq]): VECTOR q = q_ref + dq; UNBOUNDED (cos, sin) rotated by dq,
-    normalized to first order; FREE q_ref exp6(dq) (:func:`_free_flyer_step`).
+    normalized to first order.
     """
     for k in range(len(rows)):
         i = rows[k]
@@ -144,14 +79,12 @@ def open_configurations(table: np.ndarray, q_ref: np.ndarray, dq: np.ndarray, ro
             if kind == VECTOR:
                 for r in range(nq):
                     q[i, iq + r] = q_ref[iq + r] + dq[i, iv + r]
-            elif kind == UNBOUNDED:
+            else:
                 c, s, angle = q_ref[iq], q_ref[iq + 1], dq[i, iv]
                 cos, sin = np.cos(angle), np.sin(angle)
                 c1, s1 = c * cos - s * sin, s * cos + c * sin
                 scale = (3.0 - (c1 * c1 + s1 * s1)) / 2.0
                 q[i, iq], q[i, iq + 1] = c1 * scale, s1 * scale
-            else:
-                _free_flyer_step(q_ref[iq : iq + 7], dq[i, iv : iv + 6], q[i, iq : iq + 7])
 
 
 @kernel
@@ -292,15 +225,14 @@ def integration_table(model: pin.Model, trials: int = 3, seed: int = 0) -> np.nd
     """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
 
     Returns:
-        None if a joint is of another kind (spherical, planar...) or the kernel does not reproduce
+        None if a joint is of another kind (free-flyer, spherical, planar...: their steps are exponentials, which
+        pin.integrate does to the bit that other paths, inverse._held, reproduce) or the kernel does not reproduce
         pin.integrate to 1e-12 at random configurations and increments.
     """
     rows = []
     for joint in list(model.joints)[1:]:
         name, nq, nv = joint.shortname(), joint.nq, joint.nv
-        if name == "JointModelFreeFlyer":
-            kind = FREE
-        elif name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
+        if name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
             kind = UNBOUNDED
         elif nq == nv:
             kind = VECTOR
@@ -533,11 +465,11 @@ class RigidBody:
                    close: bool, bias: bool) -> None:
         """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
 
-        q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate per
-        state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass (:attr:`single_pass`,
-        with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v, a_known) without external
-        wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are kept for
-        :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies oMi, data.v
+        q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate
+        per state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass
+        (:attr:`single_pass`, with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v,
+        a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
+        kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies oMi, data.v
         (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints and mirrors M
         (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and no crba (its
         placements and M are copied afterwards, :meth:`kinematics`).
