@@ -3,12 +3,18 @@
 The configuration (loops closed), the kinematics of the element points, the mass matrix (CRBA), rnea with the
 external wrenches, and the joint reactions from data.f.
 
-Pinocchio runs one state at a time, called from Python; after each call what the record needs is read out of
-pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews`: one kernel after
-forwardKinematics and crba (the placements and velocities of the points' joints, M from crba's upper triangle), one
-basic copy each of the external wrenches into rnea's force vector and of data.tau or data.f out of it (a whole
-buffer copied costs less than a kernel's call). With loops, the passes copy data.v, data.a, oMi (and M) out of the
-views, and what follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels.
+Pinocchio runs one state at a time, called from Python; after each call what the record needs is copied out of
+pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews` into arrays of the
+batch (a whole buffer copied costs less than a kernel's call), and kernels read them over the batch.
+
+Without loops the forward evaluation makes one pass per state (:meth:`RigidBody.kinematics` with ``bias``):
+crba(q, WORLD), which also writes oMi, and rnea(q, v, a_known) without the external wrenches, whose data.v are the
+joints' velocities. q comes before it from the increments over the batch where the step is arithmetic
+(:func:`open_configurations`), the points' placements and velocities and M after it (:func:`open_reads`), and,
+after the element forces, the bias rnea(q, v, a_known, f_ext) and its data.f as the wrenches' exact increments
+(:meth:`RigidBody.wrench_bias`). With loops, the passes copy data.v, data.a, oMi (and M) out of the views, and what
+follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels; the bias is an rnea with
+the external wrenches per state (:meth:`RigidBody.rnea_pass`), as a_known needs the closure's velocity pass.
 """
 
 from __future__ import annotations
@@ -469,9 +475,9 @@ class RigidBody:
         per state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass
         (:attr:`single_pass`, with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v,
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
-        kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies oMi, data.v
-        (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints and mirrors M
-        (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and no crba (its
+        kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies
+        oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
+        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and no crba (its
         placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
