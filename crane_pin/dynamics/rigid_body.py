@@ -477,8 +477,8 @@ class RigidBody:
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
         kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies
         oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
-        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and no crba (its
-        placements and M are copied afterwards, :meth:`kinematics`).
+        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and
+        no crba (its placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
         buffers = self._open_buffers(record.batch)
