@@ -1,8 +1,9 @@
 """The stages of a forward evaluation: the concerns' kernels composed between two pinocchio passes.
 
 An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
-the bias, whose liMi and data.f are kept: the friction trials' reactions are their exact increments,
-reaction_increments.py, and need no rnea of their own), and kernels between those passes. A kernel's call costs
+the bias, whose placements and data.f are kept: the friction trials' reactions are their exact increments,
+reaction_increments.py, and need no rnea of their own; without loops one pass per state, crba and an rnea without
+the external wrenches, whose increments give the bias, RigidBody.wrench_bias), and kernels between those passes. A kernel's call costs
 its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its
 arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow
 each other with no pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated
