@@ -3,11 +3,11 @@
 An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
 the bias, whose placements and data.f are kept: the friction trials' reactions are their exact increments,
 reaction_increments.py, and need no rnea of their own; without loops one pass per state, crba and an rnea without
-the external wrenches, whose increments give the bias, RigidBody.wrench_bias), and kernels between those passes. A kernel's call costs
-its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its
-arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow
-each other with no pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated
-once (:class:`ForwardPlan`):
+the external wrenches, whose increments give the bias, RigidBody.wrench_bias), and kernels between those passes.
+A kernel's call costs its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the
+Python that gathers its arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the
+kernels that follow each other with no pinocchio pass between them run as one stage kernel, over the arrays of one
+batch size allocated once (:class:`ForwardPlan`):
 
     reduced_stage     after the bias rnea: M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the
                       bristles and the free accelerations a_F = a_0 + D N_m with the friction trials
