@@ -26,7 +26,17 @@ import pinocchio as pin
 
 from .jit import kernel
 
-__all__ = ["TreeTables", "constant_subspaces", "reaction_increments", "sample_increments"]
+__all__ = ["TreeTables", "constant_subspaces", "random_configurations", "reaction_increments", "sample_increments",
+           "wrench_increments"]
+
+
+def random_configurations(model: pin.Model, count: int, seed: int = 0) -> list[np.ndarray]:
+    """Count configurations, uniform within the position limits (unbounded coordinates in [-1, 1]), normalized."""
+    rng = np.random.default_rng(seed)
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)  # (free bodies: +-DBL_MAX)
+    lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
+    return [pin.normalize(model, lower + (upper - lower) * rng.random(model.nq)) for _ in range(count)]
 
 
 def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
@@ -36,13 +46,8 @@ def constant_subspaces(model: pin.Model, trials: int = 3, seed: int = 0) -> np.n
         None if any joint's S depends on its configuration (checked at random configurations).
     """
     data = model.createData()
-    rng = np.random.default_rng(seed)
     subspace: np.ndarray | None = None
-    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-    bounded = (np.abs(lower) < 1e3) & (np.abs(upper) < 1e3)  # (free bodies: +-DBL_MAX)
-    lower, upper = np.where(bounded, lower, -1.0), np.where(bounded, upper, 1.0)
-    for _ in range(trials):
-        q = pin.normalize(model, lower + (upper - lower) * rng.random(model.nq))
+    for q in random_configurations(model, trials, seed):
         pin.forwardKinematics(model, data, q)
         rows = np.zeros((model.nv, 6))
         for i in range(1, model.njoints):
@@ -122,6 +127,22 @@ def _force_to_world(r: np.ndarray, fx: float, fy: float, fz: float, nx: float, n
 
 
 @kernel
+def _force_to_joint(r: np.ndarray, force: np.ndarray, out: np.ndarray) -> None:
+    """A world wrench (f, n) about the origin into the axes of a frame (R, p), about p: (R^T f, R^T (n - p x f))."""
+    fx, fy, fz = force[0], force[1], force[2]
+    px, py, pz = r[9], r[10], r[11]
+    mx = force[3] - (py * fz - pz * fy)
+    my = force[4] - (pz * fx - px * fz)
+    mz = force[5] - (px * fy - py * fx)
+    out[0] = r[0] * fx + r[1] * fy + r[2] * fz
+    out[1] = r[3] * fx + r[4] * fy + r[5] * fz
+    out[2] = r[6] * fx + r[7] * fy + r[8] * fz
+    out[3] = r[0] * mx + r[1] * my + r[2] * mz
+    out[4] = r[3] * mx + r[4] * my + r[5] * mz
+    out[5] = r[6] * mx + r[7] * my + r[8] * mz
+
+
+@kernel
 def _compose(tree: np.ndarray, placement: np.ndarray) -> None:
     """The placements oMi from liMi, in place, parents first: R_i = R_p R_li, p_i = p_p + R_p p_li.
 
@@ -156,8 +177,27 @@ def _motion_to_child(relative: np.ndarray, motion: np.ndarray, out: np.ndarray) 
 
 
 @kernel
-def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, v: np.ndarray, a: np.ndarray,
-                  velocity: np.ndarray, acceleration: np.ndarray, own: np.ndarray) -> None:
+def _relative(placement: np.ndarray, parent: int, i: int, out: np.ndarray) -> None:
+    """The placement liMi of joint i from the oMi of its parent and its own: (R_p^T R_i, R_p^T (p_i - p_p)).
+
+    A joint on the universe (parent 0) has liMi = oMi.
+    """
+    p, r = placement[parent], placement[i]
+    if parent == 0:
+        for c in range(12):
+            out[c] = r[c]
+        return
+    dx, dy, dz = r[9] - p[9], r[10] - p[10], r[11] - p[11]
+    for row in range(3):
+        for c in range(3):
+            out[3 * c + row] = p[3 * row] * r[3 * c] + p[3 * row + 1] * r[3 * c + 1] + p[3 * row + 2] * r[3 * c + 2]
+        out[9 + row] = p[3 * row] * dx + p[3 * row + 1] * dy + p[3 * row + 2] * dz
+
+
+@kernel
+def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, world: bool, v: np.ndarray,
+                  a: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, own: np.ndarray,
+                  link: np.ndarray) -> None:
     """Every joint's spatial velocity and acceleration in its own axes (data.v, data.a of forwardKinematics(q, v, a)).
 
     With constant motion subspaces (so no bias acceleration c_J = dS/dt dq), parents first:
@@ -170,12 +210,14 @@ def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, 
     Args:
         tree: TreeTables.tree.
         subspace: TreeTables.subspace.
-        relative: liMi of the joints, (njoints, 12).
+        relative: liMi of the joints, (njoints, 12), or (world) their oMi, from which liMi follows (:func:`_relative`).
+        world: Whether relative holds oMi.
         v: Velocities, (nv,).
         a: Accelerations, (nv,).
         velocity: (njoints, 6) [v, w], written.
         acceleration: (njoints, 6) [a, alpha] (without gravity), written.
         own: Scratch for a joint's own velocity S_i dq_i, (6,).
+        link: Scratch for liMi (world), (12,).
     """
     for c in range(6):
         velocity[0, c] = 0.0
@@ -183,8 +225,12 @@ def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, 
     for i in range(1, tree.shape[0]):
         parent, start, width = tree[i, 0], tree[i, 1], tree[i, 2]
         vi, ai = velocity[i], acceleration[i]
-        _motion_to_child(relative[i], velocity[parent], vi)
-        _motion_to_child(relative[i], acceleration[parent], ai)
+        if world:
+            _relative(relative, parent, i, link)
+        else:
+            link[:] = relative[i]
+        _motion_to_child(link, velocity[parent], vi)
+        _motion_to_child(link, acceleration[parent], ai)
         for c in range(6):
             own[c] = 0.0
         for k in range(start, start + width):
@@ -206,13 +252,14 @@ def joint_motions(tree: np.ndarray, subspace: np.ndarray, relative: np.ndarray, 
 def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                         first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                         with_wrench: bool, joints: np.ndarray, count: int, out: np.ndarray,
-                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray) -> None:
+                        base_a: np.ndarray, base_wrench: np.ndarray, first_trial: int, composed: np.ndarray,
+                        world: bool) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
     The friction loop's trials: :func:`_increments` without the joints' motions (its arguments).
     """
     _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, count, out,
-                base_a, base_wrench, first_trial, composed, np.zeros((0, 0)), np.zeros((0, 0, 6)),
+                base_a, base_wrench, first_trial, composed, world, np.zeros((0, 0)), np.zeros((0, 0, 6)),
                 np.zeros((0, 0, 6)))
 
 
@@ -220,22 +267,22 @@ def reaction_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndar
 def sample_increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                       first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray,
                       with_wrench: bool, joints: np.ndarray, out: np.ndarray, base_a: np.ndarray,
-                      base_wrench: np.ndarray, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
-                      acceleration: np.ndarray) -> None:
+                      base_wrench: np.ndarray, composed: np.ndarray, world: bool, v: np.ndarray,
+                      velocity: np.ndarray, acceleration: np.ndarray) -> None:
     """The output samples' reactions, placements, joint velocities and accelerations, from the bias rnea of each state.
 
     :func:`_increments` of one trial per state (the true a and the total wrenches) against the bias rnea (at
     base_a = a_known with the element wrenches base_wrench), with the joints' motions (its arguments).
     """
     _increments(tree, subspace, inertia, placement, first, a, wrench, wrench_joints, with_wrench, joints, 1, out,
-                base_a, base_wrench, 0, composed, v, velocity, acceleration)
+                base_a, base_wrench, 0, composed, world, v, velocity, acceleration)
 
 
 @kernel
 def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, placement: np.ndarray,
                 first: np.ndarray, a: np.ndarray, wrench: np.ndarray, wrench_joints: np.ndarray, with_wrench: bool,
                 joints: np.ndarray, count: int, out: np.ndarray, base_a: np.ndarray, base_wrench: np.ndarray,
-                first_trial: int, composed: np.ndarray, v: np.ndarray, velocity: np.ndarray,
+                first_trial: int, composed: np.ndarray, world: bool, v: np.ndarray, velocity: np.ndarray,
                 acceleration: np.ndarray) -> None:
     """The reactions data.f of the trials of each state, by increments from one rnea of the state (the base).
 
@@ -251,7 +298,7 @@ def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, pla
         subspace: TreeTables.subspace.
         inertia: TreeTables.inertia.
         placement: Each state's liMi buffer after its base rnea, (b, njoints, 12) (not written unless it is
-            composed itself).
+            composed itself), or (world) its oMi buffer (the single pass's crba).
         first: Each state's data.f after its base rnea, (b, njoints, 6).
         a: The trials' accelerations, (b count, nv), state by state.
         wrench: The trials' external wrenches on the wrench joints in their own axes [f, m], (b count, nW, 6).
@@ -263,15 +310,16 @@ def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, pla
         base_a: first_trial = 0: the base's accelerations, (b, nv) (else not read).
         base_wrench: first_trial = 0 and with_wrench: the base's wrenches, (b, nW, 6) (else not read).
         first_trial: The first trial that is an increment (0 or 1).
-        composed: The placements oMi composed from placement, (b, njoints, 12), written when a state has
-            increments (it may be placement itself: composed in place).
+        composed: The placements oMi composed from placement (world: copied), (b, njoints, 12), written when a
+            state has increments (it may be placement itself: composed in place).
+        world: Whether placement holds oMi already.
         v: The states' velocities, (b, nv), or (0, 0): no joint motions.
         velocity: The joints' velocities [v, w] in their axes, (b, njoints, 6), written with v.
         acceleration: The trial's joints' accelerations [a, alpha] in their axes, (b, njoints, 6), written with v.
     """
     nj, nv = tree.shape[0], a.shape[1]
     accel, force = np.zeros((nj, 6)), np.zeros((nj, 6))
-    local, dq = np.zeros(6), np.zeros(nv)
+    local, dq, link = np.zeros(6), np.zeros(nv), np.zeros(12)
     with_motions = v.shape[0] > 0
     for s in range(placement.shape[0]):
         oM = composed[s]
@@ -286,7 +334,8 @@ def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, pla
         for i in range(nj):
             for c in range(12):
                 oM[i, c] = relative[i, c]
-        _compose(tree, oM)
+        if not world:
+            _compose(tree, oM)
         a_base = a[head] if first_trial == 1 else base_a[s]
         wrench_base = wrench[head] if first_trial == 1 else base_wrench[s]
         for t in range(first_trial, count):
@@ -317,7 +366,8 @@ def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, pla
                 accel[i, 4] = accel[parent, 4] + wy
                 accel[i, 5] = accel[parent, 5] + wz
             if with_motions:
-                joint_motions(tree, subspace, relative, v[s], a[row], velocity[s], acceleration[row], local)
+                joint_motions(tree, subspace, relative, world, v[s], a[row], velocity[s], acceleration[row], local,
+                              link)
             for i in range(1, nj):
                 _inertia_times(inertia, i, oM, accel[i], force[i])
             if with_wrench:  # - d f_ext, carried to world axes
@@ -335,18 +385,76 @@ def _increments(tree: np.ndarray, subspace: np.ndarray, inertia: np.ndarray, pla
                 if parent > 0:
                     for c in range(6):
                         force[parent, c] += force[i, c]
-            for k in range(joints.shape[0]):  # into each joint's axes: R^T f, R^T (n - p x f)
+            for k in range(joints.shape[0]):  # into each joint's axes
                 j = joints[k]
-                r = oM[j]
-                fx, fy, fz = force[j, 0], force[j, 1], force[j, 2]
-                px, py, pz = r[9], r[10], r[11]
-                mx = force[j, 3] - (py * fz - pz * fy)
-                my = force[j, 4] - (pz * fx - px * fz)
-                mz = force[j, 5] - (px * fy - py * fx)
+                _force_to_joint(oM[j], force[j], local)
                 base, target = first[s, j], out[row, k]
-                target[0] = base[0] + r[0] * fx + r[1] * fy + r[2] * fz
-                target[1] = base[1] + r[3] * fx + r[4] * fy + r[5] * fz
-                target[2] = base[2] + r[6] * fx + r[7] * fy + r[8] * fz
-                target[3] = base[3] + r[0] * mx + r[1] * my + r[2] * mz
-                target[4] = base[4] + r[3] * mx + r[4] * my + r[5] * mz
-                target[5] = base[5] + r[6] * mx + r[7] * my + r[8] * mz
+                for c in range(6):
+                    target[c] = base[c] + local[c]
+
+
+@kernel
+def wrench_increments(tree: np.ndarray, subspace: np.ndarray, placement: np.ndarray, wrench: np.ndarray,
+                      wrench_joints: np.ndarray, tau: np.ndarray, forces: np.ndarray, with_forces: bool,
+                      bias: np.ndarray, kept: np.ndarray) -> None:
+    """The external wrenches' exact increments of an rnea without them: rnea(q, v, a, f_ext) from rnea(q, v, a, 0).
+
+    rnea subtracts f_ext,i from the body force of joint i, and data.f of a joint sums its subtree, so at the same
+    (q, v, a), with F_i = oMi f_ext,i in world axes about the origin and F_j^sub the sum over the subtree of j,
+
+        bias_j = tau_j - S_j^T (jMo F_j^sub)       (= tau - sum_i J_i^T f_ext,i)
+        kept_j = data.f_j - jMo F_j^sub            (data.f with the wrenches, in the joint's axes [f, m])
+
+    Args:
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        placement: Each state's oMi buffer, (b, njoints, 12).
+        wrench: The external wrenches on the wrench joints in their own axes [f, m], (b, nW, 6).
+        wrench_joints: Their joints, (nW,).
+        tau: rnea(q, v, a, 0) of each state, (b, nv).
+        forces: Its data.f, (b, njoints, 6) (read with_forces).
+        with_forces: Write kept.
+        bias: (b, nv), written.
+        kept: (b, njoints, 6), written with_forces.
+    """
+    nj = tree.shape[0]
+    force, local = np.zeros((nj, 6)), np.zeros(6)
+    loaded = np.zeros(nj, dtype=np.bool_)
+    for s in range(placement.shape[0]):
+        oM = placement[s]
+        for i in range(nj):
+            loaded[i] = False
+            for c in range(6):
+                force[i, c] = 0.0
+        for w in range(wrench_joints.shape[0]):
+            j = wrench_joints[w]
+            r = oM[j]
+            _force_to_world(r, wrench[s, w, 0], wrench[s, w, 1], wrench[s, w, 2], wrench[s, w, 3], wrench[s, w, 4],
+                            wrench[s, w, 5], r[9], r[10], r[11], local)
+            for c in range(6):
+                force[j, c] += local[c]
+            loaded[j] = True
+        for i in range(nj - 1, 0, -1):  # backward: the subtrees' sums
+            parent = tree[i, 0]
+            if loaded[i] and parent > 0:
+                for c in range(6):
+                    force[parent, c] += force[i, c]
+                loaded[parent] = True
+        for i in range(bias.shape[1]):
+            bias[s, i] = tau[s, i]
+        if with_forces:
+            for i in range(nj):
+                for c in range(6):
+                    kept[s, i, c] = forces[s, i, c]
+        for j in range(1, nj):
+            if not loaded[j]:
+                continue
+            _force_to_joint(oM[j], force[j], local)
+            for k in range(tree[j, 1], tree[j, 1] + tree[j, 2]):
+                total = 0.0
+                for c in range(6):
+                    total += subspace[k, c] * local[c]
+                bias[s, k] -= total
+            if with_forces:
+                for c in range(6):
+                    kept[s, j, c] -= local[c]

@@ -3,12 +3,18 @@
 The configuration (loops closed), the kinematics of the element points, the mass matrix (CRBA), rnea with the
 external wrenches, and the joint reactions from data.f.
 
-Pinocchio runs one state at a time, called from Python; after each call what the record needs is read out of
-pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews`: one kernel after
-forwardKinematics and crba (the placements and velocities of the points' joints, M from crba's upper triangle), one
-basic copy each of the external wrenches into rnea's force vector and of data.tau or data.f out of it (a whole
-buffer copied costs less than a kernel's call). With loops, the passes copy data.v, data.a, oMi (and M) out of the
-views, and what follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels.
+Pinocchio runs one state at a time, called from Python; after each call what the record needs is copied out of
+pinocchio's Data through the zero-copy views of :class:`~crane_pin.dynamics.data_views.DataViews` into arrays of the
+batch (a whole buffer copied costs less than a kernel's call), and kernels read them over the batch.
+
+Without loops the forward evaluation makes one pass per state (:meth:`RigidBody.kinematics` with ``bias``):
+crba(q, WORLD), which also writes oMi, and rnea(q, v, a_known) without the external wrenches, whose data.v are the
+joints' velocities. q comes before it from the increments over the batch where the step is arithmetic
+(:func:`open_configurations`), the points' placements and velocities and M after it (:func:`open_reads`), and,
+after the element forces, the bias rnea(q, v, a_known, f_ext) and its data.f as the wrenches' exact increments
+(:meth:`RigidBody.wrench_bias`). With loops, the passes copy data.v, data.a, oMi (and M) out of the views, and what
+follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels; the bias is an rnea with
+the external wrenches per state (:meth:`RigidBody.rnea_pass`), as a_known needs the closure's velocity pass.
 """
 
 from __future__ import annotations
@@ -31,13 +37,20 @@ from .cuts.loops import (
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
-from .reaction_increments import TreeTables, constant_subspaces, reaction_increments, sample_increments
+from .reaction_increments import (
+    TreeTables,
+    constant_subspaces,
+    random_configurations,
+    reaction_increments,
+    sample_increments,
+    wrench_increments,
+)
 
 if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["RigidBody", "SAME_Q", "SAME_QV"]
+__all__ = ["RigidBody", "SAME_Q", "SAME_QV", "integration_table", "open_configurations"]
 
 SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
 # The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
@@ -51,35 +64,60 @@ _OPEN_VELOCITY = ("joint_velocity",)
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
-@kernel
-def _copy_mass(mass_transposed: np.ndarray, mass: np.ndarray) -> None:
-    """M, symmetric, from crba's upper triangle M[r, c] (r <= c) = mass_transposed[c, r]."""
-    n = mass.shape[0]
-    for c in range(n):
-        for r in range(c + 1):
-            value = mass_transposed[c, r]
-            mass[r, c] = value
-            mass[c, r] = value
+VECTOR, UNBOUNDED = 0, 1  # how pin.integrate steps a joint (integration_table)
 
 
 @kernel
-def read_state(i: int, q_state: np.ndarray, placement: np.ndarray, velocity: np.ndarray,
-               mass_transposed: np.ndarray, joints: np.ndarray, with_mass: bool, q: np.ndarray,
-               rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray, mass: np.ndarray) -> None:
-    """State i after forwardKinematics(q, v) (and crba) into the record: q, the points' joints, M.
+def open_configurations(table: np.ndarray, q_ref: np.ndarray, dq: np.ndarray, rows: np.ndarray,
+                        fresh: np.ndarray, q: np.ndarray) -> None:
+    """Q = integrate(q_ref, dq) of the fresh states in rows, state 0's q for the others (before the passes).
 
-    q[i] = q_state; rotation[i, k], translation[i, k] = R_j, t_j (oMi) and joint_velocity[i, k] = v_j [v, w] of
-    j = joints[k]; with_mass: mass[i] = M, symmetric (crba fills its upper triangle).
+    Per joint (table rows [kind, idx_q, idx_v, nq]): VECTOR q = q_ref + dq; UNBOUNDED (cos, sin) rotated by dq,
+    normalized to first order.
     """
-    for r in range(q.shape[1]):
-        q[i, r] = q_state[r]
-    for k in range(len(joints)):
-        j = joints[k]
-        joint_placement(placement, j, rotation[i, k], translation[i, k])
-        for r in range(6):
-            joint_velocity[i, k, r] = velocity[j, r]
-    if with_mass:
-        _copy_mass(mass_transposed, mass[i])
+    for k in range(len(rows)):
+        i = rows[k]
+        if not fresh[i]:
+            for r in range(q.shape[1]):
+                q[i, r] = q[0, r]
+            continue
+        for m in range(table.shape[0]):
+            kind, iq, iv, nq = table[m, 0], table[m, 1], table[m, 2], table[m, 3]
+            if kind == VECTOR:
+                for r in range(nq):
+                    q[i, iq + r] = q_ref[iq + r] + dq[i, iv + r]
+            else:
+                c, s, angle = q_ref[iq], q_ref[iq + 1], dq[i, iv]
+                cos, sin = np.cos(angle), np.sin(angle)
+                c1, s1 = c * cos - s * sin, s * cos + c * sin
+                scale = (3.0 - (c1 * c1 + s1 * s1)) / 2.0
+                q[i, iq], q[i, iq + 1] = c1 * scale, s1 * scale
+
+
+@kernel
+def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: np.ndarray, velocity: np.ndarray,
+               joints: np.ndarray, rotation: np.ndarray, translation: np.ndarray, joint_velocity: np.ndarray,
+               mass: np.ndarray) -> None:
+    """After the passes, the record's reads of the states in rows: the points' joints, M symmetric.
+
+    rotation[i, k], translation[i, k] = R_j, t_j of j = joints[k] from the oMi copy placement[i] (of a state that
+    is not fresh: placement[0], state 0's configuration) and joint_velocity[i, k] = v_j [v, w] from the data.v copy
+    velocity[i]; with_mass: mass[i] of a fresh state holds crba's upper triangle transposed, M[r, c] (r <= c) =
+    mass[i, c, r], and is mirrored.
+    """
+    nv = mass.shape[1]
+    for k in range(len(rows)):
+        i = rows[k]
+        source = placement[i] if fresh[i] else placement[0]
+        for m in range(len(joints)):
+            j = joints[m]
+            joint_placement(source, j, rotation[i, m], translation[i, m])
+            for r in range(6):
+                joint_velocity[i, m, r] = velocity[i, j, r]
+        if with_mass and fresh[i]:
+            for c in range(nv):
+                for r in range(c):
+                    mass[i, r, c] = mass[i, c, r]
 
 
 @kernel
@@ -190,6 +228,45 @@ def loop_velocity_terms(rows: np.ndarray, with_mass: np.ndarray, velocity: np.nd
             _dependent_values(a_known[i], loop_jacobian[i], loop_solve[i], dependent, kept_gamma, True, constraint)
 
 
+def integration_table(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
+    """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
+
+    Returns:
+        None if a joint is of another kind (free-flyer, spherical, planar...: their steps are exponentials, which
+        pin.integrate does to the bit that other paths, inverse._held, reproduce) or the kernel does not reproduce
+        pin.integrate to 1e-12 at random configurations and increments.
+    """
+    rows = []
+    for joint in list(model.joints)[1:]:
+        name, nq, nv = joint.shortname(), joint.nq, joint.nv
+        if name.startswith("JointModelRUB") and (nq, nv) == (2, 1):
+            kind = UNBOUNDED
+        elif nq == nv:
+            kind = VECTOR
+        else:
+            return None
+        rows.append((kind, joint.idx_q, joint.idx_v, nq))
+    table = np.array(rows, dtype=np.int64).reshape(-1, 4)
+    q_ref = random_configurations(model, 1, seed)[0]
+    rng = np.random.default_rng(seed)
+    every = np.ones(trials, dtype=np.bool_)
+    dq = np.vstack([rng.standard_normal((trials - 1, model.nv)), 1e-6 * rng.standard_normal(model.nv)])
+    q = np.empty((trials, model.nq))
+    open_configurations(table, q_ref, dq, np.arange(trials, dtype=np.int64), every, q)
+    expected = np.array([pin.integrate(model, q_ref, step) for step in dq])
+    return table if np.abs(q - expected).max(initial=0.0) <= 1e-12 else None
+
+
+class _OpenBuffers(NamedTuple):
+    """The open pass's copies of b states: oMi, data.v, and the rnea without external wrenches (tau, data.f)."""
+
+    placement: np.ndarray  # (b, njoints, 12)
+    velocity: np.ndarray  # (b, njoints, 6)
+    tau: np.ndarray  # (b, nv)
+    forces: np.ndarray  # (b, njoints, 6)
+    fresh: np.ndarray  # (b,) bool: every state fresh (shared is None)
+
+
 class _LoopBuffers(NamedTuple):
     """The loop passes' scratch for b states: the closure's outputs, and copies of data.v, data.a, oMi."""
 
@@ -235,6 +312,10 @@ class RigidBody:
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
+        self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
+        self._integration = integration_table(model)  # None: pin.integrate per state
+        # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
+        self.single_pass = self._tables is not None and not self.loop_reactions.active
 
     def _rows(self, b: int) -> np.ndarray:
         rows = self._every.get(b)
@@ -246,7 +327,8 @@ class RigidBody:
 
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
-                   shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True) -> None:
+                   shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True,
+                   bias: bool = False) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -265,6 +347,9 @@ class RigidBody:
                 truck whose cylinders are on the crane), at the cost of the points' kinematics only.
             velocity: False: with closed loops, the configuration only (q, C, T, the placements; the velocity pass
                 with v_D, the points' velocities and a_D is left out).
+            bias: The forward evaluation's pass: with the single pass (:attr:`single_pass`) and with_mass, also
+                rnea(q, v, a_known) without external wrenches per state, the base of :meth:`wrench_bias`
+                (record.unforced; else None, and the bias is an rnea of its own, :meth:`rnea_pass`).
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -272,7 +357,7 @@ class RigidBody:
         b = record.batch
         closing = loops and self.loop_reactions.active
         if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
-            self._open_pass(record, self._rows(b), None, with_mass, close)
+            self._open_pass(record, self._rows(b), None, with_mass, close, bias)
             return
         if shared is None:
             fresh = moving = self._rows(b)
@@ -287,10 +372,16 @@ class RigidBody:
         if kind is not None and closing:  # (without the closure, the pass reads the placements of every state)
             self._copy_states(record, np.flatnonzero(kind == SAME_Q), _CONFIGURATION)
         if velocity or not closing:
-            self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing)
+            self._velocity_pass(record, moving, None if kind is None else kind == 0, with_mass, close, closing,
+                                bias)
         if kind is not None:  # (state 0 is complete now)
-            self._copy_states(record, np.flatnonzero(kind == SAME_QV),
+            same_qv = np.flatnonzero(kind == SAME_QV)
+            self._copy_states(record, same_qv,
                               _CONFIGURATION + _VELOCITY if closing else _OPEN_CONFIGURATION + _OPEN_VELOCITY)
+            if record.unforced is not None:  # (and the single pass's placements and rnea)
+                tau, placement, forces = record.unforced
+                self._copy_rows(np.flatnonzero(kind != 0), [placement])
+                self._copy_rows(same_qv, [tau, forces])
             if with_mass:
                 self._copy_states(record, np.flatnonzero(kind != 0), ("mass",))
 
@@ -332,7 +423,7 @@ class RigidBody:
         self.loop_reactions.configuration(record, rows, placements, close)
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                       close: bool, loops_active: bool) -> None:
+                       close: bool, loops_active: bool, bias: bool = False) -> None:
         """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask, None: all), crba.
 
         Without loops (or with loops_active False: left open) q = integrate(q_ref, dq) of the fresh states when
@@ -341,7 +432,7 @@ class RigidBody:
         data.v, data.a and oMi: the points' joints' velocities, M, and a_D = -C_D^-1 (C_P a_P + gamma).
         """
         if not loops_active:
-            self._open_pass(record, rows, fresh, with_mass, close)
+            self._open_pass(record, rows, fresh, with_mass, close, bias)
             return
         model, data, views, loops = self.model, self.data, self.views, self.assembly.loops
         closing = close and len(rows) > 0
@@ -367,29 +458,88 @@ class RigidBody:
                             self.point_joints, self._dependent, closing, record.loop_jacobian, record.loop_solve,
                             record.joint_velocity, mass, record.a_known)
 
-    def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                   close: bool) -> None:
-        """Without (closed) loops: per state q = integrate(q_ref, dq), forwardKinematics(q, v), crba, the reads.
+    def _open_buffers(self, b: int) -> _OpenBuffers:
+        """The open pass's copies for b states (allocated once per batch size)."""
+        buffers = self._open.get(b)
+        if buffers is None:
+            if len(self._open) > 8:
+                self._open.clear()
+            nj, nv = self.model.njoints, self.model.nv
+            buffers = self._open[b] = _OpenBuffers(np.zeros((b, nj, 12)), np.zeros((b, nj, 6)), np.zeros((b, nv)),
+                                                   np.zeros((b, nj, 6)), np.ones(b, dtype=np.bool_))
+        return buffers
 
-        A state that shares state 0's configuration (not fresh) takes its q; its M is copied afterwards.
+    def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
+                   close: bool, bias: bool) -> None:
+        """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
+
+        q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate
+        per state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass
+        (:attr:`single_pass`, with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v,
+        a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
+        kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies
+        oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
+        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and
+        no crba (its placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
-        q, dq, v, joints = record.q, record.dq, record.v, self.point_joints
-        placement, velocity, mass_t = views.placement, views.v, views.mass_transposed
-        rotation, translation, joint_velocity, mass = (record.rotation, record.translation, record.joint_velocity,
-                                                       record.mass)
+        buffers = self._open_buffers(record.batch)
+        mask = buffers.fresh if fresh is None else fresh
+        q, dq, v, a_known, mass = record.q, record.dq, record.v, record.a_known, record.mass
+        table = self._integration
+        stepped = close and table is not None and len(rows) > 1  # (one state: pin.integrate costs less than a call)
+        if table is not None and stepped:
+            open_configurations(table, q_ref, dq, rows, mask, q)
+        single = bias and with_mass and self.single_pass
+        placement, velocity, tau, forces = buffers.placement, buffers.velocity, buffers.tau, buffers.forces
+        view_placement, view_v, view_tau, view_f, mass_t = views.placement, views.v, views.tau, views.f, \
+            views.mass_transposed
+        world = pin.Convention.WORLD
         for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
-            if new:
-                q_i = pin.integrate(model, q_ref, dq[i]) if close else q[i]
-            else:  # the configuration of state 0 (done first)
-                q_i = q[0]
-            pin.forwardKinematics(model, data, q_i, v[i])
-            mass_now = with_mass and new
-            if mass_now:
-                pin.crba(model, data, q_i)
-            read_state(i, q_i, placement, velocity, mass_t, joints, mass_now, q, rotation, translation,
-                       joint_velocity, mass)
+            if stepped:
+                q_i = q[i]
+            elif not new:  # the configuration of state 0 (done first)
+                q[i] = q_i = q[0]
+            elif close:
+                q[i] = q_i = pin.integrate(model, q_ref, dq[i])
+            else:
+                q_i = q[i]
+            if single:
+                if new:
+                    pin.crba(model, data, q_i, world)
+                    mass[i] = mass_t
+                    placement[i] = view_placement
+                pin.rnea(model, data, q_i, v[i], a_known[i])
+                tau[i] = view_tau
+                forces[i] = view_f
+            else:
+                pin.forwardKinematics(model, data, q_i, v[i])
+                if new:
+                    placement[i] = view_placement
+                    if with_mass:
+                        pin.crba(model, data, q_i)
+                        mass[i] = mass_t
+            velocity[i] = view_v
+        open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation, record.translation,
+                   record.joint_velocity, mass)
+        record.unforced = (tau, placement, forces) if single else None
+
+    def wrench_bias(self, record: Evaluation, bias: np.ndarray, kept: np.ndarray | None) -> None:
+        """The bias rnea(q, v, a_known, f_ext) with the element wrenches, from the single pass's (record.unforced).
+
+        The wrenches' exact increments of rnea(q, v, a_known, 0) (:func:`.reaction_increments.wrench_increments`).
+
+        Args:
+            record: The evaluation after the single pass (:meth:`kinematics` with ``bias``) and the element forces.
+            bias: (b, nv), written.
+            kept: (b, njoints, 6), written with data.f of the bias rnea (the base of the increments), or None.
+        """
+        unforced, tables = record.unforced, self._tables
+        assert unforced is not None and tables is not None
+        tau, placement, forces = unforced
+        wrench_increments(tables.tree, tables.subspace, placement, record.wrench, self.wrench_joints, tau, forces,
+                          kept is not None, bias, forces if kept is None else kept)
 
     @staticmethod
     def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:
@@ -397,11 +547,15 @@ class RigidBody:
 
         Rows in a run (a Jacobian's velocity or bristle columns) are copied as a slice: a basic copy.
         """
+        RigidBody._copy_rows(rows, [getattr(record, name) for name in fields])
+
+    @staticmethod
+    def _copy_rows(rows: np.ndarray, arrays: list[np.ndarray]) -> None:
+        """Copy row 0 of each array into the rows (a slice when they are in a run: a basic copy)."""
         if len(rows):
             first, last = int(rows[0]), int(rows[-1])
             target = slice(first, last + 1) if last - first + 1 == len(rows) else rows
-            for name in fields:
-                array = getattr(record, name)
+            for array in arrays:
                 array[target] = array[0]
 
     # ------------------------------------------------------------------------------------------------ dynamics
@@ -476,7 +630,8 @@ class RigidBody:
             wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
             joints: The joints whose reactions to return.
             varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
-            base: The bias rnea's liMi and data.f of each state (kept as they are: the output pass reads them).
+            base: The bias rnea's liMi (or, record.base_world, oMi) and data.f of each state (kept as they are:
+                the output pass reads them).
             out: (b T, len(joints), 6), written.
 
         Returns:
@@ -486,7 +641,7 @@ class RigidBody:
         assert tables is not None
         reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
                             self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, self._placements(record.batch))
+                            record.wrench, 0, self._placements(record.batch), record.base_world)
         return out
 
     def _placements(self, b: int) -> np.ndarray:
@@ -541,7 +696,7 @@ class RigidBody:
             placement[s] = relative  # liMi of this state (rnea does not update oMi)
             first_forces[s] = f
         reaction_increments(tables.tree, tables.subspace, tables.inertia, placement, first_forces, a, wrench,
-                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement)
+                            self.wrench_joints, varying_wrench, joints, trials, out, a, wrench, 1, placement, False)
         return out
 
     def _wrench_source(self, wrench: np.ndarray) -> tuple[slice | np.ndarray, np.ndarray]:
@@ -556,9 +711,10 @@ class RigidBody:
         """The joints' placements, velocities, accelerations and the reactions of the true motion a, per state.
 
         The reactions are those of rnea(q, v, a, f_ext) with the total wrenches. When the evaluation kept its bias
-        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi and data.f), all of
-        them come from one kernel over the batch, with no pinocchio call (:func:`.sample_increments`): oMi
-        composed from liMi, the joints' velocities and accelerations by their recursion from liMi (as
+        rnea (record.rnea_base: rnea(q, v, a_known, f_ext) with the element wrenches; its liMi, or the single pass's
+        oMi, and data.f), all of them come from one kernel over the batch, with no pinocchio call
+        (:func:`.sample_increments`): oMi composed from liMi, the joints' velocities and accelerations by their
+        recursion from liMi (as
         forwardKinematics(q, v, a) computes them), the reactions as the exact increments from (a_known, element
         wrenches) to (a, total wrenches). Else per state forwardKinematics(q, v, a) and rnea.
 
@@ -580,7 +736,7 @@ class RigidBody:
         sample_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], record.a,
                           record.total_wrench, self.wrench_joints, self.loop_reactions.active,
                           np.asarray(reaction_joints, dtype=np.int64), reactions, record.a_known, record.wrench,
-                          placement, record.v, velocity, acceleration)
+                          placement, record.base_world, record.v, velocity, acceleration)
         return {"reactions": reactions, "placement": placement, "velocity": velocity, "acceleration": acceleration}
 
     def _output_rnea_pass(self, record: Evaluation, reaction_joints: np.ndarray) -> dict[str, np.ndarray]:

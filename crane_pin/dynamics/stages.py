@@ -1,12 +1,13 @@
 """The stages of a forward evaluation: the concerns' kernels composed between two pinocchio passes.
 
 An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
-the bias, whose liMi and data.f are kept: the friction trials' reactions are their exact increments,
-reaction_increments.py, and need no rnea of their own), and kernels between those passes. A kernel's call costs
-its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the Python that gathers its
-arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the kernels that follow
-each other with no pinocchio pass between them run as one stage kernel, over the arrays of one batch size allocated
-once (:class:`ForwardPlan`):
+the bias, whose placements and data.f are kept: the friction trials' reactions are their exact increments,
+reaction_increments.py, and need no rnea of their own; without loops one pass per state, crba and an rnea without
+the external wrenches, whose increments give the bias, RigidBody.wrench_bias), and kernels between those passes.
+A kernel's call costs its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the
+Python that gathers its arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the
+kernels that follow each other with no pinocchio pass between them run as one stage kernel, over the arrays of one
+batch size allocated once (:class:`ForwardPlan`):
 
     reduced_stage     after the bias rnea: M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the
                       bristles and the free accelerations a_F = a_0 + D N_m with the friction trials
@@ -229,7 +230,13 @@ class ForwardStages:
         trials = friction_loop.trials(iterate)
         # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
         base = plan.base if self._increments and (trials or not derivative) else None
-        record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
+        if record.unforced is not None:  # the single pass's rnea without the wrenches, and their increments
+            self.rigid.wrench_bias(record, plan.bias, None if base is None else base[1])
+            record.bias = bias = plan.bias
+            base = None if base is None else (record.unforced[1], base[1])
+            record.base_world = True
+        else:
+            record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
         record.rnea_base = base
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
         state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
