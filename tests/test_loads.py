@@ -228,7 +228,7 @@ profile = [{ type = "cycloidal", t0 = 0.2, T = 1.6, delta = 0.4 }]
 [solver]
 method = "radau"
 rtol = 1e-8
-atol = 1e-10
+atol = 1e-12
 """
 
 
@@ -249,7 +249,11 @@ def test_rigid_equals_follow_on_stiff_supports_to_their_compliance(tmp_path: Pat
     a^2)), which changes the boom's moment by about that fraction, and its accelerations are of the order of that
     tilt times the luffing's omega^2: the gap is a few 1e-7 of the load (1e-5 allowed, the forward run's own
     tolerance is rtol 1e-8). On the forest crane's soft supports the platform tilts 1e4 times more and the gap is
-    ~1e4 times larger: what the tolerance measures is the compliance."""
+    ~1e4 times larger: what the tolerance measures is the compliance.
+
+    The followed run's atol bounds its support forces' error by atol k: with four supports of k = 1.5e10 N/m, atol
+    1e-10 m allows ~6 N of a 7850 N load (8e-4, round-off decides where in it a run lands), so the run takes
+    atol = 1e-12 (0.06 N, 8e-6)."""
     stiff, stiff_tilt = _rigid_follow_gap(tmp_path, 1e4)
     soft, soft_tilt = _rigid_follow_gap(tmp_path, 1.0)
     assert stiff_tilt < 1e-6 and soft_tilt > 1e3 * stiff_tilt
