@@ -234,7 +234,6 @@ class ForwardStages:
             self.rigid.wrench_bias(record, plan.bias, None if base is None else base[1])
             record.bias = bias = plan.bias
             base = None if base is None else (record.unforced[1], base[1])
-            record.base_world = True
         else:
             record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
         record.rnea_base = base

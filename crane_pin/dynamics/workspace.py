@@ -73,7 +73,7 @@ class Evaluation:
         shared: (b,) what each state shares with state 0 (RigidBody.kinematics: a Jacobian's columns), or None.
         rnea_base: the bias rnea's liMi (or oMi: base_world) and data.f of each state, (b, nj, 12), (b, nj, 6),
             when the evaluation kept them (stages.ForwardStages.run), or None.
-        base_world: whether rnea_base holds oMi (the single pass, RigidBody.kinematics with bias) rather than liMi.
+        base_world: (a property) whether rnea_base holds oMi rather than liMi: unforced is not None.
         unforced: the single pass's rnea(q, v, a_known, 0) of each state: tau (b, nv), the oMi buffer
             (b, nj, 12) and data.f (b, nj, 6), the base of RigidBody.wrench_bias; or None.
     """
@@ -121,7 +121,6 @@ class Evaluation:
     factor: Any
     shared: np.ndarray | None
     rnea_base: tuple[np.ndarray, np.ndarray] | None
-    base_world: bool
     unforced: tuple[np.ndarray, np.ndarray, np.ndarray] | None
     at_rest: bool
 
@@ -135,12 +134,16 @@ class Evaluation:
         """Number of states b."""
         return len(self.times)
 
+    @property
+    def base_world(self) -> bool:
+        """Whether rnea_base holds oMi rather than liMi: the single pass ran (its base is its crba's oMi)."""
+        return self.unforced is not None
+
 
 for _name in _COMPUTED:  # the computed fields start empty: class attributes until an evaluation sets them
     setattr(Evaluation, _name, _EMPTY)
 for _name in ("supports", "lines", "drive", "bristles", "factor", "shared", "rnea_base", "unforced"):
     setattr(Evaluation, _name, None)
-Evaluation.base_world = False
 
 
 class Workspace:
