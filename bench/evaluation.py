@@ -253,15 +253,23 @@ def _cold_compile(where: Path) -> Any:
                   env=dict(os.environ, NUMBA_CACHE_DIR=str(cache)))
 
 
-def _startup() -> float:
-    """Wall time [s] of a process that only imports what `crane-pin simulate` imports (min of 3)."""
-    best = np.inf
+# The libraries a run imports, and numba's CPU target made ready (its registries: numba.np.arraymath imports
+# scipy.linalg, whose array-API layer imports numpy.f2py, numpy.testing and numpy.ma): what any numba kernel costs
+# a process before crane-pin's first line.
+_LIBRARIES = ("import numpy, scipy.linalg, pinocchio, numba, h5py, tqdm; "
+              "from numba.core.registry import cpu_target; cpu_target.target_context.refresh()")
+
+
+def _startup() -> tuple[float, float]:
+    """Wall times [s] of a process that imports what `crane-pin simulate` imports, and of one that only imports the
+    third-party libraries and readies numba's target (_LIBRARIES; min of 3 alternated each)."""
+    best = [np.inf, np.inf]
     for _ in range(3):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", "import crane_pin.cli, crane_pin.simulate, h5py"], check=True,
-                       cwd=ROOT)
-        best = min(best, time.perf_counter() - start)
-    return best
+        for i, code in enumerate(("import crane_pin.cli, crane_pin.simulate, h5py", _LIBRARIES)):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+            best[i] = min(best[i], time.perf_counter() - start)
+    return best[0], best[1]
 
 
 def main() -> None:
@@ -318,7 +326,9 @@ def main() -> None:
                 print(f"    -> pinocchio's calls are {100 * share:.0f} % of one evaluation; the rest is Python and "
                       "numpy")
             if not args.no_cycles:
-                print(f"\nStart-up floor of a process (interpreter and imports, this checkout): {_startup():.2f} s")
+                imports, libraries = _startup()
+                print(f"\nStart-up floor of a process (interpreter and imports, this checkout): {imports:.2f} s; the "
+                      f"third-party libraries alone with numba's target readied: {libraries:.2f} s")
                 short_before, short_after = _short_runs(tree, where / "short.h5")
                 print(f"A process that simulates 1 ms of forest-crane, warm caches (wall, min of 4 alternated): before "
                       f"{short_before:.2f} s, after {short_after:.2f} s")
