@@ -135,9 +135,9 @@ def test_bad_input_messages() -> None:
 
 @pytest.mark.parametrize("weighting", ["k", "d"])
 def test_the_section_filter_equals_scipy_sosfilt_in_any_block_split(weighting: str) -> None:
-    """The weighting filters run as a compiled recursion per section (comfort.sos_filter), block by block with their state:
-    the same a_w as scipy.signal.sosfilt of the whole record (direct form II transposed), to 1e-9 of its peak, for
-    blocks of 1, 1, 698, 1, 2299 and 2000 samples."""
+    """The weighting filters run as a compiled recursion per section (comfort.sos_filter), block by block with their
+    state: the same a_w as scipy.signal.sosfilt of the whole record (direct form II transposed), to 1e-9 of its
+    peak, for blocks of 1, 1, 698, 1, 2299 and 2000 samples."""
     sos = weighting_sos(FS, weighting)  # type: ignore[arg-type]
     x = np.random.default_rng(7).standard_normal(5000)
     reference = signal.sosfilt(sos, x)
