@@ -8,9 +8,10 @@ With T the velocity transfer (a selection of the free coordinates without loops)
     x' = [J_exp(dq_F)^-1 v_F, a_F, z', s', 0, P_dissipated, P_drives, v_D]
 
 J_exp is the identity but for free-flyer joints, whose 6 increments xi move with v = J_exp6(xi) dxi/dt (pinocchio's
-Jexp6, called per state from Python; the kernel solves it as it is, by Gaussian elimination with partial pivoting
-as LAPACK's dgesv does: exact for rotations below 2 pi). pinocchio 4.1's Jexp6 loses up to 1e-7 of its value for
-rotation increments near 1e-3 rad (against its series to 50 digits); the corpus of x' holds that, so it is kept.
+Jexp6, as a kernel that repeats its operations one by one, so that it gives the same bits: :func:`exp6_jacobian`;
+the kernel solves it as it is, by Gaussian elimination with partial pivoting as LAPACK's dgesv does: exact for
+rotations below 2 pi). pinocchio 4.1's Jexp6 loses up to 1e-7 of its value for rotation increments near 1e-3 rad
+(against its series to 50 digits); the corpus of x' holds that, so its formula is kept as it is.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import math
 from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import SolverError
 from .jit import kernel
@@ -29,7 +29,9 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["Derivative", "residual_state", "unpack_states"]
+__all__ = ["Derivative", "exp6_jacobian", "exp_jacobians", "residual_state", "unpack_states"]
+
+_TAYLOR3 = float(np.finfo(float).eps ** 0.25)  # pinocchio's TaylorSeriesExpansion precision<3>: eps^(1/4)
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
@@ -237,6 +239,94 @@ def state_derivative(v: np.ndarray, a_free: np.ndarray, index: np.ndarray, exp_j
     return singular
 
 
+@kernel
+def exp6_jacobian(xi: np.ndarray, out: np.ndarray) -> None:
+    """J_exp6(xi) of an SE(3) increment xi = [v, w] (6,) into out (6, 6), as pinocchio 4.1's Jexp6 computes it.
+
+    With theta = |w|, J_exp3(w) = a I + b [w]x + c w w^T (a = sin theta / theta, b = -(1 - cos theta) / theta^2,
+    c = (1 - a) / theta^2; their series below theta = eps^(1/4)), p = J_exp3^T v and
+
+        J_exp6 = [[J_exp3, -J_exp3 J], [0, J_exp3]],
+        J = [p]x / 2 + beta' (w.p) w w^T - (theta^2 beta' + 2 beta) p w^T + (w.p) beta I + beta w p^T,
+        beta = 1/theta^2 - sin theta / (2 theta (1 - cos theta)),
+        beta' = -2/theta^4 + (1 + sin theta / theta) / (2 theta^2 (1 - cos theta))
+
+    (1/12 + theta^2/720 and 1/360 below the threshold). The operations follow pinocchio's one by one (Eigen's order
+    of the sums included), so the result is the same to the bit (tests/test_exp_jacobian.py).
+    """
+    vx, vy, vz, wx, wy, wz = xi[0], xi[1], xi[2], xi[3], xi[4], xi[5]
+    t2 = wx * wx + wy * wy + wz * wz
+    t = math.sqrt(t2)
+    if t < _TAYLOR3:
+        beta, beta_dot = 1.0 / 12.0 + t2 / 720.0, 1.0 / 360.0
+        a, b, c = 1.0 - t2 / 6.0, -1.0 / 2.0 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0
+    else:
+        t_inv = 1.0 / t
+        t2_inv = t_inv * t_inv
+        st, ct = math.sin(t), math.cos(t)
+        inv_2_2ct = 1.0 / (2.0 * (1.0 - ct))
+        beta = t2_inv - st * t_inv * inv_2_2ct
+        beta_dot = -2.0 * t2_inv * t2_inv + (1.0 + st * t_inv) * t2_inv * inv_2_2ct
+        a, b = st * t_inv, -(1.0 - ct) * t2_inv
+        c = t2_inv * (1.0 - a)
+    for r in range(6):
+        for k in range(6):
+            out[r, k] = 0.0
+    j3 = out[3:, 3:]
+    for r in range(3):
+        j3[r, r] = a
+    j3[0, 1] = -b * wz
+    j3[1, 0] = -j3[0, 1]
+    j3[0, 2] = b * wy
+    j3[2, 0] = -j3[0, 2]
+    j3[1, 2] = -b * wx
+    j3[2, 1] = -j3[1, 2]
+    w = (wx, wy, wz)
+    for r in range(3):
+        cw = c * w[r]
+        for k in range(3):
+            j3[r, k] += cw * w[k]
+    p0 = j3[0, 0] * vx + j3[1, 0] * vy + j3[2, 0] * vz
+    p1 = j3[0, 1] * vx + j3[1, 1] * vy + j3[2, 1] * vz
+    p2 = j3[0, 2] * vx + j3[1, 2] * vy + j3[2, 2] * vz
+    p = (p0, p1, p2)
+    w_p = wx * p0 + wy * p1 + wz * p2
+    k_ww, k_pw, k_i = beta_dot * w_p, t2 * beta_dot + 2.0 * beta, w_p * beta
+    skew = ((0.0, -p2 * 0.5, p1 * 0.5), (p2 * 0.5, 0.0, -p0 * 0.5), (-p1 * 0.5, p0 * 0.5, 0.0))
+    m = np.empty((3, 3))
+    for r in range(3):
+        for k in range(3):
+            value = skew[r][k] + (k_ww * w[r]) * w[k] - (k_pw * p[r]) * w[k]
+            if r == k:
+                value += k_i
+            m[r, k] = value + (beta * w[r]) * p[k]
+    for r in range(3):
+        for k in range(3):
+            out[r, k] = j3[r, k]
+            first, second, third = -j3[r, 0] * m[0, k], -j3[r, 1] * m[1, k], -j3[r, 2] * m[2, k]
+            # (Eigen sums the last row of the 3x3 product from its end: the same bits as pinocchio)
+            out[r, 3 + k] = (first + second) + third if r < 2 else first + (second + third)
+
+
+@kernel
+def exp_jacobians(dq: np.ndarray, index: np.ndarray, shared: np.ndarray, out: np.ndarray) -> None:
+    """J_exp6 of every free-flyer's increments of b states into out, (b, k, 6, 6) (:func:`exp6_jacobian`).
+
+    shared: per state what it shares with state 0 (RigidBody.kinematics; (0,): nothing): a state that shares its
+    configuration (shared != 0) takes state 0's matrices.
+    """
+    flyers = _indices(index)[3]
+    for i in range(dq.shape[0]):
+        for m in range(flyers.shape[0]):
+            if i > 0 and shared.shape[0] > 0 and shared[i] != 0:
+                for r in range(6):
+                    for k in range(6):
+                        out[i, m, r, k] = out[0, m, r, k]
+            else:
+                first = flyers[m, 0]
+                exp6_jacobian(dq[i, first : first + 6], out[i, m])
+
+
 # ---------------------------------------------------------------------------------------------------- glue
 class Derivative:
     """The packed index of the state and the reduced equations, and the calls of their kernels.
@@ -258,7 +348,6 @@ class Derivative:
                                        for i in (asm.free, asm.prescribed, asm.dependent))
         flyers = np.array(asm.lie_blocks, dtype=np.int64).reshape(-1, 2)
         self.n_free, self.n_prescribed, self.n_flyers = len(free), len(prescribed), len(flyers)
-        self._flyer_blocks = [(m, slice(int(first), int(first) + 6)) for m, (first, _) in enumerate(asm.lie_blocks)]
         self.index = np.concatenate([[len(free), len(prescribed), len(dependent), len(flyers)], asm.layout.offsets,
                                      free, prescribed, dependent, flyers.reshape(-1)]).astype(np.int64)
         self.prescribed_reference = np.ascontiguousarray(asm.q_ref[asm.prescribed_q], dtype=float)
@@ -316,20 +405,3 @@ class Derivative:
         first = next(int(idx) for idx, _ in self.assembly.lie_blocks)
         return SolverError(f"t={float(record.times[state]):.6g} s: the free-flyer rate of joint at v[{first}] is "
                            "singular (a rotation of a multiple of 2 pi in one state)")
-
-    def exp_jacobians(self, record: Evaluation, out: np.ndarray) -> np.ndarray:
-        """J_exp6 of every free-flyer's increments of the states into out, (b, k, 6, 6) (pinocchio, per state).
-
-        The states that share state 0's configuration (record.shared) take its matrices.
-        """
-        b, dq = record.batch, record.dq
-        if not self.n_flyers:
-            return out
-        shared = record.shared
-        rows = range(b) if shared is None else [0, *np.flatnonzero(shared[1:] == 0) + 1]
-        for m, block in self._flyer_blocks:
-            for i in rows:
-                out[i, m] = pin.Jexp6(dq[i, block])
-        if shared is not None:
-            out[1:][shared[1:] != 0] = out[0]
-        return out

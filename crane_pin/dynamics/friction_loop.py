@@ -20,8 +20,9 @@ range) gets a deterministic, finite answer: the normal forces of the frictionles
 An evaluation runs a handful of kernels over the batch: :func:`forward_trials` (the bristles, the columns a_0, D
 solved with the reduced mass matrix's factor, the trials' accelerations) or :func:`inverse_trials`, with loops
 :func:`loop_trials` (the trials' multipliers, cut-joint wrenches and reactions), then the trials' reactions (in the
-forward evaluation the exact increments of its bias rnea, RigidBody.trial_increments; in the inverse dynamics
-RigidBody.trial_reactions), then :func:`friction_solve` (the fixed point, the friction and the free accelerations).
+forward evaluation the exact increments of its bias rnea, reaction_increments.py inside stages.forward_stage; in
+the inverse dynamics RigidBody.trial_reactions), then :func:`friction_solve` (the fixed point, the friction and the
+free accelerations).
 The forward evaluation calls them inside its stage kernels (stages.py). What they write goes into one float64 array
 per batch size, carved into its fields by :func:`buffer_fields` (the same views for the kernels and for the record).
 """
@@ -736,21 +737,13 @@ class FrictionLoop:
         """
         return self._has_elements and (iterate or self._trials_always)
 
-    def trial_reactions(self, record: Evaluation, buffers: _Buffers, base: tuple[np.ndarray, np.ndarray] | None,
-                        out: np.ndarray) -> np.ndarray:
-        """The trials' data.f of the friction joints after the forward trials (stages.reduced_stage).
+    def trial_reactions(self, record: Evaluation, buffers: _Buffers) -> np.ndarray:
+        """The trials' data.f of the friction joints after the forward trials, by an rnea of each state.
 
-        Args:
-            record: The evaluation.
-            buffers: The kernels' buffer (the trials).
-            base: The bias rnea's liMi and data.f of each state (RigidBody.rnea_pass keep): the trials are its
-                increments (RigidBody.trial_increments); None: RigidBody.trial_reactions.
-            out: With a base, the reactions' array, (b T, n_joint_friction, 6).
+        For models whose motion subspaces are not constant (RigidBody.trial_reactions): otherwise the trials'
+        reactions are increments of the bias rnea inside the forward stage (stages.forward_stage).
         """
-        if base is None or not self._has_joints:
-            return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
-        return self.rigid.trial_increments(record, buffers.trial_a, buffers.trial_wrench, self._friction_joints,
-                                           self._loops, base, out)
+        return self._joint_reactions(record, buffers.trial_a, buffers.trial_wrench)
 
     def finish(self, record: Evaluation, buffers: _Buffers) -> None:
         """After friction_solve: the normal forces, the friction and the bristles into the record."""

@@ -12,9 +12,10 @@ crba(q, WORLD), which also writes oMi, and rnea(q, v, a_known) without the exter
 joints' velocities. q comes before it from the increments over the batch where the step is arithmetic
 (:func:`open_configurations`), the points' placements and velocities and M after it (:func:`open_reads`), and,
 after the element forces, the bias rnea(q, v, a_known, f_ext) and its data.f as the wrenches' exact increments
-(:meth:`RigidBody.wrench_bias`). With loops, the passes copy data.v, data.a, oMi (and M) out of the views, and what
-follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels; the bias is an rnea with
-the external wrenches per state (:meth:`RigidBody.rnea_pass`), as a_known needs the closure's velocity pass.
+(stages.forward_stage, :func:`.reaction_increments.wrench_increments`). With loops, the passes copy data.v,
+data.a, oMi (and M) out of the views, and what follows over the batch (the closure's terms, the loops' dependent
+rates, T) are kernels; the bias is an rnea with the external wrenches per state (:meth:`RigidBody.rnea_pass`), as
+a_known needs the closure's velocity pass.
 """
 
 from __future__ import annotations
@@ -43,7 +44,6 @@ from .reaction_increments import (
     random_configurations,
     reaction_increments,
     sample_increments,
-    wrench_increments,
 )
 
 if TYPE_CHECKING:
@@ -310,7 +310,6 @@ class RigidBody:
         subspace = constant_subspaces(model)
         self._tables = None if subspace is None else TreeTables(model, subspace)  # None: one rnea per trial
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
         self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
         self._integration = integration_table(model)  # None: pin.integrate per state
@@ -348,7 +347,7 @@ class RigidBody:
             velocity: False: with closed loops, the configuration only (q, C, T, the placements; the velocity pass
                 with v_D, the points' velocities and a_D is left out).
             bias: The forward evaluation's pass: with the single pass (:attr:`single_pass`) and with_mass, also
-                rnea(q, v, a_known) without external wrenches per state, the base of :meth:`wrench_bias`
+                rnea(q, v, a_known) without external wrenches per state, the base of the bias (stages.forward_stage)
                 (record.unforced; else None, and the bias is an rnea of its own, :meth:`rnea_pass`).
 
         Raises:
@@ -477,8 +476,8 @@ class RigidBody:
         per state for one state, or for joints it does not cover). Per state, with ``bias`` and the single pass
         (:attr:`single_pass`, with_mass): crba(q, WORLD), which also places the joints (oMi), and rnea(q, v,
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
-        kept for :meth:`wrench_bias` (record.unforced); else forwardKinematics(q, v) and crba. Each pass copies
-        oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
+        kept for the bias (record.unforced; stages.forward_stage); else forwardKinematics(q, v) and crba. Each pass
+        copies oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
         and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and
         no crba (its placements and M are copied afterwards, :meth:`kinematics`).
         """
@@ -525,22 +524,6 @@ class RigidBody:
                    record.joint_velocity, mass)
         record.unforced = (tau, placement, forces) if single else None
 
-    def wrench_bias(self, record: Evaluation, bias: np.ndarray, kept: np.ndarray | None) -> None:
-        """The bias rnea(q, v, a_known, f_ext) with the element wrenches, from the single pass's (record.unforced).
-
-        The wrenches' exact increments of rnea(q, v, a_known, 0) (:func:`.reaction_increments.wrench_increments`).
-
-        Args:
-            record: The evaluation after the single pass (:meth:`kinematics` with ``bias``) and the element forces.
-            bias: (b, nv), written.
-            kept: (b, njoints, 6), written with data.f of the bias rnea (the base of the increments), or None.
-        """
-        unforced, tables = record.unforced, self._tables
-        assert unforced is not None and tables is not None
-        tau, placement, forces = unforced
-        wrench_increments(tables.tree, tables.subspace, placement, record.wrench, self.wrench_joints, tau, forces,
-                          kept is not None, bias, forces if kept is None else kept)
-
     @staticmethod
     def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:
         """Copy state 0's results of the given record fields into the states in rows (one numpy call a field).
@@ -582,8 +565,8 @@ class RigidBody:
         """One rnea per state: the generalized forces (without joints, or with_tau) and the joints' data.f.
 
         out: where to write the generalized forces (default: a new array). keep: where to keep each state's liMi
-        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of :meth:`trial_increments` and of
-        :meth:`output_pass`.
+        and data.f, (b, njoints, 12) and (b, njoints, 6): the base of the trials' increments (stages.forward_stage)
+        and of :meth:`output_pass`.
 
         Returns:
             (generalized forces (len(rows), nv), or an empty array when only reactions were asked for; reactions
@@ -617,41 +600,10 @@ class RigidBody:
         """Whether the trials' reactions are increments of one rnea (:mod:`.reaction_increments`)."""
         return self._tables is not None
 
-    def trial_increments(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
-                         varying_wrench: bool, base: tuple[np.ndarray, np.ndarray], out: np.ndarray) -> np.ndarray:
-        """data.f of the joints for the trials of each state, as increments of the bias rnea (kept by rnea_pass).
-
-        The base is rnea(q, v, a_known, f_ext) with the element wrenches (record.a_known, record.wrench): no rnea
-        of a trial is needed (:attr:`increments` must hold).
-
-        Args:
-            record: The evaluation (a_known, wrench).
-            a: The trials' accelerations, (b T, nv), state by state.
-            wrench: The trials' wrenches on the wrench joints, (b T, nW, 6).
-            joints: The joints whose reactions to return.
-            varying_wrench: Whether the trials' wrenches differ from the element wrenches (loops).
-            base: The bias rnea's liMi (or, record.base_world, oMi) and data.f of each state (kept as they are:
-                the output pass reads them).
-            out: (b T, len(joints), 6), written.
-
-        Returns:
-            out: reactions [f, m] in joint frames.
-        """
-        tables = self._tables
-        assert tables is not None
-        reaction_increments(tables.tree, tables.subspace, tables.inertia, base[0], base[1], a, wrench,
-                            self.wrench_joints, varying_wrench, joints, len(a) // record.batch, out, record.a_known,
-                            record.wrench, 0, self._placements(record.batch), record.base_world)
-        return out
-
-    def _placements(self, b: int) -> np.ndarray:
-        """Scratch for the oMi of b states that the increments compose from a kept liMi (allocated once per b)."""
-        placements = self._composed.get(b)
-        if placements is None:
-            if len(self._composed) > 8:
-                self._composed.clear()
-            placements = self._composed[b] = np.empty((b, self.model.njoints, 12))
-        return placements
+    @property
+    def tables(self) -> TreeTables | None:
+        """The increments' tables of the model (:mod:`.reaction_increments`), or None (:attr:`increments`)."""
+        return self._tables
 
     def trial_reactions(self, record: Evaluation, a: np.ndarray, wrench: np.ndarray, joints: np.ndarray,
                         varying_wrench: bool) -> np.ndarray:

@@ -3,19 +3,23 @@
 An evaluation of b states calls pinocchio from Python (per state integrate, forwardKinematics and crba; rnea for
 the bias, whose placements and data.f are kept: the friction trials' reactions are their exact increments,
 reaction_increments.py, and need no rnea of their own; without loops one pass per state, crba and an rnea without
-the external wrenches, whose increments give the bias, RigidBody.wrench_bias), and kernels between those passes.
+the external wrenches, whose increments give the bias), and kernels between those passes.
 A kernel's call costs its dispatch (numba unboxes every argument: 0.07-0.1 us each, 1.8 us for 15 arrays) and the
 Python that gathers its arguments, which cost as much as the arithmetic of these small systems (nv = 13-23). So the
 kernels that follow each other with no pinocchio pass between them run as one stage kernel, over the arrays of one
 batch size allocated once (:class:`ForwardPlan`):
 
-    reduced_stage     after the bias rnea: M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the
-                      bristles and the free accelerations a_F = a_0 + D N_m with the friction trials
-                      (friction_loop.forward_trials; with loops the trials' multipliers, loop_trials)
+    forward_stage     after the element forces (without loops: the single pass's wrench increments give the bias,
+                      reaction_increments.wrench_increments; with loops after the bias rnea): reduced_stage, the
+                      trials' reactions as increments of the bias rnea (reaction_increments.py; models whose motion
+                      subspaces are not constant stop here for an rnea per trial) and solved_stage
+    reduced_stage     M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the bristles and the free
+                      accelerations a_F = a_0 + D N_m with the friction trials (friction_loop.forward_trials; with
+                      loops the trials' multipliers, loop_trials)
     solved_stage      after the trials' reactions: the normal forces and the friction (friction_loop.friction_solve),
                       a = a_known + T a_F, the residual r and the drive loads (derivative.py)
-    derivative_stage  after the loop reactions: the dissipated and delivered powers (forces.py, the elements'
-                      sums; friction) and x' (derivative.state_derivative)
+    derivative_stage  after the loop reactions: the free-flyers' J_exp6 (derivative.exp_jacobians), the dissipated
+                      and delivered powers (forces.py, the elements' sums; friction) and x' (state_derivative)
 
 Without friction elements the same kernels run with n = 0: the "trials" are the one solve M_F a_F = rhs_F, and the
 friction arrays are empty. Each stage is one code path for one state, a Jacobian's columns and Radau's stage batches.
@@ -27,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .derivative import accelerations_and_residual, reduced_rhs, state_derivative
+from .derivative import accelerations_and_residual, exp_jacobians, reduced_rhs, state_derivative
 from .elements.drives import delivered_power
 from .elements.friction import friction_powers
 from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum
@@ -41,6 +45,7 @@ from .friction_loop import (
     tally_counts,
 )
 from .jit import kernel
+from .reaction_increments import reaction_increments, wrench_increments
 from .solve import ReducedSolve, reduced_cholesky
 
 if TYPE_CHECKING:
@@ -51,10 +56,65 @@ if TYPE_CHECKING:
     from .rigid_body import RigidBody
     from .workspace import Evaluation, Workspace
 
-__all__ = ["ForwardPlan", "derivative_stage", "reduced_stage", "solved_stage"]
+__all__ = ["ForwardPlan", "derivative_stage", "forward_stage", "reduced_stage", "solved_stage"]
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
+REDUCED, SOLVED, NOT_DEFINITE, DIVERGED = 0, 1, 2, 3  # how forward_stage ended (its first result)
+
+
+@kernel
+def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, derivative_index: np.ndarray,
+                  loops: bool, joint_tau: np.ndarray, bias: np.ndarray, factor: np.ndarray, rhs_free: np.ndarray,
+                  params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, states: np.ndarray,
+                  rows: np.ndarray, v: np.ndarray, a_known: np.ndarray, wrench: np.ndarray, trials: bool,
+                  flat: np.ndarray, dependent: np.ndarray, loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray,
+                  cut_reaction_matrix: np.ndarray, single: bool, keep: bool, unforced_tau: np.ndarray,
+                  unforced_forces: np.ndarray, increments: bool, tree: np.ndarray, subspace: np.ndarray,
+                  inertia: np.ndarray, wrench_joints: np.ndarray, base_placement: np.ndarray,
+                  base_forces: np.ndarray, world: bool, friction_joints: np.ndarray, composed: np.ndarray,
+                  trial_out: np.ndarray, no_reactions: np.ndarray, n_active: int, mode: int, tol: float,
+                  max_iter: int, q: np.ndarray, totals: np.ndarray, a: np.ndarray, residual: np.ndarray,
+                  drive_load: np.ndarray) -> tuple[int, int, int]:
+    """From the bias (or, single, the single pass's rnea without wrenches) to a, r and r_P (module docstring).
+
+    single: the bias rnea(q, v, a_known, f_ext) and (keep) its data.f into base_forces as the wrenches' exact
+    increments of rnea(q, v, a_known, 0) (unforced_tau, unforced_forces; reaction_increments.wrench_increments, on
+    the oMi of base_placement); else bias holds it already (RigidBody.rnea_pass, which kept base_placement and
+    base_forces). Then :func:`reduced_stage`, and with increments (constant motion subspaces: RigidBody.increments)
+    the trials' reactions of the friction joints as increments of that rnea (reaction_increments, into trial_out)
+    and :func:`solved_stage`; without increments, the trials' reactions need an rnea each and the kernel stops
+    after the trials (REDUCED).
+
+    Returns:
+        (REDUCED, -1, 0), (SOLVED, -1, 0), (NOT_DEFINITE, state, pivot) of the first state whose M_F is not positive
+        definite, or (DIVERGED, -1, 0) when a_F is not finite (a, r and r_P are then not computed).
+    """
+    if single:
+        wrench_increments(tree, subspace, base_placement, wrench, wrench_joints, unforced_tau, unforced_forces, keep,
+                          bias, base_forces)
+    state, pivot = reduced_stage(mass, transfer, free, derivative_index, loops, joint_tau, bias, factor, rhs_free,
+                                 params, friction_index, layout, states, rows, v, a_known, wrench, trials, flat,
+                                 dependent, loop_solve, loop_wrench_matrix, cut_reaction_matrix)
+    if state >= 0:
+        return NOT_DEFINITE, state, pivot
+    reactions = no_reactions
+    if trials and friction_joints.shape[0] > 0:
+        if not increments:
+            return REDUCED, -1, 0
+        fields = buffer_fields(flat, layout)
+        trial_a = fields[2]
+        reaction_increments(tree, subspace, inertia, base_placement, base_forces, trial_a, fields[3], wrench_joints,
+                            loops, friction_joints, trial_a.shape[0] // mass.shape[0], trial_out, a_known, wrench, 0,
+                            composed, world)
+        reactions = trial_out
+    if solved_stage(params, friction_index, layout, n_active, mode, tol, max_iter, q, reactions, states, rows, flat,
+                    totals, a_known, transfer, derivative_index, loops, bias, mass, joint_tau, a, residual,
+                    drive_load):
+        return SOLVED, -1, 0
+    return DIVERGED, -1, 0
+
+
 @kernel
 def reduced_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, derivative_index: np.ndarray,
                   loops: bool, joint_tau: np.ndarray, bias: np.ndarray, factor: np.ndarray, rhs_free: np.ndarray,
@@ -101,20 +161,23 @@ def solved_stage(params: np.ndarray, friction_index: np.ndarray, layout: np.ndar
 
 
 @kernel
-def derivative_stage(v: np.ndarray, derivative_index: np.ndarray, exp_jacobian: np.ndarray, flat: np.ndarray,
-                     layout: np.ndarray, element_out: np.ndarray, element_index: np.ndarray, drive_loads: bool,
+def derivative_stage(v: np.ndarray, dq: np.ndarray, shared: np.ndarray, derivative_index: np.ndarray,
+                     exp_jacobian: np.ndarray, flat: np.ndarray, layout: np.ndarray, element_out: np.ndarray,
+                     element_index: np.ndarray, drive_loads: bool,
                      drive_dissipation: np.ndarray, drive_power: np.ndarray, prescribed_load: np.ndarray,
                      motion: np.ndarray, dissipated: np.ndarray, delivered: np.ndarray, power: np.ndarray,
                      xdot: np.ndarray) -> int:
-    """The powers of b states and their x' (derivative.state_derivative) into xdot.
+    """The free-flyers' J_exp6, the powers of b states and their x' (derivative.state_derivative) into xdot.
 
         P_dissipated = P_supports + P_lines (+ P_drives) + sum_k F_k v_c,k       (forces.element_sum; the friction)
         P_delivered = sum_P tau_P dq_dr,P/dt + P_drives + P_winches              (drives.delivered_power)
 
     Args:
         v: The record's velocities, (b, nv).
+        dq: The record's increments, (b, nv).
+        shared: What each state shares with state 0 (record.shared), or (0,) (derivative.exp_jacobians).
         derivative_index: Derivative.index.
-        exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6).
+        exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6), written.
         flat: The friction loop's buffer (bristles, friction forces, a_F).
         layout: Its layout.
         element_out: The point elements' outputs (forces.py), (b, END).
@@ -132,6 +195,7 @@ def derivative_stage(v: np.ndarray, derivative_index: np.ndarray, exp_jacobian: 
     Returns:
         -1, or the first state whose free-flyer rate is singular.
     """
+    exp_jacobians(dq, derivative_index, shared, exp_jacobian)
     fields = buffer_fields(flat, layout)
     bristles, friction_out, a_free = fields[0], fields[6], fields[8]
     element_sum(element_out, element_index, DISSIPATION, drive_dissipation, drive_loads, dissipated)
@@ -169,8 +233,23 @@ class ForwardPlan:
         nj, trials = assembly.model.njoints, 1 + len(friction_loop.moving)
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
+        self.composed = np.empty((b, nj, 12))  # the oMi that the trials' increments compose (or copy)
 
 
+
+
+class _Constants:
+    """What the stage kernels read of the system, bound once: the tree tables, the joints, and empty stand-ins."""
+
+    def __init__(self, rigid: RigidBody, assembly: Assembly) -> None:
+        tables, nv = rigid.tables, assembly.model.nv
+        self.tree = np.zeros((0, 3), dtype=np.int64) if tables is None else tables.tree
+        self.subspace = np.zeros((0, 6)) if tables is None else tables.subspace
+        self.inertia = np.zeros((0, 10)) if tables is None else tables.inertia
+        self.wrench_joints = rigid.wrench_joints
+        self.friction_joints = np.asarray(assembly.friction_joints, dtype=np.int64)
+        self.no_tau, self.no_forces = np.zeros((0, nv)), np.zeros((0, 0, 6))  # (no single pass)
+        self.not_shared = np.zeros(0, dtype=np.int64)  # (record.shared None)
 
 
 class ForwardStages:
@@ -196,6 +275,7 @@ class ForwardStages:
         self._prescribed = np.asarray(assembly.prescribed, dtype=np.int64)
         self._n_moving = len(friction_loop.moving)
         self._increments = rigid.increments
+        self._constants = _Constants(rigid, assembly)
         self._totals = friction_loop.stats.friction
         self._plans: dict[int, ForwardPlan] = {}
 
@@ -212,6 +292,11 @@ class ForwardStages:
     def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool) -> None:
         """The bias, the reduced solve with the friction, the accelerations and reactions and (derivative) x'.
 
+        Without loops (the single pass, record.unforced) no pinocchio call sits between the element forces and x':
+        one :func:`forward_stage` and one :func:`derivative_stage`. With loops the bias is an rnea per state first
+        (RigidBody.rnea_pass); without constant motion subspaces, the trials' reactions too (between
+        forward_stage and :func:`solved_stage`).
+
         Args:
             record: The evaluation over the plan's arrays, with its kinematics and element forces.
             plan: The arrays of its batch size.
@@ -222,35 +307,46 @@ class ForwardStages:
             SolverError: If a reduced mass matrix is not positive definite, the accelerations are not finite, or a
                 free-flyer rate is singular.
         """
-        friction_loop, buffers, derivative_index = self.friction_loop, plan.friction, self.derivative.index
+        friction_loop, buffers, derivative_index, consts = self.friction_loop, plan.friction, self.derivative.index, \
+            self._constants
         loops, mass, transfer, a_known, q = self._loops, record.mass, record.transfer, record.a_known, record.q
         states, rows, joint_tau, wrench = record.states, record.friction_rows, record.joint_tau, record.wrench
         params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
             buffers.flat
         trials = friction_loop.trials(iterate)
         # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
-        base = plan.base if self._increments and (trials or not derivative) else None
-        if record.unforced is not None:  # the single pass's rnea without the wrenches, and their increments
-            self.rigid.wrench_bias(record, plan.bias, None if base is None else base[1])
-            record.bias = bias = plan.bias
-            base = None if base is None else (record.unforced[1], base[1])
+        keep = self._increments and (trials or not derivative)
+        unforced = record.unforced
+        bias = record.bias = plan.bias
+        if unforced is not None:  # the single pass's rnea without the wrenches: the kernel adds their increments
+            tau, placement, forces = unforced
+            base = (placement, plan.base[1])
         else:
-            record.bias = bias = self.rigid.rnea_pass(record, a_known, wrench, out=plan.bias, keep=base)[0]
-        record.rnea_base = base
+            tau, forces = consts.no_tau, consts.no_forces
+            base = plan.base
+            self.rigid.rnea_pass(record, a_known, wrench, out=bias, keep=base if keep else None)
+        record.rnea_base = base if keep else None
         record.factor, record.rhs_free = plan.factor, plan.rhs_free
-        state, pivot = reduced_stage(mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor,
-                                     plan.rhs_free, params, friction_index, layout, states, rows, record.v, a_known,
-                                     wrench, trials, flat, self._dependent, record.loop_solve,
-                                     record.loop_wrench_matrix, record.cut_reaction_matrix)
-        if state >= 0:
-            ReducedSolve.check(state, pivot, record.times)
-        reactions = (friction_loop.trial_reactions(record, buffers, base, plan.trial_out) if trials
-                     else friction_loop.no_reactions)
         record.a, record.a_free, record.drive_load = plan.a, buffers.a_free, plan.drive_load
-        if not solved_stage(params, friction_index, layout, self._n_moving, ITERATE if trials else LAGGED,
-                            friction_loop.tol, friction_loop.max_iter, q, reactions, states, rows, flat,
-                            self._totals, a_known, transfer, derivative_index, loops, bias, mass, joint_tau, plan.a,
-                            plan.residual, plan.drive_load):
+        mode = ITERATE if trials else LAGGED
+        code, state, pivot = forward_stage(
+            mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor, plan.rhs_free, params,
+            friction_index, layout, states, rows, record.v, a_known, wrench, trials, flat, self._dependent,
+            record.loop_solve, record.loop_wrench_matrix, record.cut_reaction_matrix, unforced is not None, keep,
+            tau, forces, self._increments, consts.tree, consts.subspace, consts.inertia, consts.wrench_joints,
+            base[0], base[1], unforced is not None, consts.friction_joints, plan.composed, plan.trial_out,
+            friction_loop.no_reactions, self._n_moving, mode, friction_loop.tol, friction_loop.max_iter, q,
+            self._totals, plan.a, plan.residual, plan.drive_load)
+        if code == NOT_DEFINITE:
+            ReducedSolve.check(state, pivot, record.times)
+        if code == REDUCED:  # the trials' reactions by an rnea each
+            reactions = friction_loop.trial_reactions(record, buffers)
+            if not solved_stage(params, friction_index, layout, self._n_moving, mode, friction_loop.tol,
+                                friction_loop.max_iter, q, reactions, states, rows, flat, self._totals, a_known,
+                                transfer, derivative_index, loops, bias, mass, joint_tau, plan.a, plan.residual,
+                                plan.drive_load):
+                code = DIVERGED
+        if code == DIVERGED:
             raise self.derivative.diverged(record)
         friction_loop.finish(record, buffers)
         self.reactions(record, plan.residual)
@@ -259,11 +355,12 @@ class ForwardStages:
         drive = record.drive
         assert drive is not None
         xdot = np.empty((record.batch, self.assembly.layout.size))  # (a new array: an integrator keeps it)
-        exp_jacobian = self.derivative.exp_jacobians(record, plan.exp_jacobian)
-        singular = derivative_stage(record.v, derivative_index, exp_jacobian, flat, buffers.layout,
-                                    record.element_out, self.forces.index, self.forces.drive_loads,
-                                    drive.dissipation, drive.power, record.drive_load, record.motion, plan.dissipated,
-                                    plan.delivered, plan.power, xdot)
+        shared = record.shared
+        singular = derivative_stage(record.v, record.dq, consts.not_shared if shared is None else shared,
+                                    derivative_index, plan.exp_jacobian, flat, layout, record.element_out,
+                                    self.forces.index, self.forces.drive_loads, drive.dissipation, drive.power,
+                                    record.drive_load, record.motion, plan.dissipated, plan.delivered, plan.power,
+                                    xdot)
         if singular >= 0:
             raise self.derivative.singular_flyer(record, singular)
         record.xdot = xdot

@@ -75,7 +75,7 @@ class Evaluation:
             when the evaluation kept them (stages.ForwardStages.run), or None.
         base_world: (a property) whether rnea_base holds oMi rather than liMi: unforced is not None.
         unforced: the single pass's rnea(q, v, a_known, 0) of each state: tau (b, nv), the oMi buffer
-            (b, nj, 12) and data.f (b, nj, 6), the base of RigidBody.wrench_bias; or None.
+            (b, nj, 12) and data.f (b, nj, 6), the base of the bias (stages.forward_stage); or None.
     """
 
     times: np.ndarray
