@@ -265,6 +265,7 @@ class _OpenBuffers(NamedTuple):
     tau: np.ndarray  # (b, nv)
     forces: np.ndarray  # (b, njoints, 6)
     fresh: np.ndarray  # (b,) bool: every state fresh (shared is None)
+    unforced: tuple[np.ndarray, np.ndarray, np.ndarray]  # (tau, placement, forces): record.unforced
 
 
 class _LoopBuffers(NamedTuple):
@@ -464,8 +465,9 @@ class RigidBody:
             if len(self._open) > 8:
                 self._open.clear()
             nj, nv = self.model.njoints, self.model.nv
-            buffers = self._open[b] = _OpenBuffers(np.zeros((b, nj, 12)), np.zeros((b, nj, 6)), np.zeros((b, nv)),
-                                                   np.zeros((b, nj, 6)), np.ones(b, dtype=np.bool_))
+            placement, tau, forces = np.zeros((b, nj, 12)), np.zeros((b, nv)), np.zeros((b, nj, 6))
+            buffers = self._open[b] = _OpenBuffers(placement, np.zeros((b, nj, 6)), tau, forces,
+                                                   np.ones(b, dtype=np.bool_), (tau, placement, forces))
         return buffers
 
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
@@ -522,7 +524,7 @@ class RigidBody:
             velocity[i] = view_v
         open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation, record.translation,
                    record.joint_velocity, mass)
-        record.unforced = (tau, placement, forces) if single else None
+        record.unforced = buffers.unforced if single else None  # (one tuple per batch size: stages binds it)
 
     @staticmethod
     def _copy_states(record: Evaluation, rows: np.ndarray, fields: tuple[str, ...]) -> None:

@@ -27,7 +27,7 @@ friction arrays are empty. Each stage is one code path for one state, a Jacobian
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -66,8 +66,8 @@ REDUCED, SOLVED, NOT_DEFINITE, DIVERGED = 0, 1, 2, 3  # how forward_stage ended 
 @kernel
 def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, derivative_index: np.ndarray,
                   loops: bool, joint_tau: np.ndarray, bias: np.ndarray, factor: np.ndarray, rhs_free: np.ndarray,
-                  params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, states: np.ndarray,
-                  rows: np.ndarray, v: np.ndarray, a_known: np.ndarray, wrench: np.ndarray, trials: bool,
+                  params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, rows: np.ndarray,
+                  v: np.ndarray, a_known: np.ndarray, wrench: np.ndarray, trials: bool,
                   flat: np.ndarray, dependent: np.ndarray, loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray,
                   cut_reaction_matrix: np.ndarray, single: bool, keep: bool, unforced_tau: np.ndarray,
                   unforced_forces: np.ndarray, increments: bool, tree: np.ndarray, subspace: np.ndarray,
@@ -75,7 +75,7 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                   base_forces: np.ndarray, world: bool, friction_joints: np.ndarray, composed: np.ndarray,
                   trial_out: np.ndarray, no_reactions: np.ndarray, n_active: int, mode: int, tol: float,
                   max_iter: int, q: np.ndarray, totals: np.ndarray, a: np.ndarray, residual: np.ndarray,
-                  drive_load: np.ndarray) -> tuple[int, int, int]:
+                  drive_load: np.ndarray, states: np.ndarray) -> tuple[int, int, int]:
     """From the bias (or, single, the single pass's rnea without wrenches) to a, r and r_P (module docstring).
 
     single: the bias rnea(q, v, a_known, f_ext) and (keep) its data.f into base_forces as the wrenches' exact
@@ -84,7 +84,8 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
     base_forces). Then :func:`reduced_stage`, and with increments (constant motion subspaces: RigidBody.increments)
     the trials' reactions of the friction joints as increments of that rnea (reaction_increments, into trial_out)
     and :func:`solved_stage`; without increments, the trials' reactions need an rnea each and the kernel stops
-    after the trials (REDUCED).
+    after the trials (REDUCED). The arguments are those of the stages, the record's states last (ForwardStages
+    binds the others once per plan: they are the plan's arrays).
 
     Returns:
         (REDUCED, -1, 0), (SOLVED, -1, 0), (NOT_DEFINITE, state, pivot) of the first state whose M_F is not positive
@@ -161,12 +162,11 @@ def solved_stage(params: np.ndarray, friction_index: np.ndarray, layout: np.ndar
 
 
 @kernel
-def derivative_stage(v: np.ndarray, dq: np.ndarray, shared: np.ndarray, derivative_index: np.ndarray,
-                     exp_jacobian: np.ndarray, flat: np.ndarray, layout: np.ndarray, element_out: np.ndarray,
-                     element_index: np.ndarray, drive_loads: bool,
-                     drive_dissipation: np.ndarray, drive_power: np.ndarray, prescribed_load: np.ndarray,
-                     motion: np.ndarray, dissipated: np.ndarray, delivered: np.ndarray, power: np.ndarray,
-                     xdot: np.ndarray) -> int:
+def derivative_stage(v: np.ndarray, dq: np.ndarray, derivative_index: np.ndarray, exp_jacobian: np.ndarray,
+                     flat: np.ndarray, layout: np.ndarray, element_out: np.ndarray, element_index: np.ndarray,
+                     drive_loads: bool, drive_dissipation: np.ndarray, drive_power: np.ndarray,
+                     prescribed_load: np.ndarray, dissipated: np.ndarray, delivered: np.ndarray, power: np.ndarray,
+                     shared: np.ndarray, motion: np.ndarray, xdot: np.ndarray) -> int:
     """The free-flyers' J_exp6, the powers of b states and their x' (derivative.state_derivative) into xdot.
 
         P_dissipated = P_supports + P_lines (+ P_drives) + sum_k F_k v_c,k       (forces.element_sum; the friction)
@@ -175,7 +175,6 @@ def derivative_stage(v: np.ndarray, dq: np.ndarray, shared: np.ndarray, derivati
     Args:
         v: The record's velocities, (b, nv).
         dq: The record's increments, (b, nv).
-        shared: What each state shares with state 0 (record.shared), or (0,) (derivative.exp_jacobians).
         derivative_index: Derivative.index.
         exp_jacobian: J_exp6 of each free-flyer's increments, (b, k, 6, 6), written.
         flat: The friction loop's buffer (bristles, friction forces, a_F).
@@ -186,10 +185,11 @@ def derivative_stage(v: np.ndarray, dq: np.ndarray, shared: np.ndarray, derivati
         drive_dissipation: Their dissipated power [W], (b,).
         drive_power: Their delivered power [W], (b,).
         prescribed_load: The prescribed drives' loads [N] or [N m], (b, nP).
-        motion: Their motion, (3, b, nP).
         dissipated: The dissipated power [W], (b,), written.
         delivered: The delivered power [W], (b,), written.
         power: Scratch, (b,).
+        shared: What each state shares with state 0 (record.shared), or (0,) (derivative.exp_jacobians).
+        motion: The prescribed drives' motion, (3, b, nP).
         xdot: x', (b, layout.size), written.
 
     Returns:
@@ -234,8 +234,20 @@ class ForwardPlan:
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
         self.composed = np.empty((b, nj, 12))  # the oMi that the trials' increments compose (or copy)
+        self.bound: dict[tuple[bool, bool], _Bound] = {}  # (trials, keep) -> the kernels' arguments
 
 
+
+
+class _Bound(NamedTuple):
+    """The stage kernels' arguments of one plan, gathered once (ForwardStages._arguments), and what they hold."""
+
+    unforced: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # the single pass's buffers they were gathered with
+    mass: np.ndarray  # the record's M they were gathered with (the plan's)
+    base: tuple[np.ndarray, np.ndarray] | None  # record.rnea_base
+    forward: Any  # forward_stage's but the states (a tuple)
+    solved: tuple[Any, Any]  # solved_stage's before the reactions and states, and after (tuples)
+    derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
 
 
 class _Constants:
@@ -276,6 +288,8 @@ class ForwardStages:
         self._n_moving = len(friction_loop.moving)
         self._increments = rigid.increments
         self._constants = _Constants(rigid, assembly)
+        self._not_shared = self._constants.not_shared
+        self._size = assembly.layout.size
         self._totals = friction_loop.stats.friction
         self._plans: dict[int, ForwardPlan] = {}
 
@@ -295,10 +309,12 @@ class ForwardStages:
         Without loops (the single pass, record.unforced) no pinocchio call sits between the element forces and x':
         one :func:`forward_stage` and one :func:`derivative_stage`. With loops the bias is an rnea per state first
         (RigidBody.rnea_pass); without constant motion subspaces, the trials' reactions too (between
-        forward_stage and :func:`solved_stage`).
+        forward_stage and :func:`solved_stage`). The kernels' arguments but the states (the shared columns, the
+        prescribed motion, x') are the plan's arrays and the system's constants: they are gathered once per plan
+        (:meth:`_arguments`).
 
         Args:
-            record: The evaluation over the plan's arrays, with its kinematics and element forces.
+            record: The evaluation over the plan's arrays (System.forward), with its kinematics and element forces.
             plan: The arrays of its batch size.
             iterate: Solve the friction loop even with the lagged loop (FrictionLoop.trials).
             derivative: Compute x' (record.xdot).
@@ -307,63 +323,74 @@ class ForwardStages:
             SolverError: If a reduced mass matrix is not positive definite, the accelerations are not finite, or a
                 free-flyer rate is singular.
         """
-        friction_loop, buffers, derivative_index, consts = self.friction_loop, plan.friction, self.derivative.index, \
-            self._constants
-        loops, mass, transfer, a_known, q = self._loops, record.mass, record.transfer, record.a_known, record.q
-        states, rows, joint_tau, wrench = record.states, record.friction_rows, record.joint_tau, record.wrench
-        params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
-            buffers.flat
-        trials = friction_loop.trials(iterate)
+        trials = self.friction_loop.trials(iterate)
         # the trials' and (for the outputs: no derivative) the output pass's reactions as increments of the bias rnea
         keep = self._increments and (trials or not derivative)
         unforced = record.unforced
-        bias = record.bias = plan.bias
+        if unforced is None:  # with loops: the bias rnea (the kernel adds no increments)
+            self.rigid.rnea_pass(record, record.a_known, record.wrench, out=plan.bias,
+                                 keep=plan.base if keep else None)
+        bound = plan.bound.get((trials, keep))
+        if bound is None or bound.unforced is not unforced or bound.mass is not record.mass:
+            bound = plan.bound[(trials, keep)] = self._arguments(record, plan, trials, keep)
+        record.bias, record.rnea_base, record.factor, record.rhs_free = plan.bias, bound.base, plan.factor, \
+            plan.rhs_free
+        record.a, record.a_free, record.drive_load = plan.a, plan.friction.a_free, plan.drive_load
+        # (mypy cannot count a bound tuple's arguments)
+        code, state, pivot = forward_stage(*bound.forward, record.states)  # type: ignore[call-arg]
+        if code == NOT_DEFINITE:
+            ReducedSolve.check(state, pivot, record.times)
+        if code == REDUCED:  # the trials' reactions by an rnea each
+            reactions = self.friction_loop.trial_reactions(record, plan.friction)
+            if not solved_stage(*bound.solved[0], reactions, record.states, *bound.solved[1]):  # type: ignore[call-arg]
+                code = DIVERGED
+        if code == DIVERGED:
+            raise self.derivative.diverged(record)
+        self.friction_loop.finish(record, plan.friction)
+        self.reactions(record, plan.residual)
+        if not derivative:
+            return
+        xdot = np.empty((record.batch, self._size))  # (a new array: an integrator keeps it)
+        shared = record.shared
+        singular = derivative_stage(*bound.derivative, self._not_shared if shared is None else shared,  # type: ignore[call-arg]
+                                    record.motion, xdot)
+        if singular >= 0:
+            raise self.derivative.singular_flyer(record, singular)
+        record.xdot = xdot
+
+    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool) -> _Bound:
+        """The stage kernels' arguments of a plan's records but the states, the shared columns, motion and x'."""
+        friction_loop, buffers, consts, derivative_index = self.friction_loop, plan.friction, self._constants, \
+            self.derivative.index
+        loops, mass, transfer, a_known, q = self._loops, record.mass, record.transfer, record.a_known, record.q
+        rows, joint_tau, wrench = record.friction_rows, record.joint_tau, record.wrench
+        params, friction_index, layout, flat = friction_loop.params, friction_loop.forward_index, buffers.layout, \
+            buffers.flat
+        unforced = record.unforced
         if unforced is not None:  # the single pass's rnea without the wrenches: the kernel adds their increments
             tau, placement, forces = unforced
             base = (placement, plan.base[1])
         else:
-            tau, forces = consts.no_tau, consts.no_forces
-            base = plan.base
-            self.rigid.rnea_pass(record, a_known, wrench, out=bias, keep=base if keep else None)
-        record.rnea_base = base if keep else None
-        record.factor, record.rhs_free = plan.factor, plan.rhs_free
-        record.a, record.a_free, record.drive_load = plan.a, buffers.a_free, plan.drive_load
-        mode = ITERATE if trials else LAGGED
-        code, state, pivot = forward_stage(
-            mass, transfer, self._free, derivative_index, loops, joint_tau, bias, plan.factor, plan.rhs_free, params,
-            friction_index, layout, states, rows, record.v, a_known, wrench, trials, flat, self._dependent,
+            tau, forces, base = consts.no_tau, consts.no_forces, plan.base
+        mode, tol, max_iter, n_moving = ITERATE if trials else LAGGED, friction_loop.tol, friction_loop.max_iter, \
+            self._n_moving
+        forward = (
+            mass, transfer, self._free, derivative_index, loops, joint_tau, plan.bias, plan.factor, plan.rhs_free,
+            params, friction_index, layout, rows, record.v, a_known, wrench, trials, flat, self._dependent,
             record.loop_solve, record.loop_wrench_matrix, record.cut_reaction_matrix, unforced is not None, keep,
             tau, forces, self._increments, consts.tree, consts.subspace, consts.inertia, consts.wrench_joints,
             base[0], base[1], unforced is not None, consts.friction_joints, plan.composed, plan.trial_out,
-            friction_loop.no_reactions, self._n_moving, mode, friction_loop.tol, friction_loop.max_iter, q,
-            self._totals, plan.a, plan.residual, plan.drive_load)
-        if code == NOT_DEFINITE:
-            ReducedSolve.check(state, pivot, record.times)
-        if code == REDUCED:  # the trials' reactions by an rnea each
-            reactions = friction_loop.trial_reactions(record, buffers)
-            if not solved_stage(params, friction_index, layout, self._n_moving, mode, friction_loop.tol,
-                                friction_loop.max_iter, q, reactions, states, rows, flat, self._totals, a_known,
-                                transfer, derivative_index, loops, bias, mass, joint_tau, plan.a, plan.residual,
-                                plan.drive_load):
-                code = DIVERGED
-        if code == DIVERGED:
-            raise self.derivative.diverged(record)
-        friction_loop.finish(record, buffers)
-        self.reactions(record, plan.residual)
-        if not derivative:
-            return
+            friction_loop.no_reactions, n_moving, mode, tol, max_iter, q, self._totals, plan.a, plan.residual,
+            plan.drive_load)
+        solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
+                  (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
+                   plan.a, plan.residual, plan.drive_load))
         drive = record.drive
         assert drive is not None
-        xdot = np.empty((record.batch, self.assembly.layout.size))  # (a new array: an integrator keeps it)
-        shared = record.shared
-        singular = derivative_stage(record.v, record.dq, consts.not_shared if shared is None else shared,
-                                    derivative_index, plan.exp_jacobian, flat, layout, record.element_out,
-                                    self.forces.index, self.forces.drive_loads, drive.dissipation, drive.power,
-                                    record.drive_load, record.motion, plan.dissipated, plan.delivered, plan.power,
-                                    xdot)
-        if singular >= 0:
-            raise self.derivative.singular_flyer(record, singular)
-        record.xdot = xdot
+        derivative = (record.v, record.dq, derivative_index, plan.exp_jacobian, flat, layout, record.element_out,
+                      self.forces.index, self.forces.drive_loads, drive.dissipation, drive.power, plan.drive_load,
+                      plan.dissipated, plan.delivered, plan.power)
+        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative)
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
