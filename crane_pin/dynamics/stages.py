@@ -12,7 +12,8 @@ batch size allocated once (:class:`ForwardPlan`):
     forward_stage     after the element forces (without loops: the single pass's wrench increments give the bias,
                       reaction_increments.wrench_increments; with loops after the bias rnea): reduced_stage, the
                       trials' reactions as increments of the bias rnea (reaction_increments.py; models whose motion
-                      subspaces are not constant stop here for an rnea per trial) and solved_stage
+                      subspaces are not constant stop here for an rnea per trial), solved_stage and, without
+                      loops (no loop reactions between), derivative_stage
     reduced_stage     M_F = L L^T (solve.py), rhs_F = T^T (tau - b) (derivative.py), the bristles and the free
                       accelerations a_F = a_0 + D N_m with the friction trials (friction_loop.forward_trials; with
                       loops the trials' multipliers, loop_trials)
@@ -60,7 +61,7 @@ __all__ = ["ForwardPlan", "derivative_stage", "forward_stage", "reduced_stage", 
 
 
 # ---------------------------------------------------------------------------------------------------- kernels
-REDUCED, SOLVED, NOT_DEFINITE, DIVERGED = 0, 1, 2, 3  # how forward_stage ended (its first result)
+REDUCED, SOLVED, DERIVED, NOT_DEFINITE, DIVERGED, SINGULAR = range(6)  # how forward_stage ended (its first result)
 
 
 @kernel
@@ -75,8 +76,12 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                   base_forces: np.ndarray, world: bool, friction_joints: np.ndarray, composed: np.ndarray,
                   trial_out: np.ndarray, no_reactions: np.ndarray, n_active: int, mode: int, tol: float,
                   max_iter: int, q: np.ndarray, totals: np.ndarray, a: np.ndarray, residual: np.ndarray,
-                  drive_load: np.ndarray, states: np.ndarray) -> tuple[int, int, int]:
-    """From the bias (or, single, the single pass's rnea without wrenches) to a, r and r_P (module docstring).
+                  drive_load: np.ndarray, derivative: bool, dq: np.ndarray, exp_jacobian: np.ndarray,
+                  element_out: np.ndarray, element_index: np.ndarray, drive_loads: bool,
+                  drive_dissipation: np.ndarray, drive_power: np.ndarray, dissipated: np.ndarray,
+                  delivered: np.ndarray, power: np.ndarray, states: np.ndarray, shared: np.ndarray,
+                  motion: np.ndarray, xdot: np.ndarray) -> tuple[int, int, int]:
+    """From the bias (or, single, the single pass's rnea without wrenches) to a, r, r_P and x' (module docstring).
 
     single: the bias rnea(q, v, a_known, f_ext) and (keep) its data.f into base_forces as the wrenches' exact
     increments of rnea(q, v, a_known, 0) (unforced_tau, unforced_forces; reaction_increments.wrench_increments, on
@@ -84,12 +89,14 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
     base_forces). Then :func:`reduced_stage`, and with increments (constant motion subspaces: RigidBody.increments)
     the trials' reactions of the friction joints as increments of that rnea (reaction_increments, into trial_out)
     and :func:`solved_stage`; without increments, the trials' reactions need an rnea each and the kernel stops
-    after the trials (REDUCED). The arguments are those of the stages, the record's states last (ForwardStages
-    binds the others once per plan: they are the plan's arrays).
+    after the trials (REDUCED). Then with derivative (no loops: no loop reactions come between)
+    :func:`derivative_stage` into xdot. The arguments are those of the stages, the record's states, shared columns,
+    motion and x' last (ForwardStages binds the others once per plan: they are the plan's arrays).
 
     Returns:
-        (REDUCED, -1, 0), (SOLVED, -1, 0), (NOT_DEFINITE, state, pivot) of the first state whose M_F is not positive
-        definite, or (DIVERGED, -1, 0) when a_F is not finite (a, r and r_P are then not computed).
+        (REDUCED, -1, 0), (SOLVED, -1, 0) or with derivative (DERIVED, -1, 0), (NOT_DEFINITE, state, pivot) of the
+        first state whose M_F is not positive definite, (DIVERGED, -1, 0) when a_F is not finite (a, r and r_P are
+        then not computed), or (SINGULAR, state, 0) of the first state whose free-flyer rate is singular.
     """
     if single:
         wrench_increments(tree, subspace, base_placement, wrench, wrench_joints, unforced_tau, unforced_forces, keep,
@@ -112,7 +119,12 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
     if solved_stage(params, friction_index, layout, n_active, mode, tol, max_iter, q, reactions, states, rows, flat,
                     totals, a_known, transfer, derivative_index, loops, bias, mass, joint_tau, a, residual,
                     drive_load):
-        return SOLVED, -1, 0
+        if not derivative:
+            return SOLVED, -1, 0
+        singular = derivative_stage(v, dq, derivative_index, exp_jacobian, flat, layout, element_out, element_index,
+                                    drive_loads, drive_dissipation, drive_power, drive_load, dissipated, delivered,
+                                    power, shared, motion, xdot)
+        return (DERIVED, -1, 0) if singular < 0 else (SINGULAR, singular, 0)
     return DIVERGED, -1, 0
 
 
@@ -234,7 +246,7 @@ class ForwardPlan:
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
         self.composed = np.empty((b, nj, 12))  # the oMi that the trials' increments compose (or copy)
-        self.bound: dict[tuple[bool, bool], _Bound] = {}  # (trials, keep) -> the kernels' arguments
+        self.bound: dict[tuple[bool, bool, bool], _Bound] = {}  # (trials, keep, derivative) -> the arguments
 
 
 
@@ -290,6 +302,7 @@ class ForwardStages:
         self._constants = _Constants(rigid, assembly)
         self._not_shared = self._constants.not_shared
         self._size = assembly.layout.size
+        self._no_xdot = np.zeros((0, self._size))  # (no derivative)
         self._totals = friction_loop.stats.friction
         self._plans: dict[int, ForwardPlan] = {}
 
@@ -307,9 +320,10 @@ class ForwardStages:
         """The bias, the reduced solve with the friction, the accelerations and reactions and (derivative) x'.
 
         Without loops (the single pass, record.unforced) no pinocchio call sits between the element forces and x':
-        one :func:`forward_stage` and one :func:`derivative_stage`. With loops the bias is an rnea per state first
-        (RigidBody.rnea_pass); without constant motion subspaces, the trials' reactions too (between
-        forward_stage and :func:`solved_stage`). The kernels' arguments but the states (the shared columns, the
+        one :func:`forward_stage`, which ends with :func:`derivative_stage`. With loops the bias is an rnea per
+        state first (RigidBody.rnea_pass), and derivative_stage follows the loop reactions (a kernel of its own);
+        without constant motion subspaces, the trials' reactions are an rnea each (between forward_stage and
+        :func:`solved_stage`). The kernels' arguments but the states (the shared columns, the
         prescribed motion, x') are the plan's arrays and the system's constants: they are gathered once per plan
         (:meth:`_arguments`).
 
@@ -330,14 +344,20 @@ class ForwardStages:
         if unforced is None:  # with loops: the bias rnea (the kernel adds no increments)
             self.rigid.rnea_pass(record, record.a_known, record.wrench, out=plan.bias,
                                  keep=plan.base if keep else None)
-        bound = plan.bound.get((trials, keep))
+        key = (trials, keep, derivative)
+        bound = plan.bound.get(key)
         if bound is None or bound.unforced is not unforced or bound.mass is not record.mass:
-            bound = plan.bound[(trials, keep)] = self._arguments(record, plan, trials, keep)
+            bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative)
         record.bias, record.rnea_base, record.factor, record.rhs_free = plan.bias, bound.base, plan.factor, \
             plan.rhs_free
         record.a, record.a_free, record.drive_load = plan.a, plan.friction.a_free, plan.drive_load
+        shared = record.shared
+        shared = self._not_shared if shared is None else shared
+        # (a new array: an integrator keeps it)
+        xdot = np.empty((record.batch, self._size)) if derivative else self._no_xdot
         # (mypy cannot count a bound tuple's arguments)
-        code, state, pivot = forward_stage(*bound.forward, record.states)  # type: ignore[call-arg]
+        code, state, pivot = forward_stage(*bound.forward, record.states, shared, record.motion,  # type: ignore[call-arg]
+                                           xdot)
         if code == NOT_DEFINITE:
             ReducedSolve.check(state, pivot, record.times)
         if code == REDUCED:  # the trials' reactions by an rnea each
@@ -346,19 +366,20 @@ class ForwardStages:
                 code = DIVERGED
         if code == DIVERGED:
             raise self.derivative.diverged(record)
+        if code == SINGULAR:
+            raise self.derivative.singular_flyer(record, state)
         self.friction_loop.finish(record, plan.friction)
         self.reactions(record, plan.residual)
         if not derivative:
             return
-        xdot = np.empty((record.batch, self._size))  # (a new array: an integrator keeps it)
-        shared = record.shared
-        singular = derivative_stage(*bound.derivative, self._not_shared if shared is None else shared,  # type: ignore[call-arg]
-                                    record.motion, xdot)
-        if singular >= 0:
-            raise self.derivative.singular_flyer(record, singular)
+        if code != DERIVED:  # (after the loop reactions, which change the drive loads)
+            singular = derivative_stage(*bound.derivative, shared, record.motion, xdot)  # type: ignore[call-arg]
+            if singular >= 0:
+                raise self.derivative.singular_flyer(record, singular)
         record.xdot = xdot
 
-    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool) -> _Bound:
+    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool,
+                   derivative: bool) -> _Bound:
         """The stage kernels' arguments of a plan's records but the states, the shared columns, motion and x'."""
         friction_loop, buffers, consts, derivative_index = self.friction_loop, plan.friction, self._constants, \
             self.derivative.index
@@ -374,6 +395,11 @@ class ForwardStages:
             tau, forces, base = consts.no_tau, consts.no_forces, plan.base
         mode, tol, max_iter, n_moving = ITERATE if trials else LAGGED, friction_loop.tol, friction_loop.max_iter, \
             self._n_moving
+        drive = record.drive
+        assert drive is not None
+        derivative_arguments = (record.v, record.dq, derivative_index, plan.exp_jacobian, flat, layout,
+                                record.element_out, self.forces.index, self.forces.drive_loads, drive.dissipation,
+                                drive.power, plan.drive_load, plan.dissipated, plan.delivered, plan.power)
         forward = (
             mass, transfer, self._free, derivative_index, loops, joint_tau, plan.bias, plan.factor, plan.rhs_free,
             params, friction_index, layout, rows, record.v, a_known, wrench, trials, flat, self._dependent,
@@ -381,16 +407,13 @@ class ForwardStages:
             tau, forces, self._increments, consts.tree, consts.subspace, consts.inertia, consts.wrench_joints,
             base[0], base[1], unforced is not None, consts.friction_joints, plan.composed, plan.trial_out,
             friction_loop.no_reactions, n_moving, mode, tol, max_iter, q, self._totals, plan.a, plan.residual,
-            plan.drive_load)
+            plan.drive_load, derivative and not loops, record.dq, plan.exp_jacobian, record.element_out,
+            self.forces.index, self.forces.drive_loads, drive.dissipation, drive.power, plan.dissipated,
+            plan.delivered, plan.power)
         solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
                   (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
                    plan.a, plan.residual, plan.drive_load))
-        drive = record.drive
-        assert drive is not None
-        derivative = (record.v, record.dq, derivative_index, plan.exp_jacobian, flat, layout, record.element_out,
-                      self.forces.index, self.forces.drive_loads, drive.dissipation, drive.power, plan.drive_load,
-                      plan.dissipated, plan.delivered, plan.power)
-        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative)
+        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments)
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
