@@ -12,9 +12,12 @@ crba(q, WORLD), which also writes oMi, and rnea(q, v, a_known) without the exter
 joints' velocities. q comes before it from the increments over the batch where the step is arithmetic
 (:func:`open_configurations`), the points' placements and velocities and M after it (:func:`open_reads`), and,
 after the element forces, the bias rnea(q, v, a_known, f_ext) and its data.f as the wrenches' exact increments
-(:meth:`RigidBody.wrench_bias`). With loops, the passes copy data.v, data.a, oMi (and M) out of the views, and what
-follows over the batch (the closure's terms, the loops' dependent rates, T) are kernels; the bias is an rnea with
-the external wrenches per state (:meth:`RigidBody.rnea_pass`), as a_known needs the closure's velocity pass.
+(:meth:`RigidBody.wrench_bias`). With loops, the closure's placement passes leave oMi; the joints' velocities and
+accelerations at a = 0 follow from it by the tree's recursion, and the closure's terms, the loops' dependent rates
+and a_known are kernels over the batch (:func:`loop_motion_terms`); then per state crba and rnea(q, v, a_known)
+without the external wrenches, the same base of the bias as without loops. Joints whose motion subspace depends on
+q (none shipped) keep forwardKinematics(q, v, 0) per state, and the bias is then an rnea with the external wrenches
+per state (:meth:`RigidBody.rnea_pass`).
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from .cuts.loops import (
     FIRST_ROW,
     ROWS,
     ClosureArrays,
+    Placements,
     joint_placement,
     placement_pass,
     solve_closure_batch,
@@ -40,6 +44,7 @@ from .jit import kernel
 from .reaction_increments import (
     TreeTables,
     constant_subspaces,
+    joint_motions,
     random_configurations,
     reaction_increments,
     sample_increments,
@@ -228,6 +233,63 @@ def loop_velocity_terms(rows: np.ndarray, with_mass: np.ndarray, velocity: np.nd
             _dependent_values(a_known[i], loop_jacobian[i], loop_solve[i], dependent, kept_gamma, True, constraint)
 
 
+@kernel
+def loop_motion_terms(tree: np.ndarray, subspace: np.ndarray, origin: np.ndarray, closed: np.ndarray,
+                      state_placement: np.ndarray, v: np.ndarray, zero_a: np.ndarray, own: np.ndarray,
+                      link: np.ndarray, rows: np.ndarray, with_mass: np.ndarray, velocity: np.ndarray,
+                      acceleration: np.ndarray, placement: np.ndarray, cut_rotation: np.ndarray,
+                      cut_translation: np.ndarray, frame_joints: np.ndarray, local: np.ndarray, table: np.ndarray,
+                      kept: np.ndarray, point_joints: np.ndarray, dependent: np.ndarray, closing: bool,
+                      loop_jacobian: np.ndarray, loop_solve: np.ndarray, joint_velocity: np.ndarray, mass: np.ndarray,
+                      a_known: np.ndarray) -> None:
+    """With loops and constant motion subspaces: forwardKinematics(q, v, 0)'s data.v, data.a from the closure's oMi.
+
+    State i = rows[k]: its oMi is closed[origin[i]] (the placement pass of its configuration, in the order of the
+    closure's states), copied into placement[k] and state_placement[i]; its joints' velocities and accelerations at
+    a = 0 follow the tree's recursion (:func:`.reaction_increments.joint_motions`, from oMi) into velocity[k] and
+    acceleration[k]: no pinocchio pass. Then :func:`loop_velocity_terms` (the points' joints' velocities, M
+    mirrored, gamma and a_D), so that a_known is known before the state's rnea.
+
+    Args:
+        tree: TreeTables.tree.
+        subspace: TreeTables.subspace.
+        origin: Per state of the batch, its row in closed, (b,).
+        closed: The oMi buffers of the closure's states, (c, njoints, 12).
+        state_placement: Out: oMi of each state of the batch, (b, njoints, 12).
+        v: Velocities, (b, nv).
+        zero_a: Zeros, (nv,).
+        own: Scratch, (6,).
+        link: Scratch, (12,).
+        rows: The states.
+        with_mass: Per state of the pass, whether crba ran (its M is mirrored).
+        velocity: Out: data.v of each state of the pass, (k, njoints, 6).
+        acceleration: Out: data.a at a = 0, (k, njoints, 6).
+        placement: Out: the oMi buffer of each state of the pass, (k, njoints, 12).
+        cut_rotation: See :func:`loop_velocity_terms`.
+        cut_translation: See :func:`loop_velocity_terms`.
+        frame_joints: See :func:`loop_velocity_terms`.
+        local: See :func:`loop_velocity_terms`.
+        table: See :func:`loop_velocity_terms`.
+        kept: See :func:`loop_velocity_terms`.
+        point_joints: See :func:`loop_velocity_terms`.
+        dependent: See :func:`loop_velocity_terms`.
+        closing: See :func:`loop_velocity_terms`.
+        loop_jacobian: See :func:`loop_velocity_terms`.
+        loop_solve: See :func:`loop_velocity_terms`.
+        joint_velocity: See :func:`loop_velocity_terms`.
+        mass: See :func:`loop_velocity_terms`.
+        a_known: See :func:`loop_velocity_terms`.
+    """
+    for k in range(len(rows)):
+        i = rows[k]
+        placement[k] = closed[origin[i]]
+        state_placement[i] = placement[k]
+        joint_motions(tree, subspace, placement[k], True, v[i], zero_a, velocity[k], acceleration[k], own, link)
+    loop_velocity_terms(rows, with_mass, velocity, acceleration, placement, cut_rotation, cut_translation,
+                        frame_joints, local, table, kept, point_joints, dependent, closing, loop_jacobian, loop_solve,
+                        joint_velocity, mass, a_known)
+
+
 def integration_table(model: pin.Model, trials: int = 3, seed: int = 0) -> np.ndarray | None:
     """Per joint [kind, idx_q, idx_v, nq] of :func:`open_configurations`, checked against pin.integrate.
 
@@ -301,6 +363,7 @@ class RigidBody:
         self._frame_joints = np.asarray(assembly.loops.frame_joints, dtype=np.int64)
         self._dependent = np.asarray(assembly.dependent, dtype=np.int64)
         self._zero_a = np.zeros(model.nv)
+        self._own, self._link = np.empty(6), np.empty(12)  # (loop_motion_terms' scratch)
         self._no_gamma = np.zeros((0, 0))
         joints = self.wrench_joints
         span = (int(joints.min()), int(joints.max()) + 1) if len(joints) else (0, 0)
@@ -312,6 +375,7 @@ class RigidBody:
         self._trial_buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._composed: dict[int, np.ndarray] = {}  # b -> oMi composed by the trials' increments
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
+        self._closed: Placements | None = None  # the placement passes of the last configurations (_velocity_pass)
         self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
         self._integration = integration_table(model)  # None: pin.integrate per state
         # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
@@ -421,15 +485,20 @@ class RigidBody:
             placements = closure.placements
             placement_pass(model, data, views, loops, record.q[rows], placements, self._rows(len(rows)))
         self.loop_reactions.configuration(record, rows, placements, close)
+        self._closed = placements
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                        close: bool, loops_active: bool, bias: bool = False) -> None:
-        """Per state forwardKinematics(q, v (, 0)) and, for the fresh states (a mask, None: all), crba.
+        """The velocity terms of the states in rows, and M of the fresh ones (a mask, None: all).
 
         Without loops (or with loops_active False: left open) q = integrate(q_ref, dq) of the fresh states when
-        ``close``, and the placements of the points' joints are read here too. With loops: v_D = -C_D^-1 (C_F v_F +
-        C_P v_P) before the pass and, after it, one kernel (:func:`loop_velocity_terms`) over basic copies of
-        data.v, data.a and oMi: the points' joints' velocities, M, and a_D = -C_D^-1 (C_P a_P + gamma).
+        ``close``, and the placements of the points' joints are read here too (:meth:`_open_pass`). With loops:
+        v_D = -C_D^-1 (C_F v_F + C_P v_P) first; then the points' joints' velocities, M, and a_D = -C_D^-1 (C_P a_P +
+        gamma) from data.v and data.a at a = 0 (:func:`loop_velocity_terms`). With constant motion subspaces these
+        come from the closure's oMi by the tree's recursion (:func:`loop_motion_terms`), crba per fresh state before
+        it and, with ``bias`` and with_mass, the rnea(q, v, a_known) without external wrenches per state after it:
+        the single pass's base (record.unforced, :meth:`wrench_bias`), so that the bias needs no rnea with the
+        wrenches. Else per state forwardKinematics(q, v, 0) (and crba) and basic copies of data.v, data.a and oMi.
         """
         if not loops_active:
             self._open_pass(record, rows, fresh, with_mass, close, bias)
@@ -441,22 +510,51 @@ class RigidBody:
         buffers = self._loop_buffers(len(rows))
         velocity, acceleration, placement, masses = (buffers.velocity, buffers.acceleration, buffers.placement,
                                                      buffers.with_mass)
-        q, v, zero_a, mass = record.q, record.v, self._zero_a, record.mass
+        q, v, zero_a, mass, a_known = record.q, record.v, self._zero_a, record.mass, record.a_known
         view_v, view_a, view_placement, mass_t = views.v, views.a, views.placement, views.mass_transposed
-        for k, i in enumerate(rows.tolist()):
-            pin.forwardKinematics(model, data, q[i], v[i], zero_a)
+        tables, closed = self._tables, self._closed
+        record.unforced = None
+        if tables is None or closed is None:
+            for k, i in enumerate(rows.tolist()):
+                pin.forwardKinematics(model, data, q[i], v[i], zero_a)
+                mass_now = with_mass and (fresh is None or bool(fresh[i]))
+                if mass_now:
+                    pin.crba(model, data, q[i])
+                    mass[i] = mass_t  # (crba's upper triangle, transposed: the kernel mirrors it)
+                masses[k] = mass_now
+                velocity[k] = view_v
+                acceleration[k] = view_a
+                placement[k] = view_placement
+            loop_velocity_terms(rows, masses, velocity, acceleration, placement, record.cut_rotation,
+                                record.cut_translation, self._frame_joints, loops.local, loops.table, loops.kept,
+                                self.point_joints, self._dependent, closing, record.loop_jacobian,
+                                record.loop_solve, record.joint_velocity, mass, a_known)
+            return
+        index = rows.tolist()
+        for k, i in enumerate(index):
             mass_now = with_mass and (fresh is None or bool(fresh[i]))
             if mass_now:
                 pin.crba(model, data, q[i])
-                mass[i] = mass_t  # (crba's upper triangle, transposed: the kernel mirrors it)
+                mass[i] = mass_t
             masses[k] = mass_now
-            velocity[k] = view_v
-            acceleration[k] = view_a
-            placement[k] = view_placement
-        loop_velocity_terms(rows, masses, velocity, acceleration, placement, record.cut_rotation,
-                            record.cut_translation, self._frame_joints, loops.local, loops.table, loops.kept,
-                            self.point_joints, self._dependent, closing, record.loop_jacobian, record.loop_solve,
-                            record.joint_velocity, mass, record.a_known)
+        if fresh is None:  # (the closure's states are the batch's, in order)
+            origin = self._rows(record.batch)
+        else:  # a state that is not fresh has state 0's configuration, the closure's first
+            origin = np.where(fresh, np.cumsum(fresh) - 1, 0)
+        single = bias and with_mass
+        unforced = self._open_buffers(record.batch)
+        loop_motion_terms(tables.tree, tables.subspace, origin, closed.placement, unforced.placement, v, zero_a,
+                          self._own, self._link, rows, masses, velocity, acceleration, placement, record.cut_rotation,
+                          record.cut_translation, self._frame_joints, loops.local, loops.table, loops.kept,
+                          self.point_joints, self._dependent, closing, record.loop_jacobian, record.loop_solve,
+                          record.joint_velocity, mass, a_known)
+        if single:
+            tau, forces, view_tau, view_f = unforced.tau, unforced.forces, views.tau, views.f
+            for i in index:
+                pin.rnea(model, data, q[i], v[i], a_known[i])
+                tau[i] = view_tau
+                forces[i] = view_f
+            record.unforced = (tau, unforced.placement, forces)
 
     def _open_buffers(self, b: int) -> _OpenBuffers:
         """The open pass's copies for b states (allocated once per batch size)."""
