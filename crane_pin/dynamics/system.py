@@ -83,7 +83,6 @@ class System:
             len(asm.wrench_joints), len(asm.cut_friction), asm.selection, 2 * len(asm.loops),
         )
         self.stages = ForwardStages(asm, self.rigid, self.forces, self.friction_loop, self.derivative, self.workspace)
-        self._motion_time, self._motion = np.nan, np.zeros((3, 1, len(asm.drives.prescribed)))  # memo of q_dr(t)
         self._loops = len(asm.loops) > 0
         self._all_joints = np.arange(asm.model.njoints)
         layout = asm.layout  # the Jacobian's columns: a velocity column keeps q, a bristle or slip column q and v
@@ -140,7 +139,7 @@ class System:
 
     def profiles_changed(self) -> None:
         """Forget the memo of the prescribed motion: a drive's profile was extended (crane_pin/control)."""
-        self._motion_time = np.nan
+        self.assembly.drives.profiles_changed()
 
     def _record(self, times: np.ndarray, states: np.ndarray, at_rest: bool = False,
                 arrays: dict[str, np.ndarray] | None = None) -> Evaluation:
@@ -149,15 +148,7 @@ class System:
         at_rest: the prescribed drives held where their profiles are at ``times``, at zero rate (v_P = a_P = 0).
         arrays: the record's arrays (default: the workspace's of the batch size).
         """
-        asm = self.assembly
-        if at_rest:
-            motion = asm.drives.prescribed_motion(times, at_rest=True)
-        elif len(times) == 1 and times[0] == self._motion_time:  # an implicit solver's Newton iterations share t
-            motion = self._motion
-        else:
-            motion = asm.drives.prescribed_motion(times)
-            if len(times) == 1:
-                self._motion_time, self._motion = float(times[0]), motion
+        motion = self.assembly.drives.prescribed_motion(times, at_rest=at_rest)  # (kept for repeated times)
         record = self.workspace.record(times, states, motion, at_rest, arrays)
         self.derivative.unpack(record)
         return record

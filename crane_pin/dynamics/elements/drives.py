@@ -19,7 +19,9 @@ from ..jit import kernel
 
 __all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power"]
 
-_SCALAR_BATCH = 4  # below this many times, scalar profile calls beat the vectorized ones
+# Below this many times, scalar profile calls beat the vectorized ones: the loader's 4 profiles take about 4.5 us a
+# time by scalar calls and 115-155 us a batch of 4 to 64 times vectorized (numpy's overhead, not the arithmetic).
+_SCALAR_BATCH = 32
 
 
 @dataclass(frozen=True)
@@ -217,10 +219,29 @@ class Drives:
         self.c = np.array([d.damping for d in self.flexible])
         self._prescribed_profiles = [d.profile for d in self.prescribed]
         self._loaded_profiles = [d.profile for d in self.flexible + self.force]  # the kernel's profiles, in order
+        self._motions: dict[int, tuple[bytes, np.ndarray]] = {}  # b -> (times, motion): prescribed_motion's memo
 
     def prescribed_motion(self, times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
-        """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP) (at_rest: v = a = 0)."""
-        return evaluate_profiles(self._prescribed_profiles, times, at_rest=at_rest)
+        """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP) (at_rest: v = a = 0).
+
+        The last motion of each batch size is kept, for its times: an implicit solver's Newton iterations evaluate
+        the same times again (Radau's stages, a Jacobian's columns). The result is shared: read it, do not write it.
+        """
+        if at_rest:
+            return evaluate_profiles(self._prescribed_profiles, times, at_rest=True)
+        key = times.tobytes()
+        kept = self._motions.get(len(times))
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        motion = evaluate_profiles(self._prescribed_profiles, times)
+        if len(self._motions) > 8:
+            self._motions.clear()
+        self._motions[len(times)] = (key, motion)
+        return motion
+
+    def profiles_changed(self) -> None:
+        """Forget the kept motions: a drive's profile was extended (crane_pin/control)."""
+        self._motions.clear()
 
     def kernel_arrays(self, damped: np.ndarray | None = None,
                       damping: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
