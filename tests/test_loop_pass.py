@@ -20,21 +20,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from test_corpus import _corpus, _system
-from test_single_pass import _assert_state_by_state, _rnea_with_wrenches
+from test_single_pass import bias_record, corpus_batches
 
 from crane_pin.dynamics.rigid_body import loop_velocity_terms
 
 CASES = ["mobile-point", "mobile-rigid", "mobile-slings"]
-
-
-def _batches(corpus, system) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
-    columns = corpus["columns_states"]
-    batches = [
-        (corpus["times"], corpus["states"], None),
-        (corpus["stress_times"], corpus["stress_states"], None),
-        (np.full(len(columns), float(corpus["columns_t"])), columns, system._jacobian_shared),
-    ]
-    return batches + [(corpus["times"][k : k + 1], corpus["states"][k : k + 1], None) for k in (0, 3)]
 
 
 def _pinocchio_velocity_terms(system, record, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -72,7 +62,7 @@ def test_velocity_terms_from_the_closure_equal_forward_kinematics(case: str) -> 
     system = _system(corpus)
     rigid = system.rigid
     assert rigid.loop_reactions.active and rigid.increments
-    for times, states, shared in _batches(corpus, system):
+    for times, states, shared in corpus_batches(corpus, system):
         record = system.forward(np.asarray(times, dtype=float), states, shared=shared, derivative=False)
         b = record.batch
         kind = np.zeros(b, dtype=int) if shared is None else np.asarray(shared[:b]).copy()
@@ -91,10 +81,5 @@ def test_velocity_terms_from_the_closure_equal_forward_kinematics(case: str) -> 
 def test_loop_bias_and_kept_reactions_equal_rnea_with_the_wrenches(case: str) -> None:
     corpus = _corpus(case)
     system = _system(corpus)
-    for times, states, shared in _batches(corpus, system):
-        record = system.forward(np.asarray(times, dtype=float), states, shared=shared, derivative=False)
-        assert record.base_world and record.rnea_base is not None  # (the single pass ran, and kept data.f)
-        tau, forces = _rnea_with_wrenches(system, record)
-        what = f"{case}, {record.batch} states" + (" (Jacobian)" if shared is not None else "")
-        _assert_state_by_state(record.bias, tau, f"{what}: bias")
-        _assert_state_by_state(record.rnea_base[1], forces, f"{what}: data.f")
+    for times, states, shared in corpus_batches(corpus, system):
+        bias_record(case, system, times, states, shared)

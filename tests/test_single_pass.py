@@ -46,25 +46,36 @@ def _assert_state_by_state(got: np.ndarray, want: np.ndarray, what: str) -> None
         assert error <= RELATIVE * scale, f"{what}, state {i}: {error:.3g} of {scale:.3g}"
 
 
-@pytest.mark.parametrize("case", ["forest-set1", "forest-set2", "forest-nofriction"])
-def test_bias_and_kept_reactions_equal_rnea_with_the_wrenches(case: str) -> None:
-    corpus = _corpus(case)
-    system = _system(corpus)
-    assert system.rigid.single_pass
+def corpus_batches(corpus, system) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+    """(times, states, shared) of the corpus's run states, its stress states, its Jacobian's columns, two singles."""
     columns = corpus["columns_states"]
     batches = [
         (corpus["times"], corpus["states"], None),
         (corpus["stress_times"], corpus["stress_states"], None),
         (np.full(len(columns), float(corpus["columns_t"])), columns, system._jacobian_shared),
     ]
-    batches += [(corpus["times"][k : k + 1], corpus["states"][k : k + 1], None) for k in (0, len(corpus["times"]) - 1)]
-    for times, states, shared in batches:
-        record = system.forward(np.asarray(times, dtype=float), states, shared=shared, derivative=False)
-        assert record.base_world and record.rnea_base is not None  # (the single pass ran, and kept data.f)
-        tau, forces = _rnea_with_wrenches(system, record)
-        what = f"{case}, {len(times)} states" + (" (Jacobian)" if shared is not None else "")
-        _assert_state_by_state(record.bias, tau, f"{what}: bias")
-        _assert_state_by_state(record.rnea_base[1], forces, f"{what}: data.f")
+    return batches + [(corpus["times"][k : k + 1], corpus["states"][k : k + 1], None)
+                      for k in (0, len(corpus["times"]) - 1)]
+
+
+def bias_record(case: str, system, times: np.ndarray, states: np.ndarray, shared: np.ndarray | None):
+    """The forward record of a batch, its bias and kept data.f checked against pinocchio's rnea with the wrenches."""
+    record = system.forward(np.asarray(times, dtype=float), states, shared=shared, derivative=False)
+    assert record.base_world and record.rnea_base is not None  # (the single pass ran, and kept data.f)
+    tau, forces = _rnea_with_wrenches(system, record)
+    what = f"{case}, {len(times)} states" + (" (Jacobian)" if shared is not None else "")
+    _assert_state_by_state(record.bias, tau, f"{what}: bias")
+    _assert_state_by_state(record.rnea_base[1], forces, f"{what}: data.f")
+    return record
+
+
+@pytest.mark.parametrize("case", ["forest-set1", "forest-set2", "forest-nofriction"])
+def test_bias_and_kept_reactions_equal_rnea_with_the_wrenches(case: str) -> None:
+    corpus = _corpus(case)
+    system = _system(corpus)
+    assert system.rigid.single_pass
+    for times, states, shared in corpus_batches(corpus, system):
+        record = bias_record(case, system, times, states, shared)
         expected_q = [pin.integrate(system.rigid.model, system.assembly.q_ref, dq) for dq in record.dq]
         assert np.abs(record.q - expected_q).max() <= 1e-14
 
