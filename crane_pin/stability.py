@@ -255,12 +255,9 @@ class TippingMonitor:
     def __init__(self, system: Any, t0: float, x0: np.ndarray, warn: Any = None) -> None:
         import pinocchio as pin
 
-        from .dynamics.data_views import DataViews
-
         asm = system.assembly
         self.system, self.warn = system, warn
         model = asm.model
-        self.data = model.createData()
         supports = asm.supports
         self.polygon = SupportPolygon(supports.anchors[supports.pads], model.gravity.linear)
         self.n_pads = supports.n_pads
@@ -279,11 +276,10 @@ class TippingMonitor:
         self._static = (arms * self.polygon.start[:, None, :]).sum(axis=-1).T.copy()  # (m, e)
         lever = np.concatenate([self.body_lever, np.ones((len(heavy), 1))], axis=1)  # (m, 4): [lever, 1]
         self._moment_rows = np.einsum("emr,mc->mecr", arms, lever).reshape(len(heavy), -1, 12)  # (m, e, 12)
-        self._views = DataViews(model, self.data)
         self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
         self._pin = pin
-        pin.forwardKinematics(model, self.data, system.configuration(t0, x0))
-        self.start_rotation = {int(j): self.data.oMi[int(j)].rotation.copy() for j in set(self.pad_joints.tolist())}
+        placement = system.joint_placements(t0, x0)
+        self.start_rotation = {int(j): _rotation(placement, int(j)) for j in set(self.pad_joints.tolist())}
         self.contact = np.asarray(system.contact_function(t0, x0)) > 0.0
         self.seen = 0  # events of the stepper read so far
         self.t_old = float(t0)
@@ -299,18 +295,18 @@ class TippingMonitor:
     def _state(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[float, int, float]:
         """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge.
 
-        The bodies' moments from the joints' placements of the closed configuration (read through the views of the
-        monitor's own pinocchio Data), one product with the precomputed rows of their static moments.
+        The bodies' moments from the joints' placements of the closed configuration (the closure's own, with
+        loops: System.joint_placements), one product with the precomputed rows of their static moments.
         """
-        self._pin.forwardKinematics(self.system.model, self.data, self.system.configuration(t, x))
-        placement = self._views.placement[self.body_joints][:, :, None]  # (m, 12, 1)
+        placements = self.system.joint_placements(t, x)  # (njoints, 12)
+        placement = placements[self.body_joints][:, :, None]  # (m, 12, 1)
         moments = self._static - (self._moment_rows @ placement)[:, :, 0]  # (m, e): SupportPolygon.moments at a = 0
         restoring = np.maximum(moments, 0.0).sum(axis=0).tolist()
         overturning = np.maximum(-moments, 0.0).sum(axis=0).tolist()
         ratio = [r / o if o > 0.0 else math.inf for r, o in zip(restoring, overturning, strict=True)]
         k = min(range(len(ratio)), key=ratio.__getitem__) if edge is None else edge
         joint = int(self.pad_joints[self.polygon.edges[k][0]])
-        turn = self._pin.log3(self._views.rotation[joint] @ self.start_rotation[joint].T)
+        turn = self._pin.log3(_rotation(placements, joint) @ self.start_rotation[joint].T)
         return float(ratio[k]), k, float(self.polygon.direction[k] @ turn)
 
     def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:
@@ -372,6 +368,11 @@ class TippingMonitor:
         when = max(when, self.below_since)  # the tilt may pass first, on a crane thrown over by its motion
         self.event = TipOver(when, self.lines[edge], self.below_since, lifted, margin)
         return when
+
+
+def _rotation(placements: np.ndarray, joint: int) -> np.ndarray:
+    """The world rotation R of a joint from placements (njoints, 12) laid out as DataViews.placement, a new (3, 3)."""
+    return placements[joint, :9].reshape(3, 3).T.copy()
 
 
 def tipping_monitor(system: Any, t0: float, x0: np.ndarray) -> TippingMonitor | None:

@@ -463,29 +463,63 @@ class RigidBody:
 
     def _configurations(self, record: Evaluation, rows: np.ndarray, close: bool) -> None:
         """With loops: q (closed), C, C_D^-1, the cut-joint wrenches, T and the points' placements of the states."""
-        asm, model, data, views, loops = self.assembly, self.model, self.data, self.views, self.assembly.loops
-        closure = self._loop_buffers(len(rows)).closure
         if close:
-            every = len(rows) == record.batch  # (then the closure solves the record's own increments in place)
-            dq = record.dq if every else record.dq[rows]
-            q, residual, _, placements = solve_closure_batch(model, data, views, loops, asm.q_ref, dq, asm.dependent,
-                                                             out=closure)
-            if len(residual) and not residual.max() <= 1e-9:  # (nan is not)
-                k = int(np.argmax(~(residual <= 1e-9)))
-                raise SolverError(
-                    f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
-                    f"(residual {residual[k]:.3g}): the mechanism left its range"
-                )
-            if every:
-                record.q[:] = q
-            else:
-                record.dq[rows] = dq
-                record.q[rows] = q
+            placements = self._close(record, rows)
         else:
-            placements = closure.placements
-            placement_pass(model, data, views, loops, record.q[rows], placements, self._rows(len(rows)))
+            placements = self._loop_buffers(len(rows)).closure.placements
+            placement_pass(self.model, self.data, self.views, self.assembly.loops, record.q[rows], placements,
+                           self._rows(len(rows)))
         self.loop_reactions.configuration(record, rows, placements, close)
         self._closed = placements
+
+    def _close(self, record: Evaluation, rows: np.ndarray) -> Placements:
+        """The closure of the states in rows: record.dq and record.q closed in place; the placements of those q.
+
+        q = integrate(q_ref, dq) of the batch's first pass is one kernel (:func:`open_configurations`) when the
+        integration table covers the joints and there are several states.
+
+        Raises:
+            SolverError: If a state's loops do not close.
+        """
+        asm, loops = self.assembly, self.assembly.loops
+        closure = self._loop_buffers(len(rows)).closure
+        every = len(rows) == record.batch  # (then the closure solves the record's own increments in place)
+        dq = record.dq if every else record.dq[rows]
+        table = self._integration
+        integrated = table is not None and len(rows) > 1  # (one state: pin.integrate costs less than a call)
+        if table is not None and integrated:
+            open_configurations(table, asm.q_ref, dq, self._rows(len(rows)), self._open_buffers(len(rows)).fresh,
+                                closure.q)
+        q, residual, _, placements = solve_closure_batch(self.model, self.data, self.views, loops, asm.q_ref, dq,
+                                                         asm.dependent, out=closure, integrated=integrated)
+        if len(residual) and not residual.max() <= 1e-9:  # (nan is not)
+            k = int(np.argmax(~(residual <= 1e-9)))
+            raise SolverError(
+                f"t={float(record.times[rows[k]]):.6g} s: the loops {', '.join(loops.names)} cannot close "
+                f"(residual {residual[k]:.3g}): the mechanism left its range"
+            )
+        if every:
+            record.q[:] = q
+        else:
+            record.dq[rows] = dq
+            record.q[rows] = q
+        return placements
+
+    def placements(self, record: Evaluation) -> np.ndarray:
+        """The joints' world placements oMi of the record's states, the loops closed, (b, njoints, 12).
+
+        Laid out as :attr:`DataViews.placement` (R column-major, then t). With loops, the closure's last placement
+        pass (at the returned q), without C, T and the reactions' configuration terms; without, the open pass's
+        (forwardKinematics per state). A view of scratch arrays, valid until the next evaluation of that size.
+
+        Raises:
+            SolverError: If a state's loops do not close.
+        """
+        b = record.batch
+        if self.loop_reactions.active:
+            return self._close(record, self._rows(b)).placement
+        self.kinematics(record, with_mass=False, velocity=False)
+        return self._open_buffers(b).placement
 
     def _velocity_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                        close: bool, loops_active: bool, bias: bool = False) -> None:

@@ -159,6 +159,14 @@ class System:
         self.rigid.kinematics(record, with_mass=False, velocity=False)
         return record.q[0].copy()
 
+    def joint_placements(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The joints' world placements oMi at (t, x), the loops closed, (njoints, 12) (:meth:`RigidBody.placements`).
+
+        R column-major, then t, as DataViews.placement; a view valid until the next evaluation of one state.
+        """
+        record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
+        return self.rigid.placements(record)[0]
+
     # ------------------------------------------------------------------------------------------------ dynamics
     def forward(self, times: np.ndarray, states: np.ndarray, *, iterate: bool = False,
                 shared: np.ndarray | None = None, derivative: bool = True, at_rest: bool = False) -> Evaluation:

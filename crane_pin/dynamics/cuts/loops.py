@@ -933,6 +933,7 @@ def solve_closure_batch(
     max_iter: int = 30,
     tol: float = CLOSURE_TOL,
     out: ClosureArrays | None = None,
+    integrated: bool = False,
 ) -> ClosureArrays:
     """Newton's method on Phi(integrate(q_ref, dq)) = 0 for the entries dq[:, columns] of b states at once.
 
@@ -953,6 +954,8 @@ def solve_closure_batch(
         max_iter: Iteration limit.
         tol: Residual tolerance [m] or [rad].
         out: Where to write (default: new arrays, :meth:`Loops.closure_arrays`).
+        integrated: out's q already holds integrate(q_ref, dq) of the states (one kernel for the batch,
+            :func:`~crane_pin.dynamics.rigid_body.open_configurations`): the first pass takes it (requires out).
 
     Returns:
         q (b, nq); max |Phi| of the rows (b,) (above tol: not closed); iterations (b,); the placements of the
@@ -975,7 +978,7 @@ def solve_closure_batch(
     table, support = loops.table, loops.support
     states: range | list[int] = range(b)
     for iteration in range(max_iter + 1):
-        integrate = iteration == 0 or not additive
+        integrate = (iteration == 0 and not integrated) or (iteration > 0 and not additive)
         for i in states:
             if integrate:
                 q[i] = pin.integrate(model, q_ref, dq[i])
