@@ -531,7 +531,8 @@ class RigidBody:
         come from the closure's oMi by the tree's recursion (:func:`loop_motion_terms`), crba per fresh state before
         it and, with ``bias`` and with_mass, the rnea(q, v, a_known) without external wrenches per state after it:
         the single pass's base (record.unforced; stages.forward_stage adds the wrenches' increments), so that the
-        bias needs no rnea with the wrenches. Else per state forwardKinematics(q, v, 0) (and crba) and basic copies of data.v, data.a and oMi.
+        bias needs no rnea with the wrenches. Else per state forwardKinematics(q, v, 0) (and crba) and basic copies
+        of data.v, data.a and oMi.
         """
         if not loops_active:
             self._open_pass(record, rows, fresh, with_mass, close, bias)
