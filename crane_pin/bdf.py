@@ -30,7 +30,7 @@ import numpy as np
 
 from .dynamics.linalg import lu_factor_inplace, lu_solve_factored
 
-__all__ = ["BDF", "BdfDenseOutput"]
+__all__ = ["BDF", "BdfDenseOutput", "initial_step", "rms_norm"]
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -45,9 +45,36 @@ _ALPHA = (1 - _KAPPA) * _GAMMA
 _ERROR_CONST = _KAPPA * _GAMMA + 1 / np.arange(1, MAX_ORDER + 2)
 
 
-def _rms(x: np.ndarray) -> float:
-    """The RMS norm sqrt(x.x / n), as scipy's (np.linalg.norm(x) / sqrt(n))."""
+def rms_norm(x: np.ndarray) -> float:
+    """The RMS norm sqrt(x.x / n) of a C-contiguous array of any shape, as scipy's (np.linalg.norm(x) / sqrt(n)).
+
+    The same operations as numpy's norm of the flattened array (one dot, one sqrt): the same bits.
+    """
+    x = x.ravel()
     return math.sqrt(float(x.dot(x))) / x.size**0.5
+
+
+def initial_step(fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, f0: np.ndarray,
+                 t_bound: float, max_step: float, rtol: float, atol: float | np.ndarray, order: int) -> float:
+    """The first step of a method whose error is O(h^(order + 1)) (Hairer, Norsett & Wanner I, II.4; scipy's).
+
+    h0 = 0.01 |y0| / |f0| (in the norm of the tolerances' scale), h1 = (0.01 / max(|f0|, |f1 - f0| / h0))^(1 / (order
+    + 1)) from the change of f over an Euler step h0, and the step is min(100 h0, h1, the interval, max_step) [s].
+    The same arithmetic as scipy's select_initial_step (forward in time).
+    """
+    interval = t_bound - t0
+    if y0.size == 0:
+        return math.inf
+    if interval == 0.0:
+        return 0.0
+    scale = atol + np.abs(y0) * rtol
+    d0, d1 = rms_norm(y0 / scale), rms_norm(f0 / scale)
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, interval)
+    f1 = np.asarray(fun(t0 + h0, y0 + h0 * f0), dtype=float)
+    d2 = rms_norm((f1 - f0) / scale) / h0
+    h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** (1 / (order + 1))
+    return min(100 * h0, h1, interval, max_step)
 
 
 def _difference_matrix(order: int, factor: float) -> np.ndarray:
@@ -131,7 +158,8 @@ class BDF:
             raise ValueError("`atol` must be positive.")
         f = np.asarray(fun(self.t, self.y), dtype=float)
         if first_step is None:
-            self.h_abs = self._initial_step(f)
+            self.h_abs = initial_step(self.fun, self.t, self.y, f, self.t_bound, self.max_step, self.rtol,
+                                      self.atol, order=1)
         else:
             if not 0 < first_step <= t_bound - t0:
                 raise ValueError(f"first_step={first_step!r} must be positive and within the interval")
@@ -149,22 +177,6 @@ class BDF:
         self.order = 1
         self.n_equal_steps = 0
         self.LU: tuple[np.ndarray, np.ndarray] | None = None
-
-    def _initial_step(self, f0: np.ndarray) -> float:
-        """The first step: h0 from |y| / |f|, h1 from the change of f over h0 (order 1), the smaller of both."""
-        interval = self.t_bound - self.t
-        if self.n == 0:
-            return math.inf
-        if interval == 0.0:
-            return 0.0
-        scale = self.atol + np.abs(self.y) * self.rtol
-        d0, d1 = _rms(self.y / scale), _rms(f0 / scale)
-        h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-        h0 = min(h0, interval)
-        f1 = np.asarray(self.fun(self.t + h0, self.y + h0 * f0), dtype=float)
-        d2 = _rms((f1 - f0) / scale) / h0
-        h1 = max(1e-6, h0 * 1e-3) if d1 <= 1e-15 and d2 <= 1e-15 else (0.01 / max(d1, d2)) ** 0.5
-        return min(100 * h0, h1, interval, self.max_step)
 
     # ---------------------------------------------------------------------------------------------- linear algebra
     def lu(self, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -199,7 +211,7 @@ class BDF:
             if not np.isfinite(f).all():
                 break
             dy = self.solve_lu(factors, c * f - psi - d)
-            dy_norm = _rms(dy / scale)
+            dy_norm = rms_norm(dy / scale)
             rate = None if dy_norm_old is None else dy_norm / dy_norm_old
             if rate is not None and (rate >= 1 or rate ** (NEWTON_MAXITER - k) / (1 - rate) * dy_norm > tol):
                 break
@@ -280,7 +292,7 @@ class BDF:
                 continue
             safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + n_iter)
             scale = atol + rtol * np.abs(y_new)
-            error_norm = _rms(_ERROR_CONST[order] * d / scale)
+            error_norm = rms_norm(_ERROR_CONST[order] * d / scale)
             if error_norm > 1:
                 factor = max(MIN_FACTOR, safety * error_norm ** (-1 / (order + 1)))
                 h_abs *= factor
@@ -297,8 +309,8 @@ class BDF:
             D[i] += D[i + 1]
         if self.n_equal_steps < order + 1:
             return True, None
-        error_m_norm = _rms(_ERROR_CONST[order - 1] * D[order] / scale) if order > 1 else math.inf
-        error_p_norm = _rms(_ERROR_CONST[order + 1] * D[order + 2] / scale) if order < MAX_ORDER else math.inf
+        error_m_norm = rms_norm(_ERROR_CONST[order - 1] * D[order] / scale) if order > 1 else math.inf
+        error_p_norm = rms_norm(_ERROR_CONST[order + 1] * D[order + 2] / scale) if order < MAX_ORDER else math.inf
         error_norms = np.array([error_m_norm, error_norm, error_p_norm])
         with np.errstate(divide="ignore"):
             factors_h = error_norms ** (-1 / np.arange(order, order + 3))

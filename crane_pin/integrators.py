@@ -224,34 +224,18 @@ def lapack_lu(solver: Any) -> None:
     scipy's lu_factor and lu_solve wrap each call in several layers of argument handling: 16-17 us for the 25
     states of the forest crane, against 2-7 us for the LAPACK routines themselves, and BDF solves 2-3 times per
     step. The results are LAPACK's, the same as scipy's; so are the checks: a non-finite matrix or right-hand side
-    raises scipy's ValueError, and the factorizations are counted in the solver's nlu.
+    raises scipy's ValueError, and the factorizations are counted in the solver's nlu (the routines of
+    :func:`crane_pin.radau.lapack_factor` and :func:`~crane_pin.radau.lapack_solve`, which radau.py steps with).
     """
-    from scipy.linalg.lapack import get_lapack_funcs
-
-    routines: dict[Any, tuple[Any, Any]] = {}
-
-    def functions(array: np.ndarray) -> tuple[Any, Any]:
-        pair = routines.get(array.dtype)
-        if pair is None:
-            pair = routines[array.dtype] = get_lapack_funcs(("getrf", "getrs"), (array,))
-        return pair
+    from .radau import lapack_factor, lapack_solve
 
     def lu(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         solver.nlu += 1
-        if not np.isfinite(matrix).all():
-            raise ValueError("array must not contain infs or NaNs")
-        factor, pivots, _ = functions(matrix)[0](matrix, overwrite_a=1)  # (info > 0: singular, as lu_factor)
-        return factor, pivots
-
-    def solve_lu(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
-        if not np.isfinite(rhs).all():
-            raise ValueError("array must not contain infs or NaNs")
-        x, _ = functions(factors[0])[1](factors[0], factors[1], rhs, overwrite_b=1)
-        return np.asarray(x)
+        return lapack_factor(matrix)
 
     if not isinstance(getattr(solver, "I", None), np.ndarray):  # (a sparse Jacobian's solver keeps splu)
         return
-    solver.lu, solver.solve_lu = lu, solve_lu
+    solver.lu, solver.solve_lu = lu, lapack_solve
 
 
 class ScipyStepper:
@@ -317,7 +301,7 @@ class ScipyStepper:
 
             options["jac"] = counted_jac
         self.solver: Any
-        if method == "radau" and fun_batch is not None:
+        if method == "radau" and fun_batch is not None and jac is not None:  # scipy's algorithm, stages batched
             from .radau import StageBatchedRadau
 
             def counted_batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:
@@ -335,8 +319,8 @@ class ScipyStepper:
 
             cls = getattr(sp_integrate, SCIPY_METHODS[method])
             self.solver = cls(counted, t0, np.array(x0, dtype=float), t_bound, **options)
-        if method == "radau" or method == "bdf" and jac is None:
-            lapack_lu(self.solver)
+            if method in ("radau", "bdf"):
+                lapack_lu(self.solver)
         self._dense: Any = None
 
     @property

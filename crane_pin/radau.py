@@ -10,59 +10,247 @@ step-size and Jacobian-reuse rules and dense output) solves, per step, for the s
 Each Newton iteration evaluates f at the three stage states (t + c_i h, y + Z_i), which do not depend on each
 other: they are independent given the iterate. A batched right-hand side evaluates them together, and for a crane
 that costs about 1.5 single evaluations instead of 3 (the pinocchio passes run per state, the numpy glue once for
-the batch). With a Jacobian function, f at an accepted step's end point (the next step's start, which the error
-estimate needs) joins the next step's first batch (4 states) instead of being a call of its own. Those are the only
-differences from scipy's Radau: the iterates, and so the solution, are the same up to the rounding of the batched
-evaluation.
+the batch). f at an accepted step's end point (the next step's start, which the error estimate needs) joins the
+next step's first batch (4 states) instead of being a call of its own. Those are the only differences from scipy's
+Radau in what is evaluated: the iterates, and so the solution, are the same up to the rounding of the batched
+evaluation (with the same right-hand side, to the bit: tests/test_integrators.py).
+
+The stepping itself is crane-pin's, as bdf.py's is for BDF: the same arithmetic in the same order as scipy's
+(the method's constants are scipy's expressions, the norms the same dot and sqrt, the factorizations and solves
+LAPACK's getrf/getrs, which scipy's lu_factor and lu_solve call), without scipy's per-step wrappers (OdeSolver.step,
+the norm and dense-output classes, the argument handling of lu_factor/lu_solve) and without importing
+scipy.integrate (0.2-0.25 s of a process's start-up).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.integrate import Radau
-from scipy.integrate._ivp import radau as _radau
-from scipy.integrate._ivp.common import norm
+from scipy.linalg.lapack import get_lapack_funcs
 
-__all__ = ["StageBatchedRadau", "BatchRhs"]
+from .bdf import initial_step, rms_norm
+
+__all__ = ["StageBatchedRadau", "RadauDenseOutput", "BatchRhs", "lapack_factor", "lapack_solve"]
 
 BatchRhs = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (times (k,), states (k, n)) -> derivatives (k, n)
 
-_C, _E, _T, _TI = _radau.C, _radau.E, _radau.T, _radau.TI
-_TI_REAL, _TI_COMPLEX = _radau.TI_REAL, _radau.TI_COMPLEX
-_MU_REAL, _MU_COMPLEX = _radau.MU_REAL, _radau.MU_COMPLEX
-_NEWTON_MAXITER, _MIN_FACTOR, _MAX_FACTOR = _radau.NEWTON_MAXITER, _radau.MIN_FACTOR, _radau.MAX_FACTOR
+# The method's constants, as scipy.integrate._ivp.radau writes them (the same expressions: the same bits).
+_S6 = 6**0.5
+_C = np.array([(4 - _S6) / 10, (4 + _S6) / 10, 1])  # the stage times c_i
+_E = np.array([-13 - 7 * _S6, -13 + 7 * _S6, -1]) / 3  # the error estimate's weights
+_MU_REAL = 3 + 3 ** (2 / 3) - 3 ** (1 / 3)  # the eigenvalues of A^-1: one real, a complex pair
+_MU_COMPLEX = 3 + 0.5 * (3 ** (1 / 3) - 3 ** (2 / 3)) - 0.5j * (3 ** (5 / 6) + 3 ** (7 / 6))
+_T = np.array([  # A^-1 = T diag(mu) T^-1, with the complex pair as a real 2 x 2 block
+    [0.09443876248897524, -0.14125529502095421, 0.03002919410514742],
+    [0.25021312296533332, 0.20412935229379994, -0.38294211275726192],
+    [1, 1, 0]])
+_TI = np.array([
+    [4.17871859155190428, 0.32768282076106237, 0.52337644549944951],
+    [-4.17871859155190428, -0.32768282076106237, 0.47662355450055044],
+    [0.50287263494578682, -2.57192694985560522, 0.59603920482822492]])
+_TI_REAL = _TI[0]
+_TI_COMPLEX = _TI[1] + 1j * _TI[2]
+_P = np.array([  # the collocation polynomial's coefficients (dense output)
+    [13 / 3 + 7 * _S6 / 3, -23 / 3 - 22 * _S6 / 3, 10 / 3 + 5 * _S6],
+    [13 / 3 - 7 * _S6 / 3, -23 / 3 + 22 * _S6 / 3, 10 / 3 - 5 * _S6],
+    [1 / 3, -8 / 3, 10 / 3]])
+_NEWTON_MAXITER = 6  # Newton iterations per collocation solve
+_MIN_FACTOR = 0.2  # smallest step-size factor after a rejected step
+_MAX_FACTOR = 10.0  # largest step-size factor after an accepted one
+_EPS = float(np.finfo(float).eps)
+TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
+
+_LAPACK: dict[Any, tuple[Any, Any]] = {}  # dtype -> (getrf, getrs)
 
 
-class StageBatchedRadau(Radau):
+def _lapack(array: np.ndarray) -> tuple[Any, Any]:
+    """LAPACK's getrf and getrs for the array's type (d for float64, z for complex128), as scipy.linalg picks them."""
+    pair = _LAPACK.get(array.dtype)
+    if pair is None:
+        pair = _LAPACK[array.dtype] = get_lapack_funcs(("getrf", "getrs"), (array,))
+    return pair
+
+
+def lapack_factor(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """P A = L U of a square matrix by LAPACK's getrf, overwriting it (what scipy's lu_factor returns).
+
+    A singular matrix factors (info > 0, as lu_factor: its solves are then inf or nan, which Newton's test rejects).
+
+    Raises:
+        ValueError: The matrix is not finite (scipy's check_finite).
+    """
+    if not np.isfinite(matrix).all():
+        raise ValueError("array must not contain infs or NaNs")
+    factor, pivots, _ = _lapack(matrix)[0](matrix, overwrite_a=1)
+    return factor, pivots
+
+
+def lapack_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """x of A x = rhs with A's :func:`lapack_factor` factors, by LAPACK's getrs (overwriting rhs, as lu_solve).
+
+    Raises:
+        ValueError: The right-hand side is not finite (scipy's check_finite).
+    """
+    if not np.isfinite(rhs).all():
+        raise ValueError("array must not contain infs or NaNs")
+    x, _ = _lapack(factors[0])[1](factors[0], factors[1], rhs, overwrite_b=1)
+    return np.asarray(x)
+
+
+def _predict_factor(h_abs: float, h_abs_old: float | None, error_norm: float, error_norm_old: float | None) -> float:
+    """The step-size factor (error_norm)^-1/4, with Gustafsson's predictive control from the last step's error.
+
+    factor = min(1, h/h_old (err_old/err)^(1/4)) err^(-1/4) (Hairer & Wanner II, IV.8, (8.19)); scipy's
+    predict_factor (an error of 0: an infinite factor).
+    """
+    if error_norm_old is None or h_abs_old is None or error_norm == 0:
+        multiplier = 1.0
+    else:
+        multiplier = h_abs / h_abs_old * (error_norm_old / error_norm) ** 0.25
+    return min(1.0, multiplier) * (error_norm**-0.25 if error_norm > 0 else math.inf)
+
+
+class RadauDenseOutput:
+    """The collocation polynomial of the last step: y(t) = y_old + Q (x, x^2, x^3), x = (t - t_old) / h."""
+
+    def __init__(self, t_old: float, t: float, y_old: np.ndarray, q: np.ndarray) -> None:
+        self.t_old, self.t, self.h = t_old, t, t - t_old
+        self.Q, self.y_old = q, y_old
+
+    def __call__(self, t: Any) -> np.ndarray:
+        """The states at times t: shape (n,) for a scalar t, (n, len(t)) for an array."""
+        x = (np.asarray(t, dtype=float) - self.t_old) / self.h
+        if x.ndim == 0:
+            s = float(x)
+            y = np.dot(self.Q, np.array([s, s * s, s * s * s]))  # (x, x^2, x^3) as scipy's cumprod forms them
+            y += self.y_old
+            return y
+        powers = np.empty((3, *x.shape))
+        powers[0] = x
+        np.multiply(x, x, out=powers[1])
+        np.multiply(powers[1], x, out=powers[2])
+        y = np.dot(self.Q, powers)
+        y += self.y_old[:, None]
+        return y
+
+
+class StageBatchedRadau:
     """scipy's Radau with the stage evaluations of each Newton iteration batched (module docstring).
 
+    The interface is the part of scipy's OdeSolver that :class:`crane_pin.integrators.ScipyStepper` uses:
+    ``step()`` (returns a message on failure), ``dense_output()``, and ``t``, ``y``, ``f``, ``t_old``, ``t_bound``,
+    ``status``, ``h_abs``, ``h_abs_old``, ``error_norm_old``, ``fun``, ``njev``, ``nlu``.
+
     Attributes:
-        batched_calls: Batched stage evaluations so far (3 states each).
+        batched_calls: Batched stage evaluations so far (3 or 4 states each).
         jacobian_rate: A step whose Newton iteration needed more than 2 iterations and converged slower than this
             rate gets a new Jacobian (scipy's and RADAU5's 1e-3).
     """
 
     jacobian_rate = 1e-3
+    TOO_SMALL_STEP = TOO_SMALL_STEP
 
     def __init__(self, fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, t_bound: float,
-                 *, fun_batch: BatchRhs, **options: Any) -> None:
-        """Start the solver.
+                 *, fun_batch: BatchRhs, jac: Callable[[float, np.ndarray], np.ndarray], rtol: float = 1e-3,
+                 atol: float | np.ndarray = 1e-6, max_step: float = math.inf,
+                 first_step: float | None = None) -> None:
+        """Start at (t0, y0) (scipy's Radau.__init__, forward in time, with a dense Jacobian function).
 
         Args:
             fun: f(t, y), shape (n,).
-            t0: Start time.
-            y0: Start state.
-            t_bound: End time.
+            t0: Start time [s].
+            y0: Start state (n,).
+            t_bound: End time [s] (>= t0).
             fun_batch: f of a batch: (times (k,), states (k, n)) -> (k, n).
-            **options: scipy Radau's options (rtol, atol, jac, max_step, first_step).
+            jac: The Jacobian df/dy (t, y) -> (n, n).
+            rtol: Relative tolerance (at least 100 eps).
+            atol: Absolute tolerance, scalar or (n,), >= 0.
+            max_step: Largest step [s].
+            first_step: First step [s], or None: the starting step of Hairer, Norsett & Wanner (I, II.4).
         """
-        super().__init__(fun, t0, y0, t_bound, **options)
-        self._fun_batch = fun_batch
-        self.batched_calls = 0
-        self.jac_provided = callable(options.get("jac"))
+        if t_bound < t0:
+            raise ValueError(f"t_bound={t_bound!r} must not lie before t0={t0!r}")
+        if not max_step > 0:
+            raise ValueError("`max_step` must be positive.")
+        self._fun, self._fun_batch, self._jac = fun, fun_batch, jac
+        self.t, self.t_bound, self.t_old = float(t0), float(t_bound), None
+        self.y = np.array(y0, dtype=float)
+        self.n = self.y.size
+        self.status = "running"
+        self.nfev = self.njev = self.nlu = self.batched_calls = 0
+        self.max_step = max_step
+        self.rtol = max(float(rtol), 100 * _EPS)
+        self.atol = np.asarray(atol, dtype=float)
+        if self.atol.ndim > 0 and self.atol.shape != (self.n,):
+            raise ValueError("`atol` has wrong shape.")
+        if np.any(self.atol < 0):
+            raise ValueError("`atol` must be positive.")
+        self.f: np.ndarray | None = self.fun(self.t, self.y)
+        if first_step is None:
+            self.h_abs = initial_step(self.fun, self.t, self.y, self.f, self.t_bound, max_step, self.rtol, self.atol,
+                                      order=3)
+        else:
+            if not 0 < first_step <= t_bound - t0:
+                raise ValueError(f"first_step={first_step!r} must be positive and within the interval")
+            self.h_abs = float(first_step)
+        self.h_abs_old: float | None = None
+        self.error_norm_old: float | None = None
+        self.newton_tol = max(10 * _EPS / rtol, min(0.03, rtol**0.5))
+        self.sol: RadauDenseOutput | None = None
+        self.J = self.jac(self.t, self.y)
+        self.I = np.identity(self.n)
+        self.current_jac = True
+        self.LU_real: tuple[np.ndarray, np.ndarray] | None = None
+        self.LU_complex: tuple[np.ndarray, np.ndarray] | None = None
+        self.y_old: np.ndarray | None = None
+        self.Z: np.ndarray | None = None
+
+    def fun(self, t: float, y: np.ndarray) -> np.ndarray:
+        """f(t, y) as an array of floats, counted in nfev."""
+        self.nfev += 1
+        return np.asarray(self._fun(t, y), dtype=float)
+
+    def jac(self, t: float, y: np.ndarray) -> np.ndarray:
+        """The Jacobian at (t, y), counted in njev."""
+        self.njev += 1
+        jacobian = np.asarray(self._jac(t, y), dtype=float)
+        if jacobian.shape != (self.n, self.n):
+            raise ValueError(f"`jac` is expected to have shape {(self.n, self.n)}, but actually has "
+                             f"{jacobian.shape}.")
+        return jacobian
+
+    def lu(self, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """LAPACK's LU of a Newton matrix, in place (:func:`lapack_factor`), counted in nlu."""
+        self.nlu += 1
+        return lapack_factor(matrix)
+
+    solve_lu = staticmethod(lapack_solve)
+
+    def dense_output(self) -> RadauDenseOutput:
+        """The interpolant of the last step (after at least one step)."""
+        if self.t_old is None or self.sol is None:
+            raise RuntimeError("Dense output is available after a successful step was made.")
+        return self.sol
+
+    def step(self) -> str | None:
+        """One step (scipy's OdeSolver.step): None, or the reason of a failure with status 'failed'."""
+        if self.status != "running":
+            raise RuntimeError("Attempt to step on a failed or finished solver.")
+        if self.n == 0 or self.t == self.t_bound:
+            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
+            return None
+        t = self.t
+        success, message = self._step_impl()
+        if not success:
+            self.status = "failed"
+        else:
+            self.t_old = t
+            if self.t - self.t_bound >= 0:
+                self.status = "finished"
+        return message
 
     def _solve_collocation(self, t: float, y: np.ndarray, h: float, z0: np.ndarray, scale: np.ndarray,
                            lu_real: Any, lu_complex: Any) -> tuple[bool, int, np.ndarray, float | None]:
@@ -73,7 +261,6 @@ class StageBatchedRadau(Radau):
         Returns:
             (converged, iterations, Z (3, n), the convergence rate or None).
         """
-        state: Any = self
         m_real, m_complex = _MU_REAL / h, _MU_COMPLEX / h
         w = _TI.dot(z0)
         z = z0
@@ -81,66 +268,66 @@ class StageBatchedRadau(Radau):
         dw = np.empty_like(w)
         dw_norm_old = None
         rate = None
+        tol = self.newton_tol
         for k in range(_NEWTON_MAXITER):
             self.batched_calls += 1
-            if state.f is None:  # f at the step's start with the first stages: one batch of 4
+            if self.f is None:  # f at the step's start with the first stages: one batch of 4
                 both = np.asarray(self._fun_batch(np.concatenate([[t], times]), np.vstack([y, y + z])), dtype=float)
-                state.f, f = both[0], both[1:]
+                self.f, f = both[0], both[1:]
             else:
                 f = np.asarray(self._fun_batch(times, y + z), dtype=float)  # the three stages at once
-            if not np.all(np.isfinite(f)):
+            if not np.isfinite(f).all():
                 break
-            dw_real = self.solve_lu(lu_real, f.T.dot(_TI_REAL) - m_real * w[0])
-            dw_complex = self.solve_lu(lu_complex, f.T.dot(_TI_COMPLEX) - m_complex * (w[1] + 1j * w[2]))
-            dw[0], dw[1], dw[2] = dw_real, dw_complex.real, dw_complex.imag
-            dw_norm = norm(dw / scale)
+            dw[0] = lapack_solve(lu_real, f.T.dot(_TI_REAL) - m_real * w[0])
+            dw_complex = lapack_solve(lu_complex, f.T.dot(_TI_COMPLEX) - m_complex * (w[1] + 1j * w[2]))
+            dw[1], dw[2] = dw_complex.real, dw_complex.imag
+            dw_norm = rms_norm(dw / scale)
             if dw_norm_old is not None:
                 rate = dw_norm / dw_norm_old
-            if rate is not None and (rate >= 1 or rate ** (_NEWTON_MAXITER - k) / (1 - rate) * dw_norm
-                                     > self.newton_tol):
+            if rate is not None and (rate >= 1 or rate ** (_NEWTON_MAXITER - k) / (1 - rate) * dw_norm > tol):
                 return False, k + 1, z, rate
             w += dw
             z = _T.dot(w)
-            if dw_norm == 0 or rate is not None and rate / (1 - rate) * dw_norm < self.newton_tol:
+            if dw_norm == 0 or rate is not None and rate / (1 - rate) * dw_norm < tol:
                 return True, k + 1, z, rate
             dw_norm_old = dw_norm
         return False, _NEWTON_MAXITER, z, rate
 
     def _step_impl(self) -> tuple[bool, str | None]:
         """One step: scipy's Radau._step_impl with the batched collocation solve."""
-        state: Any = self  # scipy's solver attributes (untyped)
-        t, y = state.t, state.y
-        atol, rtol = state.atol, state.rtol
-        min_step = 10 * np.abs(np.nextafter(t, state.direction * np.inf) - t)
-        if state.h_abs > state.max_step:
-            h_abs, h_abs_old, error_norm_old = state.max_step, None, None
-        elif state.h_abs < min_step:
+        t, y = self.t, self.y
+        atol, rtol = self.atol, self.rtol
+        min_step = 10 * abs(np.nextafter(t, math.inf) - t)
+        if self.h_abs > self.max_step:
+            h_abs, h_abs_old, error_norm_old = self.max_step, None, None
+        elif self.h_abs < min_step:
             h_abs, h_abs_old, error_norm_old = min_step, None, None
         else:
-            h_abs, h_abs_old, error_norm_old = state.h_abs, state.h_abs_old, state.error_norm_old
-        jacobian, lu_real, lu_complex = state.J, state.LU_real, state.LU_complex
-        current_jac, jac = state.current_jac, state.jac
+            h_abs, h_abs_old, error_norm_old = self.h_abs, self.h_abs_old, self.error_norm_old
+        jacobian, lu_real, lu_complex = self.J, self.LU_real, self.LU_complex
+        current_jac = self.current_jac
+        identity = self.I
         rejected = False
         while True:
             if h_abs < min_step:
-                return False, state.TOO_SMALL_STEP
-            t_new = t + h_abs * state.direction
-            if state.direction * (t_new - state.t_bound) > 0:
-                t_new = state.t_bound
+                return False, TOO_SMALL_STEP
+            t_new = t + h_abs
+            if t_new - self.t_bound > 0:
+                t_new = self.t_bound
             h = t_new - t
-            h_abs = np.abs(h)
-            z0 = np.zeros((3, y.shape[0])) if state.sol is None else state.sol(t + h * _C).T - y
+            h_abs = abs(h)
+            z0 = np.zeros((3, y.shape[0])) if self.sol is None else self.sol(t + h * _C).T - y
             scale = atol + np.abs(y) * rtol
             converged = False
             while not converged:
                 if lu_real is None or lu_complex is None:
-                    lu_real = state.lu(_MU_REAL / h * state.I - jacobian)
-                    lu_complex = state.lu(_MU_COMPLEX / h * state.I - jacobian)
-                converged, n_iter, z, rate = state._solve_collocation(t, y, h, z0, scale, lu_real, lu_complex)
+                    lu_real = self.lu(_MU_REAL / h * identity - jacobian)
+                    lu_complex = self.lu(_MU_COMPLEX / h * identity - jacobian)
+                converged, n_iter, z, rate = self._solve_collocation(t, y, h, z0, scale, lu_real, lu_complex)
                 if not converged:
                     if current_jac:
                         break
-                    jacobian = state.jac(t, y, state.f)
+                    jacobian = self.jac(t, y)
                     current_jac = True
                     lu_real = lu_complex = None
             if not converged:
@@ -148,39 +335,38 @@ class StageBatchedRadau(Radau):
                 lu_real = lu_complex = None
                 continue
             y_new = y + z[-1]
-            f = state.f  # (evaluated with the first batch of the step if it was not known)
+            f = self.f  # (evaluated with the first batch of the step if it was not known)
             ze = z.T.dot(_E) / h
-            error = state.solve_lu(lu_real, f + ze)
+            error = lapack_solve(lu_real, f + ze)
             scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
-            error_norm = norm(error / scale)
+            error_norm = rms_norm(error / scale)
             safety = 0.9 * (2 * _NEWTON_MAXITER + 1) / (2 * _NEWTON_MAXITER + n_iter)
             if rejected and error_norm > 1:
-                error = state.solve_lu(lu_real, state.fun(t, y + error) + ze)
-                error_norm = norm(error / scale)
+                error = lapack_solve(lu_real, self.fun(t, y + error) + ze)
+                error_norm = rms_norm(error / scale)
             if error_norm > 1:
-                factor = _radau.predict_factor(h_abs, h_abs_old, error_norm, error_norm_old)
+                factor = _predict_factor(h_abs, h_abs_old, error_norm, error_norm_old)
                 h_abs *= max(_MIN_FACTOR, safety * factor)
                 lu_real = lu_complex = None
                 rejected = True
                 continue
             break
-        recompute_jac = jac is not None and n_iter > 2 and rate is not None and rate > state.jacobian_rate
-        factor = min(_MAX_FACTOR, safety * _radau.predict_factor(h_abs, h_abs_old, error_norm, error_norm_old))
+        recompute_jac = n_iter > 2 and rate is not None and rate > self.jacobian_rate
+        factor = min(_MAX_FACTOR, safety * _predict_factor(h_abs, h_abs_old, error_norm, error_norm_old))
         if not recompute_jac and factor < 1.2:
             factor = 1
         else:
             lu_real = lu_complex = None
-        # f at the new point: with a Jacobian function (which ignores it) it joins the next step's first batch
-        f_new = None if state.jac_provided else state.fun(t_new, y_new)
+        # f at the new point (the Jacobian function ignores it) joins the next step's first batch
         if recompute_jac:
-            jacobian = jac(t_new, y_new, f_new)
+            jacobian = self.jac(t_new, y_new)
             current_jac = True
-        elif jac is not None:
+        else:
             current_jac = False
-        state.h_abs_old, state.error_norm_old = state.h_abs, error_norm
-        state.h_abs = h_abs * factor
-        state.y_old, state.t, state.y, state.f, state.Z = y, t_new, y_new, f_new, z
-        state.LU_real, state.LU_complex, state.current_jac, state.J = lu_real, lu_complex, current_jac, jacobian
-        state.t_old = t
-        state.sol = state._compute_dense_output()
+        self.h_abs_old, self.error_norm_old = self.h_abs, error_norm
+        self.h_abs = h_abs * factor
+        self.y_old, self.t, self.y, self.f, self.Z = y, t_new, y_new, None, z
+        self.LU_real, self.LU_complex, self.current_jac, self.J = lu_real, lu_complex, current_jac, jacobian
+        self.t_old = t
+        self.sol = RadauDenseOutput(t, t_new, y, np.dot(z.T, _P))
         return True, None
