@@ -82,7 +82,7 @@ def lapack_factor(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Raises:
         ValueError: The matrix is not finite (scipy's check_finite).
     """
-    if not np.isfinite(matrix).all():
+    if not np.isfinite(matrix.sum()) and not np.isfinite(matrix).all():  # (a sum of finite entries may overflow)
         raise ValueError("array must not contain infs or NaNs")
     factor, pivots, _ = _lapack(matrix)[0](matrix, overwrite_a=1)
     return factor, pivots
@@ -207,6 +207,7 @@ class StageBatchedRadau:
         self.LU_complex: tuple[np.ndarray, np.ndarray] | None = None
         self.y_old: np.ndarray | None = None
         self.Z: np.ndarray | None = None
+        self._negated: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (J, -J, J's diagonal)
 
     def fun(self, t: float, y: np.ndarray) -> np.ndarray:
         """f(t, y) as an array of floats, counted in nfev."""
@@ -228,6 +229,22 @@ class StageBatchedRadau:
         return lapack_factor(matrix)
 
     solve_lu = staticmethod(lapack_solve)
+
+    def _factor(self, h: float, jacobian: np.ndarray) -> tuple[tuple[np.ndarray, np.ndarray],
+                                                               tuple[np.ndarray, np.ndarray]]:
+        """The LUs of the Newton matrices (mu_real / h) I - J and (mu_complex / h) I - J.
+
+        Built from -J (kept per Jacobian) and J's diagonal: the entries of scipy's (mu / h) * I - J exactly (the
+        off-diagonal 0 - J_ij, the diagonal mu / h - J_ii, a zero imaginary part off it), with fewer temporaries.
+        """
+        if self._negated is None or self._negated[0] is not jacobian:
+            self._negated = (jacobian, np.subtract(0.0, jacobian), jacobian.diagonal().copy())
+        _, negated, diagonal = self._negated
+        real = negated.copy()
+        real.ravel()[:: self.n + 1] = _MU_REAL / h - diagonal
+        complex_ = negated.astype(complex)
+        complex_.ravel()[:: self.n + 1] = _MU_COMPLEX / h - diagonal
+        return self.lu(real), self.lu(complex_)
 
     def dense_output(self) -> RadauDenseOutput:
         """The interpolant of the last step (after at least one step)."""
@@ -306,7 +323,6 @@ class StageBatchedRadau:
             h_abs, h_abs_old, error_norm_old = self.h_abs, self.h_abs_old, self.error_norm_old
         jacobian, lu_real, lu_complex = self.J, self.LU_real, self.LU_complex
         current_jac = self.current_jac
-        identity = self.I
         rejected = False
         while True:
             if h_abs < min_step:
@@ -321,8 +337,7 @@ class StageBatchedRadau:
             converged = False
             while not converged:
                 if lu_real is None or lu_complex is None:
-                    lu_real = self.lu(_MU_REAL / h * identity - jacobian)
-                    lu_complex = self.lu(_MU_COMPLEX / h * identity - jacobian)
+                    lu_real, lu_complex = self._factor(h, jacobian)
                 converged, n_iter, z, rate = self._solve_collocation(t, y, h, z0, scale, lu_real, lu_complex)
                 if not converged:
                     if current_jac:

@@ -662,10 +662,11 @@ def _run(
     """
     failure: str | None = None
     signum: int | None = None
+    lagged = system.layout.lagged
     try:
         while stepper.t < t_end and next_sample < len(times):
             stepper.step()
-            if system.layout.lagged:
+            if lagged:
                 x = stepper.x.copy()
                 x[system.layout.normal] = system.lagged_normal_forces(stepper.t, x)
                 stepper.reset(x)

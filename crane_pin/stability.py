@@ -277,6 +277,8 @@ class TippingMonitor:
         lever = np.concatenate([self.body_lever, np.ones((len(heavy), 1))], axis=1)  # (m, 4): [lever, 1]
         self._moment_rows = np.einsum("emr,mc->mecr", arms, lever).reshape(len(heavy), -1, 12)  # (m, e, 12)
         self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
+        self._off_line = [np.array([p not in edge for p in range(self.n_pads)], dtype=bool)
+                          for edge in self.polygon.edges]  # per edge: the pads off it
         self._pin = pin
         placement = system.joint_placements(t0, x0)
         self.start_rotation = {int(j): _rotation(placement, int(j)) for j in set(self.pad_joints.tolist())}
@@ -293,7 +295,12 @@ class TippingMonitor:
         self.valid = self.polygon.valid
 
     def _state(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[float, int, float]:
-        """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge.
+        """(static margin, critical edge, tilt about that edge [rad]) at (t, x); ``edge`` fixes the edge."""
+        placements, margin, k = self._margin(t, x, edge)
+        return margin, k, self._tilt(placements, k)
+
+    def _margin(self, t: float, x: np.ndarray, edge: int | None = None) -> tuple[np.ndarray, float, int]:
+        """(the joints' placements, static margin, critical edge) at (t, x); ``edge`` fixes the edge.
 
         The bodies' moments from the joints' placements of the closed configuration (the closure's own, with
         loops: System.joint_placements), one product with the precomputed rows of their static moments.
@@ -305,9 +312,13 @@ class TippingMonitor:
         overturning = np.maximum(-moments, 0.0).sum(axis=0).tolist()
         ratio = [r / o if o > 0.0 else math.inf for r, o in zip(restoring, overturning, strict=True)]
         k = min(range(len(ratio)), key=ratio.__getitem__) if edge is None else edge
+        return placements, float(ratio[k]), k
+
+    def _tilt(self, placements: np.ndarray, k: int) -> float:
+        """The tilt theta = u_L . log3(R R0^T) [rad] of the supports' body about edge k (> 0 over it)."""
         joint = int(self.pad_joints[self.polygon.edges[k][0]])
         turn = self._pin.log3(_rotation(placements, joint) @ self.start_rotation[joint].T)
-        return float(ratio[k]), k, float(self.polygon.direction[k] @ turn)
+        return float(self.polygon.direction[k] @ turn)
 
     def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:
         """The time in [t_old, t] where value(t, x(t)) - level changes sign, on the step's dense output."""
@@ -339,10 +350,10 @@ class TippingMonitor:
             if k < self.n_pads:
                 self.contact[k] = direction > 0
         self.seen = len(events)
-        margin, edge, tilt = self._state(t, x)
+        placements, margin, edge = self._margin(t, x)  # (the tilt only while every pad off the edge is lifted)
         t_old = self.t_old
         if margin < 1.0 and self.margin_old >= 1.0:
-            crossing = self._crossing(stepper, t_old, t, lambda s, y: self._state(s, y)[0], 1.0)
+            crossing = self._crossing(stepper, t_old, t, lambda s, y: self._margin(s, y)[1], 1.0)
             self.below_since = crossing
             if self.warned is None:
                 self.warned = crossing
@@ -352,11 +363,10 @@ class TippingMonitor:
         elif margin >= 1.0:
             self.below_since = None
         self.t_old, self.margin_old = t, margin
-        off_line = np.ones(self.n_pads, dtype=bool)
-        off_line[list(self.polygon.edges[edge])] = False
-        if np.any(self.contact[off_line]):
+        if self.contact[self._off_line[edge]].any():
             self.phase = None
             return None
+        tilt = self._tilt(placements, edge)
         if self.phase is None or self.phase[0] != edge:
             self.phase = (edge, t, tilt)
             return None
