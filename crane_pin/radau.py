@@ -74,22 +74,23 @@ def _lapack(array: np.ndarray) -> tuple[Any, Any]:
     return pair
 
 
-def lapack_factor(matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def lapack_factor(matrix: np.ndarray, finite: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """P A = L U of a square matrix by LAPACK's getrf, overwriting it (what scipy's lu_factor returns).
 
     A singular matrix factors (info > 0, as lu_factor: its solves are then inf or nan, which Newton's test rejects).
+    ``finite``: the caller has checked that the matrix is finite.
 
     Raises:
         ValueError: The matrix is not finite (scipy's check_finite).
     """
-    if not np.isfinite(matrix.sum()) and not np.isfinite(matrix).all():  # (a sum of finite entries may overflow)
+    if not finite and not np.isfinite(matrix).all():
         raise ValueError("array must not contain infs or NaNs")
     factor, pivots, _ = _lapack(matrix)[0](matrix, overwrite_a=1)
     return factor, pivots
 
 
 def lapack_solve(factors: tuple[np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """x of A x = rhs with A's :func:`lapack_factor` factors, by LAPACK's getrs (overwriting rhs, as lu_solve).
+    """The x of A x = rhs with A's :func:`lapack_factor` factors, by LAPACK's getrs (overwriting rhs, as lu_solve).
 
     Raises:
         ValueError: The right-hand side is not finite (scipy's check_finite).
@@ -176,7 +177,8 @@ class StageBatchedRadau:
         if not max_step > 0:
             raise ValueError("`max_step` must be positive.")
         self._fun, self._fun_batch, self._jac = fun, fun_batch, jac
-        self.t, self.t_bound, self.t_old = float(t0), float(t_bound), None
+        self.t, self.t_bound = float(t0), float(t_bound)
+        self.t_old: float | None = None
         self.y = np.array(y0, dtype=float)
         self.n = self.y.size
         self.status = "running"
@@ -223,10 +225,10 @@ class StageBatchedRadau:
                              f"{jacobian.shape}.")
         return jacobian
 
-    def lu(self, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def lu(self, matrix: np.ndarray, finite: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """LAPACK's LU of a Newton matrix, in place (:func:`lapack_factor`), counted in nlu."""
         self.nlu += 1
-        return lapack_factor(matrix)
+        return lapack_factor(matrix, finite)
 
     solve_lu = staticmethod(lapack_solve)
 
@@ -236,15 +238,24 @@ class StageBatchedRadau:
 
         Built from -J (kept per Jacobian) and J's diagonal: the entries of scipy's (mu / h) * I - J exactly (the
         off-diagonal 0 - J_ij, the diagonal mu / h - J_ii, a zero imaginary part off it), with fewer temporaries.
+        They are finite if J is (checked once per Jacobian) and their diagonals are.
+
+        Raises:
+            ValueError: A matrix is not finite (scipy's lu_factor check).
         """
         if self._negated is None or self._negated[0] is not jacobian:
+            if not np.isfinite(jacobian).all():
+                raise ValueError("array must not contain infs or NaNs")
             self._negated = (jacobian, np.subtract(0.0, jacobian), jacobian.diagonal().copy())
         _, negated, diagonal = self._negated
+        diagonal_real, diagonal_complex = _MU_REAL / h - diagonal, _MU_COMPLEX / h - diagonal
+        if not (np.isfinite(diagonal_real).all() and np.isfinite(diagonal_complex).all()):
+            raise ValueError("array must not contain infs or NaNs")
         real = negated.copy()
-        real.ravel()[:: self.n + 1] = _MU_REAL / h - diagonal
+        real.ravel()[:: self.n + 1] = diagonal_real
         complex_ = negated.astype(complex)
-        complex_.ravel()[:: self.n + 1] = _MU_COMPLEX / h - diagonal
-        return self.lu(real), self.lu(complex_)
+        complex_.ravel()[:: self.n + 1] = diagonal_complex
+        return self.lu(real, True), self.lu(complex_, True)
 
     def dense_output(self) -> RadauDenseOutput:
         """The interpolant of the last step (after at least one step)."""
@@ -283,8 +294,8 @@ class StageBatchedRadau:
         z = z0
         times = t + h * _C
         dw = np.empty_like(w)
-        dw_norm_old = None
-        rate = None
+        dw_norm_old: float | None = None
+        rate: float | None = None
         tol = self.newton_tol
         for k in range(_NEWTON_MAXITER):
             self.batched_calls += 1
@@ -321,6 +332,8 @@ class StageBatchedRadau:
             h_abs, h_abs_old, error_norm_old = min_step, None, None
         else:
             h_abs, h_abs_old, error_norm_old = self.h_abs, self.h_abs_old, self.error_norm_old
+        lu_real: tuple[np.ndarray, np.ndarray] | None
+        lu_complex: tuple[np.ndarray, np.ndarray] | None
         jacobian, lu_real, lu_complex = self.J, self.LU_real, self.LU_complex
         current_jac = self.current_jac
         rejected = False
@@ -349,6 +362,7 @@ class StageBatchedRadau:
                 h_abs *= 0.5
                 lu_real = lu_complex = None
                 continue
+            assert lu_real is not None and self.f is not None
             y_new = y + z[-1]
             f = self.f  # (evaluated with the first batch of the step if it was not known)
             ze = z.T.dot(_E) / h

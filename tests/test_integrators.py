@@ -183,6 +183,102 @@ def test_stage_batched_radau_steps_like_scipy_radau() -> None:
     assert np.max(np.abs(stages.x[:2] - exact[:2])) < 100 * rtol * np.max(np.abs(x0[:2]))
 
 
+def test_stage_batched_radau_takes_scipy_s_steps_on_van_der_pol() -> None:
+    """crane-pin's Radau against scipy's on van der Pol at mu = 1000 over 3000 s (about two relaxation periods):
+    rejected steps, failed collocation solves and Jacobian updates all happen, and both take the same steps to the
+    bit (the times, the solution, the dense output inside the last step, the LU and Jacobian counts)."""
+    import scipy.integrate as sp_integrate
+
+    from crane_pin.radau import StageBatchedRadau
+
+    mu = 1000.0
+
+    def fun(t: float, y: np.ndarray) -> np.ndarray:
+        return np.array([y[1], mu * (1 - y[0] ** 2) * y[1] - y[0]])
+
+    def jac(t: float, y: np.ndarray) -> np.ndarray:
+        return np.array([[0.0, 1.0], [-2 * mu * y[0] * y[1] - 1, mu * (1 - y[0] ** 2)]])
+
+    def batch(times: np.ndarray, states: np.ndarray) -> np.ndarray:
+        return np.array([fun(t, x) for t, x in zip(times, states, strict=True)])
+
+    y0, t_end = np.array([2.0, 0.0]), 3000.0
+    ours = StageBatchedRadau(fun, 0.0, y0, t_end, fun_batch=batch, jac=jac, rtol=1e-6, atol=1e-8)
+    solve, failed, solves = ours._solve_collocation, [], 0
+
+    def counted(*args: object) -> tuple[bool, int, np.ndarray, float | None]:
+        nonlocal solves
+        solves += 1
+        result = solve(*args)  # type: ignore[arg-type]
+        if not result[0]:
+            failed.append(result[1])
+        return result
+
+    ours._solve_collocation = counted  # type: ignore[method-assign]
+    theirs = sp_integrate.Radau(fun, 0.0, y0, t_end, rtol=1e-6, atol=1e-8, jac=jac)
+    runs = []
+    for solver in (ours, theirs):
+        times = []
+        while solver.status == "running":
+            solver.step()
+            times.append(solver.t)
+        t_old, t = solver.t_old, solver.t
+        dense = solver.dense_output()(np.array([t_old, 0.5 * (t_old + t)]))  # type: ignore[union-attr]
+        runs.append((times, solver.y.copy(), dense, solver.nlu, solver.njev))
+    assert runs[0][0] == runs[1][0] and len(runs[0][0]) > 100
+    assert np.array_equal(runs[0][1], runs[1][1]) and np.array_equal(runs[0][2], runs[1][2])
+    assert runs[0][3:] == runs[1][3:] and runs[0][4] > 10  # Jacobian updates happened, the same
+    assert failed and solves > len(runs[0][0])  # failed collocation solves, and attempts beyond the accepted steps
+
+
+def test_lapack_factor_checks_finiteness_exactly() -> None:
+    """The Newton matrices' finite check: a nan or inf entry raises scipy's ValueError, also when only mu / h - J_ii
+    overflows; the matrices of crane-pin's Radau are scipy's (mu / h) I - J to the bit, signed zeros included."""
+    from crane_pin.radau import _MU_COMPLEX, _MU_REAL, StageBatchedRadau, lapack_factor
+
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="infs or NaNs"):
+            lapack_factor(np.array([[1.0, bad], [0.0, 1.0]]))
+    rng = np.random.default_rng(3)
+    n = 7
+    jacobian = rng.standard_normal((n, n)) * 1e3
+    jacobian[rng.random((n, n)) < 0.4] = 0.0
+    jacobian[rng.random((n, n)) < 0.2] = -0.0
+    radau = StageBatchedRadau(lambda t, y: -y, 0.0, np.ones(n), 1.0, fun_batch=lambda t, y: -y,
+                              jac=lambda t, y: -np.eye(n))
+    matrices: list[np.ndarray] = []
+    radau.lu = lambda matrix, finite: matrices.append(matrix.copy()) or (matrix, np.zeros(n))  # type: ignore
+    h = 3.7e-4
+    radau._factor(h, jacobian)
+    for bad, where in ((np.inf, (0, 3)), (np.nan, (2, 2)), (-1.7e308, (1, 1))):  # the last: mu / h - J_11 = inf
+        spoiled = jacobian.copy()
+        spoiled[where] = bad
+        with pytest.raises(ValueError, match="infs or NaNs"), np.errstate(over="ignore"):
+            radau._factor(3.64e-308 if bad == -1.7e308 else h, spoiled)  # (mu_real / h = 1e308)
+    identity = np.identity(n)
+    for ours, scipy_s in zip(matrices, (_MU_REAL / h * identity - jacobian, _MU_COMPLEX / h * identity - jacobian),
+                             strict=True):
+        assert ours.dtype == scipy_s.dtype and ours.tobytes() == scipy_s.tobytes()
+
+
+def test_the_radau_stepper_is_crane_pin_s_and_imports_no_scipy_integrate() -> None:
+    """make_stepper('radau', jac=..., fun_batch=...) steps with crane_pin.radau.StageBatchedRadau; a 1 ms radau run
+    of the loader crane, in a fresh interpreter, leaves scipy.integrate unimported (0.2-0.25 s of start-up)."""
+    import subprocess
+    import sys
+
+    from crane_pin.radau import StageBatchedRadau
+
+    stepper = make_stepper("radau", lambda t, x: -x, 0.0, np.ones(1), 1.0, jac=lambda t, x: -np.eye(1),
+                           fun_batch=lambda t, x: -x)
+    assert isinstance(stepper.solver, StageBatchedRadau)  # type: ignore[attr-defined]
+    code = ("import sys; from crane_pin.simulate import simulate; r = simulate('mobile-crane', "
+            "overrides=['duration=0.001']); assert r.attrs['solver_stats']['method'] == 'radau'; "
+            "print(int('scipy.integrate' in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"
+
+
 @pytest.mark.parametrize("method", ["BDF", "Radau"])
 def test_lapack_lu_gives_scipy_s_steps_to_the_bit(method: str) -> None:
     """The LAPACK-direct LU of the stiff solvers: the same steps and solution as scipy's lu_factor and lu_solve
