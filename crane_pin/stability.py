@@ -254,6 +254,8 @@ class TippingMonitor:
 
     def __init__(self, system: Any, t0: float, x0: np.ndarray, warn: Any = None) -> None:
         import pinocchio as pin
+        from scipy.optimize import brentq  # (0.24 s of CPU on its first import: here, before the run's clock starts,
+        # not at the first crossing or pad event, which locate with it too: crane_pin.integrators.EventStepper)
 
         asm = system.assembly
         self.system, self.warn = system, warn
@@ -279,7 +281,7 @@ class TippingMonitor:
         self.lines = [f"{self.pad_names[a]}-{self.pad_names[b]}" for a, b in self.polygon.edges]
         self._off_line = [np.array([p not in edge for p in range(self.n_pads)], dtype=bool)
                           for edge in self.polygon.edges]  # per edge: the pads off it
-        self._pin = pin
+        self._pin, self._brentq = pin, brentq
         placement = system.joint_placements(t0, x0)
         self.start_rotation = {int(j): _rotation(placement, int(j)) for j in set(self.pad_joints.tolist())}
         self.contact = np.asarray(system.contact_function(t0, x0)) > 0.0
@@ -322,7 +324,6 @@ class TippingMonitor:
 
     def _crossing(self, stepper: Any, t_old: float, t: float, value: Any, level: float) -> float:
         """The time in [t_old, t] where value(t, x(t)) - level changes sign, on the step's dense output."""
-        from scipy.optimize import brentq
 
         def f(s: float) -> float:
             return value(s, stepper.interpolate(np.array([s]))[0]) - level
@@ -330,7 +331,7 @@ class TippingMonitor:
         a, b = f(t_old), f(t)
         if a * b > 0.0 or t <= t_old:
             return t
-        return float(brentq(f, t_old, t, xtol=TIME_TOL))
+        return float(self._brentq(f, t_old, t, xtol=TIME_TOL))
 
     def restarted(self) -> None:
         """The run goes on with a new stepper (a control instant), whose located events start anew."""
