@@ -46,6 +46,7 @@ from .friction_loop import (
     tally_counts,
 )
 from .jit import kernel
+from .packed import PACKED, Pack, f1, f2, f3, f4, i1, i2, pack
 from .reaction_increments import reaction_increments, wrench_increments
 from .solve import ReducedSolve, reduced_cholesky
 
@@ -126,6 +127,31 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                                     power, shared, motion, xdot)
         return (DERIVED, -1, 0) if singular < 0 else (SINGULAR, singular, 0)
     return DIVERGED, -1, 0
+
+
+# The kinds of forward_stage's bound arguments, in its order (packed.py): forward_bound unpacks them.
+FORWARD_KINDS = (
+    "f3", "f3", "i1", "i1", "b_", "f2", "f2", "f3", "f2", "f2", "i1", "i1", "f3", "f2", "f2", "f3", "b_", "f1", "i1",
+    "f3", "f4", "f4", "b_", "b_", "f2", "f3", "b_", "i2", "f2", "f2", "i1", "f3", "f3", "b_", "i1", "f3", "f3", "f3",
+    "n_", "n_", "x_", "n_", "f2", "f1", "f2", "f2", "f2", "b_", "f2", "f4", "f2", "i1", "b_", "f1", "f1", "f1", "f1",
+    "f1",
+)
+
+
+@kernel
+def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarray, numbers: np.ndarray,
+                  states: np.ndarray, shared: np.ndarray, motion: np.ndarray, xdot: np.ndarray) -> tuple[int, int, int]:
+    """:func:`forward_stage` with its bound arguments packed (packed.pack of FORWARD_KINDS): one dispatch of 8."""
+    A, S, I = addresses, shapes, integers  # noqa: N806 (the pack's three arrays, read 58 times)
+    return forward_stage(
+        f3(A, S, 0), f3(A, S, 1), i1(A, S, 2), i1(A, S, 3), I[0] != 0, f2(A, S, 4), f2(A, S, 5), f3(A, S, 6),
+        f2(A, S, 7), f2(A, S, 8), i1(A, S, 9), i1(A, S, 10), f3(A, S, 11), f2(A, S, 12), f2(A, S, 13), f3(A, S, 14),
+        I[1] != 0, f1(A, S, 15), i1(A, S, 16), f3(A, S, 17), f4(A, S, 18), f4(A, S, 19), I[2] != 0, I[3] != 0,
+        f2(A, S, 20), f3(A, S, 21), I[4] != 0, i2(A, S, 22), f2(A, S, 23), f2(A, S, 24), i1(A, S, 25), f3(A, S, 26),
+        f3(A, S, 27), I[5] != 0, i1(A, S, 28), f3(A, S, 29), f3(A, S, 30), f3(A, S, 31), I[6], I[7], numbers[0],
+        I[8], f2(A, S, 32), f1(A, S, 33), f2(A, S, 34), f2(A, S, 35), f2(A, S, 36), I[9] != 0, f2(A, S, 37),
+        f4(A, S, 38), f2(A, S, 39), i1(A, S, 40), I[10] != 0, f1(A, S, 41), f1(A, S, 42), f1(A, S, 43),
+        f1(A, S, 44), f1(A, S, 45), states, shared, motion, xdot)
 
 
 @kernel
@@ -222,6 +248,20 @@ def derivative_stage(v: np.ndarray, dq: np.ndarray, derivative_index: np.ndarray
                             xdot)
 
 
+# The kinds of derivative_stage's bound arguments (packed.py): derivative_bound unpacks them.
+DERIVATIVE_KINDS = ("f2", "f2", "i1", "f4", "f1", "i1", "f2", "i1", "b_", "f1", "f1", "f2", "f1", "f1", "f1")
+
+
+@kernel
+def derivative_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarray, shared: np.ndarray,
+                     motion: np.ndarray, xdot: np.ndarray) -> int:
+    """:func:`derivative_stage` with its bound arguments packed (packed.pack of DERIVATIVE_KINDS)."""
+    A, S = addresses, shapes  # noqa: N806 (the pack's arrays)
+    return derivative_stage(f2(A, S, 0), f2(A, S, 1), i1(A, S, 2), f4(A, S, 3), f1(A, S, 4), i1(A, S, 5),
+                            f2(A, S, 6), i1(A, S, 7), integers[0] != 0, f1(A, S, 8), f1(A, S, 9), f2(A, S, 10),
+                            f1(A, S, 11), f1(A, S, 12), f1(A, S, 13), shared, motion, xdot)
+
+
 # ---------------------------------------------------------------------------------------------------- arrays
 class ForwardPlan:
     """The arrays of the forward evaluations of one batch size b, allocated once, and the stages' constants.
@@ -260,6 +300,8 @@ class _Bound(NamedTuple):
     forward: Any  # forward_stage's but the states (a tuple)
     solved: tuple[Any, Any]  # solved_stage's before the reactions and states, and after (tuples)
     derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
+    packed_forward: Pack | None  # forward's packed (forward_bound; None with NUMBA_DISABLE_JIT)
+    packed_derivative: Pack | None  # derivative's packed (derivative_bound)
 
 
 class _Constants:
@@ -355,9 +397,13 @@ class ForwardStages:
         shared = self._not_shared if shared is None else shared
         # (a new array: an integrator keeps it)
         xdot = np.empty((record.batch, self._size)) if derivative else self._no_xdot
-        # (mypy cannot count a bound tuple's arguments)
-        code, state, pivot = forward_stage(*bound.forward, record.states, shared, record.motion,  # type: ignore[call-arg]
-                                           xdot)
+        packed = bound.packed_forward
+        if packed is not None:
+            code, state, pivot = forward_bound(packed.addresses, packed.shapes, packed.integers, packed.numbers,
+                                               record.states, shared, record.motion, xdot)
+        else:  # (NUMBA_DISABLE_JIT: the arguments themselves; mypy cannot count a bound tuple's arguments)
+            code, state, pivot = forward_stage(*bound.forward, record.states, shared,  # type: ignore[call-arg]
+                                               record.motion, xdot)
         if code == NOT_DEFINITE:
             ReducedSolve.check(state, pivot, record.times)
         if code == REDUCED:  # the trials' reactions by an rnea each
@@ -373,7 +419,12 @@ class ForwardStages:
         if not derivative:
             return
         if code != DERIVED:  # (after the loop reactions, which change the drive loads)
-            singular = derivative_stage(*bound.derivative, shared, record.motion, xdot)  # type: ignore[call-arg]
+            packed = bound.packed_derivative
+            if packed is not None:
+                singular = derivative_bound(packed.addresses, packed.shapes, packed.integers, shared, record.motion,
+                                            xdot)
+            else:
+                singular = derivative_stage(*bound.derivative, shared, record.motion, xdot)  # type: ignore[call-arg]
             if singular >= 0:
                 raise self.derivative.singular_flyer(record, singular)
         record.xdot = xdot
@@ -413,7 +464,9 @@ class ForwardStages:
         solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
                   (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
                    plan.a, plan.residual, plan.drive_load))
-        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments)
+        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments,
+                      pack(FORWARD_KINDS, forward) if PACKED else None,
+                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None)
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
