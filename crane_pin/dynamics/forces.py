@@ -14,7 +14,7 @@ batch size.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -225,8 +225,9 @@ class ElementForces:
             outputs = kept[b] = _Outputs(self, b)
         return outputs
 
-    def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool) -> None:
-        """The point elements' kernel over the record (the hoisted ropes' lengths first)."""
+    def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool,
+                        points: bool = True) -> None:
+        """The point elements' kernel over the record (the hoisted ropes' lengths first; points False: not the kernel)."""
         if self._hoisted and not supports_only:
             times = record.times
             if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
@@ -234,24 +235,32 @@ class ElementForces:
                 assert lines is not None
                 self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
                 outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
-        point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states, self.index,
-                             self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
+        if points:
+            point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states,
+                                 self.index, self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
         record.point_velocity = outputs.point_velocity
         if outputs.supports is not None:
             record.supports = outputs.supports
 
-    def apply(self, record: Evaluation, outputs: _Outputs | None = None) -> None:
+    def point_arguments(self, record: Evaluation, outputs: _Outputs) -> tuple[Any, ...]:
+        """The arguments of :func:`point_element_forces` over the record's arrays but the states (second)."""
+        return (record.rotation, record.translation, record.joint_velocity, self.index, self.params, outputs.out,
+                outputs.flags, outputs.wrench)
+
+    def apply(self, record: Evaluation, outputs: _Outputs | None = None, points: bool = True) -> None:
         """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau.
 
         Args:
             record: The evaluation (its kinematics).
             outputs: The arrays to write (:meth:`new_outputs`; default: this object's of the batch size). Without
                 point elements the wrenches stay zero, without drive loads joint_tau does (nothing else writes them).
+            points: False: all but the point elements' kernel, which the caller's stage kernel runs with the
+                arguments of :meth:`point_arguments` before it reads the wrenches (stages.forward_bound).
         """
         if outputs is None:
             outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
         if self.points.n:
-            self._point_elements(record, outputs, False)
+            self._point_elements(record, outputs, False, points)
             if outputs.lines is not None:
                 record.lines = outputs.lines
         record.wrench, record.element_out = outputs.wrench, outputs.out

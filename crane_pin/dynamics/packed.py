@@ -15,7 +15,7 @@ address: no copy, so what a kernel writes is in the plan's arrays, and what Pyth
 and calls the stage kernel with them. The pack holds the arrays, so their memory lives as long as the pack.
 
 Each argument has a kind, a two-character code: ``f1`` to ``f4`` a C-contiguous float64 array of that many
-dimensions, ``i1``/``i2`` an int64 one, ``b_`` a bool, ``n_`` an int, ``x_`` a float. :func:`pack` checks every
+dimensions, ``i1``/``i2`` an int64 one, ``u1``/``u2`` a bool one, ``b_`` a bool, ``n_`` an int, ``x_`` a float. :func:`pack` checks every
 argument against its kind (a wrong dtype, rank or layout would read the wrong memory), so the wrapper's indices and
 the kinds, which sit side by side in the stage's module, cannot drift apart silently.
 
@@ -34,12 +34,12 @@ from numba.extending import intrinsic
 
 from .jit import kernel
 
-__all__ = ["PACKED", "Pack", "f1", "f2", "f3", "f4", "i1", "i2", "pack"]
+__all__ = ["PACKED", "Pack", "f1", "f2", "f3", "f4", "i1", "i2", "pack", "u1", "u2"]
 
 PACKED = not config.DISABLE_JIT  # (plain Python has no pointers: the callers pass the arguments themselves)
 
 _ARRAY_KINDS = {"f1": (np.float64, 1), "f2": (np.float64, 2), "f3": (np.float64, 3), "f4": (np.float64, 4),
-                "i1": (np.int64, 1), "i2": (np.int64, 2)}
+                "i1": (np.int64, 1), "i2": (np.int64, 2), "u1": (np.bool_, 1), "u2": (np.bool_, 2)}
 
 
 class Pack(NamedTuple):
@@ -115,6 +115,17 @@ def _int_pointer(typingctx: Any, address: Any) -> Any:
     return signature, codegen
 
 
+@intrinsic
+def _bool_pointer(typingctx: Any, address: Any) -> Any:
+    """The bool (one byte) pointer at an integer address."""
+    signature = types.CPointer(types.boolean)(types.int64)
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        return builder.inttoptr(args[0], context.get_data_type(types.boolean).as_pointer())
+
+    return signature, codegen
+
+
 @kernel
 def f1(addresses: np.ndarray, shapes: np.ndarray, k: int) -> np.ndarray:
     """The packed float64 array k, 1-d."""
@@ -149,3 +160,15 @@ def i1(addresses: np.ndarray, shapes: np.ndarray, k: int) -> np.ndarray:
 def i2(addresses: np.ndarray, shapes: np.ndarray, k: int) -> np.ndarray:
     """The packed int64 array k, 2-d."""
     return carray(_int_pointer(addresses[k]), (shapes[k, 0], shapes[k, 1]))
+
+
+@kernel
+def u1(addresses: np.ndarray, shapes: np.ndarray, k: int) -> np.ndarray:
+    """The packed bool array k, 1-d."""
+    return carray(_bool_pointer(addresses[k]), (shapes[k, 0],))
+
+
+@kernel
+def u2(addresses: np.ndarray, shapes: np.ndarray, k: int) -> np.ndarray:
+    """The packed bool array k, 2-d."""
+    return carray(_bool_pointer(addresses[k]), (shapes[k, 0], shapes[k, 1]))

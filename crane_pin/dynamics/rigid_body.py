@@ -22,7 +22,7 @@ then an rnea with the external wrenches per state (:meth:`RigidBody.rnea_pass`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -391,7 +391,7 @@ class RigidBody:
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
                    shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True,
-                   bias: bool = False) -> None:
+                   bias: bool = False, reads: bool = True) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -413,6 +413,8 @@ class RigidBody:
             bias: The forward evaluation's pass: with the single pass (:attr:`single_pass`) and with_mass, also
                 rnea(q, v, a_known) without external wrenches per state, the base of the bias (stages.forward_stage)
                 (record.unforced; else None, and the bias is an rnea of its own, :meth:`rnea_pass`).
+            reads: False, without shared states and closed loops: the points' joints and M's mirror are left to
+                the caller, whose stage kernel reads them first (:meth:`reads_arguments`, stages.forward_bound).
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -420,7 +422,7 @@ class RigidBody:
         b = record.batch
         closing = loops and self.loop_reactions.active
         if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
-            self._open_pass(record, self._rows(b), None, with_mass, close, bias)
+            self._open_pass(record, self._rows(b), None, with_mass, close, bias, reads)
             return
         if shared is None:
             fresh = moving = self._rows(b)
@@ -602,8 +604,15 @@ class RigidBody:
                                                    np.ones(b, dtype=np.bool_), (tau, placement, forces))
         return buffers
 
+    def reads_arguments(self, record: Evaluation) -> tuple[Any, ...]:
+        """The arguments of :func:`open_reads` for the record's states, all fresh (a pass with reads=False)."""
+        b = record.batch
+        buffers = self._open_buffers(b)
+        return (self._rows(b), buffers.fresh, True, buffers.placement, buffers.velocity, self.point_joints,
+                record.rotation, record.translation, record.joint_velocity, record.mass)
+
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                   close: bool, bias: bool) -> None:
+                   close: bool, bias: bool, reads: bool = True) -> None:
         """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
 
         q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate
@@ -612,7 +621,7 @@ class RigidBody:
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
         kept for the bias (record.unforced; stages.forward_stage); else forwardKinematics(q, v) and crba. Each pass
         copies oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
-        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and
+        and mirrors M (:func:`open_reads`; without ``reads``, the caller's stage kernel does). A state that shares state 0's configuration (not fresh) takes its q and
         no crba (its placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
@@ -654,8 +663,9 @@ class RigidBody:
                         pin.crba(model, data, q_i)
                         mass[i] = mass_t
             velocity[i] = view_v
-        open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation, record.translation,
-                   record.joint_velocity, mass)
+        if reads:
+            open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation,
+                       record.translation, record.joint_velocity, mass)
         record.unforced = buffers.unforced if single else None  # (one tuple per batch size: stages binds it)
 
     @staticmethod

@@ -35,7 +35,7 @@ import numpy as np
 from .derivative import accelerations_and_residual, exp_jacobians, reduced_rhs, state_derivative
 from .elements.drives import delivered_power
 from .elements.friction import friction_powers
-from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum
+from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum, point_element_forces
 from .friction_loop import (
     ITERATE,
     LAGGED,
@@ -46,8 +46,9 @@ from .friction_loop import (
     tally_counts,
 )
 from .jit import kernel
-from .packed import PACKED, Pack, f1, f2, f3, f4, i1, i2, pack
+from .packed import PACKED, Pack, f1, f2, f3, f4, i1, i2, pack, u1, u2
 from .reaction_increments import reaction_increments, wrench_increments
+from .rigid_body import open_reads
 from .solve import ReducedSolve, reduced_cholesky
 
 if TYPE_CHECKING:
@@ -135,14 +136,30 @@ FORWARD_KINDS = (
     "f3", "f4", "f4", "b_", "b_", "f2", "f3", "b_", "i2", "f2", "f2", "i1", "f3", "f3", "b_", "i1", "f3", "f3", "f3",
     "n_", "n_", "x_", "n_", "f2", "f1", "f2", "f2", "f2", "b_", "f2", "f4", "f2", "i1", "b_", "f1", "f1", "f1", "f1",
     "f1",
+    # the prologue's (forward_bound): its flags, open_reads' but with_mass and M, point_element_forces' but the
+    # states, the rotations, translations, velocities (open_reads') and the wrenches (forward_stage's)
+    "b_", "b_", "i1", "u1", "f3", "f3", "i1", "f4", "f3", "f3", "i1", "f1", "f2", "u2",
 )
 
 
 @kernel
 def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarray, numbers: np.ndarray,
                   states: np.ndarray, shared: np.ndarray, motion: np.ndarray, xdot: np.ndarray) -> tuple[int, int, int]:
-    """:func:`forward_stage` with its bound arguments packed (packed.pack of FORWARD_KINDS): one dispatch of 8."""
-    A, S, I = addresses, shapes, integers  # noqa: N806 (the pack's three arrays, read 58 times)
+    """:func:`forward_stage` with its bound arguments packed (packed.pack of FORWARD_KINDS): one dispatch of 8.
+
+    With the prologue (the single pass without shared states, ForwardStages.run), first the kernels that the
+    pass and the element forces left to it, which no pinocchio call separates from forward_stage: the points'
+    joints and M's mirror (rigid_body.open_reads) and, with point elements, their forces and wrenches
+    (forces.point_element_forces).
+    """
+    A, S, I = addresses, shapes, integers  # noqa: N806 (the pack's three arrays, read 72 times)
+    if I[11] != 0:
+        rotation, translation, joint_velocity = f4(A, S, 51), f3(A, S, 52), f3(A, S, 53)
+        open_reads(i1(A, S, 46), u1(A, S, 47), True, f3(A, S, 48), f3(A, S, 49), i1(A, S, 50), rotation,
+                   translation, joint_velocity, f3(A, S, 0))
+        if I[12] != 0:
+            point_element_forces(rotation, translation, joint_velocity, states, i1(A, S, 54), f1(A, S, 55),
+                                 f2(A, S, 56), u2(A, S, 57), f3(A, S, 14), False)
     return forward_stage(
         f3(A, S, 0), f3(A, S, 1), i1(A, S, 2), i1(A, S, 3), I[0] != 0, f2(A, S, 4), f2(A, S, 5), f3(A, S, 6),
         f2(A, S, 7), f2(A, S, 8), i1(A, S, 9), i1(A, S, 10), f3(A, S, 11), f2(A, S, 12), f2(A, S, 13), f3(A, S, 14),
@@ -302,6 +319,7 @@ class _Bound(NamedTuple):
     derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
     packed_forward: Pack | None  # forward's packed (forward_bound; None with NUMBA_DISABLE_JIT)
     packed_derivative: Pack | None  # derivative's packed (derivative_bound)
+    prologue: tuple[Any, Any]  # open_reads' arguments, and point_element_forces' but the states and supports_only
 
 
 class _Constants:
@@ -358,7 +376,8 @@ class ForwardStages:
                                                 self.derivative, b)
         return plan
 
-    def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool) -> None:
+    def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool,
+            prologue: bool = False) -> None:
         """The bias, the reduced solve with the friction, the accelerations and reactions and (derivative) x'.
 
         Without loops (the single pass, record.unforced) no pinocchio call sits between the element forces and x':
@@ -374,6 +393,9 @@ class ForwardStages:
             plan: The arrays of its batch size.
             iterate: Solve the friction loop even with the lagged loop (FrictionLoop.trials).
             derivative: Compute x' (record.xdot).
+            prologue: The single pass ran without its reads and the element forces without the point elements'
+                kernel (RigidBody.kinematics reads=False, ElementForces.apply points=False): the stage kernel runs
+                them first (:func:`forward_bound`).
 
         Raises:
             SolverError: If a reduced mass matrix is not positive definite, the accelerations are not finite, or a
@@ -386,10 +408,10 @@ class ForwardStages:
         if unforced is None:  # with loops: the bias rnea (the kernel adds no increments)
             self.rigid.rnea_pass(record, record.a_known, record.wrench, out=plan.bias,
                                  keep=plan.base if keep else None)
-        key = (trials, keep, derivative)
+        key = (trials, keep, derivative, prologue)
         bound = plan.bound.get(key)
         if bound is None or bound.unforced is not unforced or bound.mass is not record.mass:
-            bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative)
+            bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative, prologue)
         record.bias, record.rnea_base, record.factor, record.rhs_free = plan.bias, bound.base, plan.factor, \
             plan.rhs_free
         record.a, record.a_free, record.drive_load = plan.a, plan.friction.a_free, plan.drive_load
@@ -402,6 +424,11 @@ class ForwardStages:
             code, state, pivot = forward_bound(packed.addresses, packed.shapes, packed.integers, packed.numbers,
                                                record.states, shared, record.motion, xdot)
         else:  # (NUMBA_DISABLE_JIT: the arguments themselves; mypy cannot count a bound tuple's arguments)
+            if prologue:
+                reads, points = bound.prologue
+                open_reads(*reads)
+                if self.forces.points.n:
+                    point_element_forces(*points[:3], record.states, *points[3:], False)  # type: ignore[call-arg]
             code, state, pivot = forward_stage(*bound.forward, record.states, shared,  # type: ignore[call-arg]
                                                record.motion, xdot)
         if code == NOT_DEFINITE:
@@ -429,8 +456,8 @@ class ForwardStages:
                 raise self.derivative.singular_flyer(record, singular)
         record.xdot = xdot
 
-    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool,
-                   derivative: bool) -> _Bound:
+    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool, derivative: bool,
+                   prologue: bool) -> _Bound:
         """The stage kernels' arguments of a plan's records but the states, the shared columns, motion and x'."""
         friction_loop, buffers, consts, derivative_index = self.friction_loop, plan.friction, self._constants, \
             self.derivative.index
@@ -464,9 +491,12 @@ class ForwardStages:
         solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
                   (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
                    plan.a, plan.residual, plan.drive_load))
+        reads, points = self.rigid.reads_arguments(record), self.forces.point_arguments(record, plan.elements)
+        packed = (prologue, prologue and self.forces.points.n > 0, *reads[:2], *reads[3:6], *reads[6:9],
+                  *points[3:7])
         return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments,
-                      pack(FORWARD_KINDS, forward) if PACKED else None,
-                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None)
+                      pack(FORWARD_KINDS, forward + packed) if PACKED else None,
+                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None, (reads, points))
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.

@@ -188,9 +188,11 @@ class System:
         plan = self.stages.plan(len(times))
         record = self._record(times, states, at_rest, plan.arrays)
         record.shared = shared
-        self.rigid.kinematics(record, shared=shared, bias=True)  # (and the bias rnea's base: stages.run)
-        self.forces.apply(record, plan.elements)
-        self.stages.run(record, plan, iterate, derivative)
+        # the single pass leaves its reads and the point elements to the stage kernel (one call: stages.run)
+        prologue = shared is None and self.rigid.single_pass
+        self.rigid.kinematics(record, shared=shared, bias=True, reads=not prologue)  # (and the bias rnea's base)
+        self.forces.apply(record, plan.elements, points=not prologue)
+        self.stages.run(record, plan, iterate, derivative, prologue)
         return record
 
     def _reactions(self, record: Evaluation) -> None:
