@@ -125,6 +125,23 @@ def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: 
 
 
 @kernel
+def state_copies(mass_transposed: np.ndarray, placement_view: np.ndarray, velocity_view: np.ndarray,
+                 tau_view: np.ndarray, forces_view: np.ndarray, mass: np.ndarray, placement: np.ndarray,
+                 velocity: np.ndarray, tau: np.ndarray, forces: np.ndarray) -> None:
+    """The single pass's copies out of pinocchio's Data for state 0, after its crba and rnea (one state).
+
+    mass[0] = data.M transposed (crba's upper triangle: open_reads mirrors it), placement[0] = oMi, velocity[0] =
+    data.v, tau[0] = data.tau, forces[0] = data.f, from the views of data_views.py (:meth:`RigidBody._open_pass`
+    leaves them to the stage kernel when it evaluates one state without its reads).
+    """
+    mass[0] = mass_transposed
+    placement[0] = placement_view
+    velocity[0] = velocity_view
+    tau[0] = tau_view
+    forces[0] = forces_view
+
+
+@kernel
 def _dependent_values(values: np.ndarray, jacobian: np.ndarray, solve: np.ndarray, dependent: np.ndarray,
                       gamma: np.ndarray, with_gamma: bool, constraint: np.ndarray) -> None:
     """One state's dependent rows x_D = -C_D^-1 (C x + gamma) of values (nv,) (:func:`solve_dependent`)."""
@@ -604,12 +621,20 @@ class RigidBody:
                                                    np.ones(b, dtype=np.bool_), (tau, placement, forces))
         return buffers
 
-    def reads_arguments(self, record: Evaluation) -> tuple[Any, ...]:
-        """The arguments of :func:`open_reads` for the record's states, all fresh (a pass with reads=False)."""
-        b = record.batch
+    def reads_arguments(self, record: Evaluation) -> tuple[tuple[Any, ...], tuple[Any, ...], bool]:
+        """What a single pass with reads=False leaves to the caller's stage kernel (stages.forward_bound).
+
+        Returns:
+            The arguments of :func:`open_reads` for the record's states, all fresh; the arguments of
+            :func:`state_copies`; and whether the pass leaves those copies out of the Data too (one state).
+        """
+        b, views = record.batch, self.views
         buffers = self._open_buffers(b)
-        return (self._rows(b), buffers.fresh, True, buffers.placement, buffers.velocity, self.point_joints,
-                record.rotation, record.translation, record.joint_velocity, record.mass)
+        reads = (self._rows(b), buffers.fresh, True, buffers.placement, buffers.velocity, self.point_joints,
+                 record.rotation, record.translation, record.joint_velocity, record.mass)
+        copies = (views.mass_transposed, views.placement, views.v, views.tau, views.f, record.mass, buffers.placement,
+                  buffers.velocity, buffers.tau, buffers.forces)
+        return reads, copies, b == 1
 
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                    close: bool, bias: bool, reads: bool = True) -> None:
@@ -621,7 +646,8 @@ class RigidBody:
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
         kept for the bias (record.unforced; stages.forward_stage); else forwardKinematics(q, v) and crba. Each pass
         copies oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
-        and mirrors M (:func:`open_reads`; without ``reads``, the caller's stage kernel does). A state that shares state 0's configuration (not fresh) takes its q and
+        and mirrors M (:func:`open_reads`; without ``reads``, the caller's stage kernel does, and of one state in
+        the single pass also the copies: :func:`state_copies`, :meth:`reads_arguments`). A state that shares state 0's configuration (not fresh) takes its q and
         no crba (its placements and M are copied afterwards, :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
@@ -637,6 +663,7 @@ class RigidBody:
         view_placement, view_v, view_tau, view_f, mass_t = views.placement, views.v, views.tau, views.f, \
             views.mass_transposed
         world = pin.Convention.WORLD
+        copies = reads or not single or len(rows) > 1  # (else the stage kernel copies: reads_arguments)
         for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
             if stepped:
@@ -650,9 +677,12 @@ class RigidBody:
             if single:
                 if new:
                     pin.crba(model, data, q_i, world)
-                    mass[i] = mass_t
-                    placement[i] = view_placement
+                    if copies:
+                        mass[i] = mass_t
+                        placement[i] = view_placement
                 pin.rnea(model, data, q_i, v[i], a_known[i])
+                if not copies:
+                    continue
                 tau[i] = view_tau
                 forces[i] = view_f
             else:

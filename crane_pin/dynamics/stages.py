@@ -48,7 +48,7 @@ from .friction_loop import (
 from .jit import kernel
 from .packed import PACKED, Pack, f1, f2, f3, f4, i1, i2, pack, u1, u2
 from .reaction_increments import reaction_increments, wrench_increments
-from .rigid_body import open_reads
+from .rigid_body import open_reads, state_copies
 from .solve import ReducedSolve, reduced_cholesky
 
 if TYPE_CHECKING:
@@ -139,6 +139,8 @@ FORWARD_KINDS = (
     # the prologue's (forward_bound): its flags, open_reads' but with_mass and M, point_element_forces' but the
     # states, the rotations, translations, velocities (open_reads') and the wrenches (forward_stage's)
     "b_", "b_", "i1", "u1", "f3", "f3", "i1", "f4", "f3", "f3", "i1", "f1", "f2", "u2",
+    # and of one state the single pass's copies out of the Data (rigid_body.state_copies): its flag, the views
+    "b_", "f2", "f2", "f2", "f1", "f2",
 )
 
 
@@ -148,12 +150,15 @@ def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarra
     """:func:`forward_stage` with its bound arguments packed (packed.pack of FORWARD_KINDS): one dispatch of 8.
 
     With the prologue (the single pass without shared states, ForwardStages.run), first the kernels that the
-    pass and the element forces left to it, which no pinocchio call separates from forward_stage: the points'
-    joints and M's mirror (rigid_body.open_reads) and, with point elements, their forces and wrenches
-    (forces.point_element_forces).
+    pass and the element forces left to it, which no pinocchio call separates from forward_stage: of one state
+    the copies out of pinocchio's Data (rigid_body.state_copies), the points' joints and M's mirror
+    (rigid_body.open_reads) and, with point elements, their forces and wrenches (forces.point_element_forces).
     """
     A, S, I = addresses, shapes, integers  # noqa: N806 (the pack's three arrays, read 72 times)
     if I[11] != 0:
+        if I[13] != 0:  # (into M, the pass's oMi and data.v, and the unforced rnea's tau and data.f)
+            state_copies(f2(A, S, 58), f2(A, S, 59), f2(A, S, 60), f1(A, S, 61), f2(A, S, 62), f3(A, S, 0),
+                         f3(A, S, 48), f3(A, S, 49), f2(A, S, 20), f3(A, S, 21))
         rotation, translation, joint_velocity = f4(A, S, 51), f3(A, S, 52), f3(A, S, 53)
         open_reads(i1(A, S, 46), u1(A, S, 47), True, f3(A, S, 48), f3(A, S, 49), i1(A, S, 50), rotation,
                    translation, joint_velocity, f3(A, S, 0))
@@ -319,7 +324,7 @@ class _Bound(NamedTuple):
     derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
     packed_forward: Pack | None  # forward's packed (forward_bound; None with NUMBA_DISABLE_JIT)
     packed_derivative: Pack | None  # derivative's packed (derivative_bound)
-    prologue: tuple[Any, Any]  # open_reads' arguments, and point_element_forces' but the states and supports_only
+    prologue: tuple[Any, Any, Any]  # open_reads', state_copies' (one state) and point_element_forces' (but two)
 
 
 class _Constants:
@@ -425,7 +430,9 @@ class ForwardStages:
                                                record.states, shared, record.motion, xdot)
         else:  # (NUMBA_DISABLE_JIT: the arguments themselves; mypy cannot count a bound tuple's arguments)
             if prologue:
-                reads, points = bound.prologue
+                reads, copies, points = bound.prologue
+                if copies is not None:
+                    state_copies(*copies)
                 open_reads(*reads)
                 if self.forces.points.n:
                     point_element_forces(*points[:3], record.states, *points[3:], False)  # type: ignore[call-arg]
@@ -491,12 +498,14 @@ class ForwardStages:
         solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
                   (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
                    plan.a, plan.residual, plan.drive_load))
-        reads, points = self.rigid.reads_arguments(record), self.forces.point_arguments(record, plan.elements)
+        reads, copies, one_state = self.rigid.reads_arguments(record)
+        points = self.forces.point_arguments(record, plan.elements)
         packed = (prologue, prologue and self.forces.points.n > 0, *reads[:2], *reads[3:6], *reads[6:9],
-                  *points[3:7])
+                  *points[3:7], one_state, *copies[:5])
         return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments,
                       pack(FORWARD_KINDS, forward + packed) if PACKED else None,
-                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None, (reads, points))
+                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None,
+                      (reads, copies if one_state else None, points))
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
