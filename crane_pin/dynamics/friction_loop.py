@@ -30,7 +30,7 @@ per batch size, carved into its fields by :func:`buffer_fields` (the same views 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -747,9 +747,13 @@ class FrictionLoop:
 
     def finish(self, record: Evaluation, buffers: _Buffers) -> None:
         """After friction_solve: the normal forces, the friction and the bristles into the record."""
-        record.normal, record.friction_torque, record.friction_force = buffers.normal, buffers.torque, buffers.force
-        record.friction_tau = buffers.friction_tau
-        record.bristles = buffers.record_bristles
+        record.__dict__.update(self.finished(buffers))
+
+    @staticmethod
+    def finished(buffers: _Buffers) -> dict[str, Any]:
+        """The record's fields that hold friction_solve's results in the buffers (:meth:`finish`)."""
+        return {"normal": buffers.normal, "friction_torque": buffers.torque, "friction_force": buffers.force,
+                "friction_tau": buffers.friction_tau, "bristles": buffers.record_bristles}
 
     def _loop_trials(self, record: Evaluation, buffers: _Buffers) -> None:
         loop_trials(buffers.layout, record.bias, record.a_known, record.mass, self._dependent, record.loop_solve,

@@ -57,6 +57,7 @@ if TYPE_CHECKING:
 __all__ = ["RigidBody", "SAME_Q", "SAME_QV", "integration_table", "open_configurations"]
 
 SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
+_WORLD = pin.Convention.WORLD  # (crba placing the joints: the single pass)
 # The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
 # a_known, which the closure fills, are copied whole: the other rows are the same in the sharing states). Without
 # loops only the fields the passes write: the others are constant, or the states' own (dq, v, a_known).
@@ -439,7 +440,10 @@ class RigidBody:
         b = record.batch
         closing = loops and self.loop_reactions.active
         if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
-            self._open_pass(record, self._rows(b), None, with_mass, close, bias, reads)
+            if b == 1 and not reads and close and with_mass and bias and self.single_pass:
+                self._one_state_pass(record)
+            else:
+                self._open_pass(record, self._rows(b), None, with_mass, close, bias, reads)
             return
         if shared is None:
             fresh = moving = self._rows(b)
@@ -635,6 +639,18 @@ class RigidBody:
         copies = (views.mass_transposed, views.placement, views.v, views.tau, views.f, record.mass, buffers.placement,
                   buffers.velocity, buffers.tau, buffers.forces)
         return reads, copies, b == 1
+
+    def _one_state_pass(self, record: Evaluation) -> None:
+        """:meth:`_open_pass` of one state in the single pass without its reads and copies: the pinocchio calls.
+
+        q = integrate(q_ref, dq), crba(q, WORLD) and rnea(q, v, a_known) without external wrenches; the stage
+        kernel copies M, oMi, data.v, tau and data.f out of the Data and reads them (:meth:`reads_arguments`).
+        """
+        model, data, q = self.model, self.data, record.q[0]
+        q[:] = pin.integrate(model, self.assembly.q_ref, record.dq[0])
+        pin.crba(model, data, q, _WORLD)
+        pin.rnea(model, data, q, record.v[0], record.a_known[0])
+        record.unforced = self._open_buffers(1).unforced
 
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
                    close: bool, bias: bool, reads: bool = True) -> None:

@@ -319,6 +319,7 @@ class _Bound(NamedTuple):
     unforced: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # the single pass's buffers they were gathered with
     mass: np.ndarray  # the record's M they were gathered with (the plan's)
     base: tuple[np.ndarray, np.ndarray] | None  # record.rnea_base
+    fields: dict[str, Any]  # the record's fields of the results: the plan's arrays (and the friction loop's)
     forward: Any  # forward_stage's but the states (a tuple)
     solved: tuple[Any, Any]  # solved_stage's before the reactions and states, and after (tuples)
     derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
@@ -417,9 +418,7 @@ class ForwardStages:
         bound = plan.bound.get(key)
         if bound is None or bound.unforced is not unforced or bound.mass is not record.mass:
             bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative, prologue)
-        record.bias, record.rnea_base, record.factor, record.rhs_free = plan.bias, bound.base, plan.factor, \
-            plan.rhs_free
-        record.a, record.a_free, record.drive_load = plan.a, plan.friction.a_free, plan.drive_load
+        record.__dict__.update(bound.fields)  # (the plan's arrays that hold the results: written below)
         shared = record.shared
         shared = self._not_shared if shared is None else shared
         # (a new array: an integrator keeps it)
@@ -448,8 +447,8 @@ class ForwardStages:
             raise self.derivative.diverged(record)
         if code == SINGULAR:
             raise self.derivative.singular_flyer(record, state)
-        self.friction_loop.finish(record, plan.friction)
-        self.reactions(record, plan.residual)
+        if self._loops:
+            self.loop_reactions.reactions(record, plan.residual)
         if not derivative:
             return
         if code != DERIVED:  # (after the loop reactions, which change the drive loads)
@@ -502,7 +501,12 @@ class ForwardStages:
         points = self.forces.point_arguments(record, plan.elements)
         packed = (prologue, prologue and self.forces.points.n > 0, *reads[:2], *reads[3:6], *reads[6:9],
                   *points[3:7], one_state, *copies[:5])
-        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments,
+        fields = {"bias": plan.bias, "rnea_base": base if keep else None, "factor": plan.factor,
+                  "rhs_free": plan.rhs_free, "a": plan.a, "a_free": plan.friction.a_free, "drive_load": plan.drive_load,
+                  **friction_loop.finished(buffers)}
+        if not loops:  # (reactions)
+            fields["total_wrench"] = wrench
+        return _Bound(unforced, mass, base if keep else None, fields, forward, solved, derivative_arguments,
                       pack(FORWARD_KINDS, forward + packed) if PACKED else None,
                       pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None,
                       (reads, copies if one_state else None, points))
