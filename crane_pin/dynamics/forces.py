@@ -176,6 +176,15 @@ class _Outputs:
             self.lines.stiffness[:] = lines.stiffness
             self.lines.reel_rate[:] = 0.0
         self.drive: DriveLoads = forces.drives.outputs(b)
+        # the record's fields over these arrays (ElementForces.apply)
+        self.fields: dict[str, object] = {"wrench": self.wrench, "element_out": self.out, "drive": self.drive,
+                                          "joint_tau": self.joint_tau}
+        if n:
+            self.fields["point_velocity"] = self.point_velocity
+        if self.supports is not None:
+            self.fields["supports"] = self.supports
+        if self.lines is not None:
+            self.fields["lines"] = self.lines
 
 
 class ElementForces:
@@ -225,19 +234,20 @@ class ElementForces:
             outputs = kept[b] = _Outputs(self, b)
         return outputs
 
-    def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool,
-                        points: bool = True) -> None:
-        """The point elements' kernel over the record (the hoisted ropes' lengths first; points False: not the kernel)."""
+    def _hoisted_lengths(self, times: np.ndarray, outputs: _Outputs) -> None:
+        """The hoisted ropes' unstretched lengths, stiffness and reeling rates at the times into the outputs."""
+        if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
+            lines = outputs.lines
+            assert lines is not None
+            self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
+            outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
+
+    def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool) -> None:
+        """The point elements' kernel over the record (the hoisted ropes' lengths first)."""
         if self._hoisted and not supports_only:
-            times = record.times
-            if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
-                lines = outputs.lines
-                assert lines is not None
-                self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
-                outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
-        if points:
-            point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states,
-                                 self.index, self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
+            self._hoisted_lengths(record.times, outputs)
+        point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states, self.index,
+                             self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
         record.point_velocity = outputs.point_velocity
         if outputs.supports is not None:
             record.supports = outputs.supports
@@ -260,10 +270,12 @@ class ElementForces:
         if outputs is None:
             outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
         if self.points.n:
-            self._point_elements(record, outputs, False, points)
-            if outputs.lines is not None:
-                record.lines = outputs.lines
-        record.wrench, record.element_out = outputs.wrench, outputs.out
+            if self._hoisted:
+                self._hoisted_lengths(record.times, outputs)
+            if points:
+                point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states,
+                                     self.index, self.params, outputs.out, outputs.flags, outputs.wrench, False)
+        record.__dict__.update(outputs.fields)
         if self.drive_loads:
             times = record.times
             if not (len(times) == 1 and (times[0], record.at_rest) == outputs.drive_time):  # Newton iterations share t
@@ -271,8 +283,6 @@ class ElementForces:
                 outputs.drive_time = (float(times[0]), record.at_rest) if len(times) == 1 else None
             self.drives.evaluate(record.q, record.v, outputs.drive, outputs.joint_tau, self._drive_index,
                                  self._drive_params)
-        record.drive = outputs.drive
-        record.joint_tau = outputs.joint_tau
 
     def support_forces(self, record: Evaluation) -> None:
         """The support forces alone -> record.supports (the switching functions of the pads need no more)."""
