@@ -15,9 +15,9 @@ address: no copy, so what a kernel writes is in the plan's arrays, and what Pyth
 and calls the stage kernel with them. The pack holds the arrays, so their memory lives as long as the pack.
 
 Each argument has a kind, a two-character code: ``f1`` to ``f4`` a C-contiguous float64 array of that many
-dimensions, ``i1``/``i2`` an int64 one, ``u1``/``u2`` a bool one, ``b_`` a bool, ``n_`` an int, ``x_`` a float. :func:`pack` checks every
-argument against its kind (a wrong dtype, rank or layout would read the wrong memory), so the wrapper's indices and
-the kinds, which sit side by side in the stage's module, cannot drift apart silently.
+dimensions, ``i1``/``i2`` an int64 one, ``u1``/``u2`` a bool one, ``b_`` a bool, ``n_`` an int, ``x_`` a float.
+:func:`pack` checks every argument against its kind (a wrong dtype, rank or layout would read the wrong memory), so
+the wrapper's indices and the kinds, which sit side by side in the stage's module, cannot drift apart silently.
 
 With ``NUMBA_DISABLE_JIT=1`` there are no addresses to rebuild arrays from: :data:`PACKED` is False and the
 callers call the stage kernels with their arguments (the same physics, as plain Python).
@@ -36,7 +36,8 @@ from .jit import kernel
 
 __all__ = ["PACKED", "Pack", "f1", "f2", "f3", "f4", "i1", "i2", "pack", "u1", "u2"]
 
-PACKED = not config.DISABLE_JIT  # (plain Python has no pointers: the callers pass the arguments themselves)
+# (plain Python has no pointers: the callers pass the arguments themselves)
+PACKED = not config.DISABLE_JIT  # type: ignore[attr-defined]
 
 _ARRAY_KINDS = {"f1": (np.float64, 1), "f2": (np.float64, 2), "f3": (np.float64, 3), "f4": (np.float64, 4),
                 "i1": (np.int64, 1), "i2": (np.int64, 2), "u1": (np.bool_, 1), "u2": (np.bool_, 2)}
@@ -93,37 +94,19 @@ def pack(kinds: Sequence[str], arguments: Sequence[Any]) -> Pack:
                 np.array(integers, dtype=np.int64), np.array(numbers, dtype=np.float64), tuple(arguments))
 
 
-@intrinsic
-def _float_pointer(typingctx: Any, address: Any) -> Any:
-    """The float64 pointer at an integer address."""
-    signature = types.CPointer(types.float64)(types.int64)
+def _pointer(dtype: Any) -> Any:
+    """An intrinsic: the pointer to dtype at an integer address (numba.carray's first argument)."""
 
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(sig.return_type))
+    def pointer(typingctx: Any, address: Any) -> Any:
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            return builder.inttoptr(args[0], context.get_data_type(dtype).as_pointer())
 
-    return signature, codegen
+        return types.CPointer(dtype)(types.int64), codegen
 
-
-@intrinsic
-def _int_pointer(typingctx: Any, address: Any) -> Any:
-    """The int64 pointer at an integer address."""
-    signature = types.CPointer(types.int64)(types.int64)
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_value_type(sig.return_type))
-
-    return signature, codegen
+    return intrinsic(pointer)
 
 
-@intrinsic
-def _bool_pointer(typingctx: Any, address: Any) -> Any:
-    """The bool (one byte) pointer at an integer address."""
-    signature = types.CPointer(types.boolean)(types.int64)
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], context.get_data_type(types.boolean).as_pointer())
-
-    return signature, codegen
+_float_pointer, _int_pointer, _bool_pointer = _pointer(types.float64), _pointer(types.int64), _pointer(types.boolean)
 
 
 @kernel

@@ -663,8 +663,9 @@ class RigidBody:
         kept for the bias (record.unforced; stages.forward_stage); else forwardKinematics(q, v) and crba. Each pass
         copies oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
         and mirrors M (:func:`open_reads`; without ``reads``, the caller's stage kernel does, and of one state in
-        the single pass also the copies: :func:`state_copies`, :meth:`reads_arguments`). A state that shares state 0's configuration (not fresh) takes its q and
-        no crba (its placements and M are copied afterwards, :meth:`kinematics`).
+        the single pass also the copies: :func:`state_copies`, :meth:`reads_arguments`). A state that shares state
+        0's configuration (not fresh) takes its q and no crba (its placements and M are copied afterwards,
+        :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
         buffers = self._open_buffers(record.batch)

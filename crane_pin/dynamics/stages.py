@@ -154,7 +154,7 @@ def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarra
     the copies out of pinocchio's Data (rigid_body.state_copies), the points' joints and M's mirror
     (rigid_body.open_reads) and, with point elements, their forces and wrenches (forces.point_element_forces).
     """
-    A, S, I = addresses, shapes, integers  # noqa: N806 (the pack's three arrays, read 72 times)
+    A, S, I = addresses, shapes, integers  # noqa: N806, E741 (the pack's three arrays, read 72 times)
     if I[11] != 0:
         if I[13] != 0:  # (into M, the pass's oMi and data.v, and the unforced rnea's tau and data.f)
             state_copies(f2(A, S, 58), f2(A, S, 59), f2(A, S, 60), f1(A, S, 61), f2(A, S, 62), f3(A, S, 0),
@@ -308,7 +308,8 @@ class ForwardPlan:
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
         self.composed = np.empty((b, nj, 12))  # the oMi that the trials' increments compose (or copy)
-        self.bound: dict[tuple[bool, bool, bool], _Bound] = {}  # (trials, keep, derivative) -> the arguments
+        # (trials, keep, derivative, prologue) -> the arguments
+        self.bound: dict[tuple[bool, bool, bool, bool], _Bound] = {}
 
 
 
