@@ -14,7 +14,7 @@ batch size.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -176,6 +176,15 @@ class _Outputs:
             self.lines.stiffness[:] = lines.stiffness
             self.lines.reel_rate[:] = 0.0
         self.drive: DriveLoads = forces.drives.outputs(b)
+        # the record's fields over these arrays (ElementForces.apply)
+        self.fields: dict[str, object] = {"wrench": self.wrench, "element_out": self.out, "drive": self.drive,
+                                          "joint_tau": self.joint_tau}
+        if n:
+            self.fields["point_velocity"] = self.point_velocity
+        if self.supports is not None:
+            self.fields["supports"] = self.supports
+        if self.lines is not None:
+            self.fields["lines"] = self.lines
 
 
 class ElementForces:
@@ -225,36 +234,48 @@ class ElementForces:
             outputs = kept[b] = _Outputs(self, b)
         return outputs
 
+    def _hoisted_lengths(self, times: np.ndarray, outputs: _Outputs) -> None:
+        """The hoisted ropes' unstretched lengths, stiffness and reeling rates at the times into the outputs."""
+        if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
+            lines = outputs.lines
+            assert lines is not None
+            self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
+            outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
+
     def _point_elements(self, record: Evaluation, outputs: _Outputs, supports_only: bool) -> None:
         """The point elements' kernel over the record (the hoisted ropes' lengths first)."""
         if self._hoisted and not supports_only:
-            times = record.times
-            if not (len(times) == 1 and times[0] == outputs.last_time):  # Newton iterations share t
-                lines = outputs.lines
-                assert lines is not None
-                self.lines.fill_lengths(times, lines.rest_length, lines.stiffness, lines.reel_rate)
-                outputs.last_time = float(times[0]) if len(times) == 1 else np.nan
+            self._hoisted_lengths(record.times, outputs)
         point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states, self.index,
                              self.params, outputs.out, outputs.flags, outputs.wrench, supports_only)
         record.point_velocity = outputs.point_velocity
         if outputs.supports is not None:
             record.supports = outputs.supports
 
-    def apply(self, record: Evaluation, outputs: _Outputs | None = None) -> None:
+    def point_arguments(self, record: Evaluation, outputs: _Outputs) -> tuple[Any, ...]:
+        """The arguments of :func:`point_element_forces` over the record's arrays but the states (second)."""
+        return (record.rotation, record.translation, record.joint_velocity, self.index, self.params, outputs.out,
+                outputs.flags, outputs.wrench)
+
+    def apply(self, record: Evaluation, outputs: _Outputs | None = None, points: bool = True) -> None:
         """Element forces -> record.supports, record.lines, record.wrench; drives -> record.drive, joint_tau.
 
         Args:
             record: The evaluation (its kinematics).
             outputs: The arrays to write (:meth:`new_outputs`; default: this object's of the batch size). Without
                 point elements the wrenches stay zero, without drive loads joint_tau does (nothing else writes them).
+            points: False: all but the point elements' kernel, which the caller's stage kernel runs with the
+                arguments of :meth:`point_arguments` before it reads the wrenches (stages.forward_bound).
         """
         if outputs is None:
             outputs = self._outputs.get(record.batch) or self._arrays(record.batch)
         if self.points.n:
-            self._point_elements(record, outputs, False)
-            if outputs.lines is not None:
-                record.lines = outputs.lines
-        record.wrench, record.element_out = outputs.wrench, outputs.out
+            if self._hoisted:
+                self._hoisted_lengths(record.times, outputs)
+            if points:
+                point_element_forces(record.rotation, record.translation, record.joint_velocity, record.states,
+                                     self.index, self.params, outputs.out, outputs.flags, outputs.wrench, False)
+        record.__dict__.update(outputs.fields)
         if self.drive_loads:
             times = record.times
             if not (len(times) == 1 and (times[0], record.at_rest) == outputs.drive_time):  # Newton iterations share t
@@ -262,8 +283,6 @@ class ElementForces:
                 outputs.drive_time = (float(times[0]), record.at_rest) if len(times) == 1 else None
             self.drives.evaluate(record.q, record.v, outputs.drive, outputs.joint_tau, self._drive_index,
                                  self._drive_params)
-        record.drive = outputs.drive
-        record.joint_tau = outputs.joint_tau
 
     def support_forces(self, record: Evaluation) -> None:
         """The support forces alone -> record.supports (the switching functions of the pads need no more)."""

@@ -22,7 +22,7 @@ then an rnea with the external wrenches per state (:meth:`RigidBody.rnea_pass`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -57,6 +57,7 @@ if TYPE_CHECKING:
 __all__ = ["RigidBody", "SAME_Q", "SAME_QV", "integration_table", "open_configurations"]
 
 SAME_Q, SAME_QV = 1, 2  # what a state of a batch shares with its first state (RigidBody.kinematics)
+_WORLD = pin.Convention.WORLD  # (crba placing the joints: the single pass)
 # The record fields that a state's configuration fixes, and those its velocity adds (the dependent rows of v and
 # a_known, which the closure fills, are copied whole: the other rows are the same in the sharing states). Without
 # loops only the fields the passes write: the others are constant, or the states' own (dq, v, a_known).
@@ -122,6 +123,23 @@ def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: 
             for c in range(nv):
                 for r in range(c):
                     mass[i, r, c] = mass[i, c, r]
+
+
+@kernel
+def state_copies(mass_transposed: np.ndarray, placement_view: np.ndarray, velocity_view: np.ndarray,
+                 tau_view: np.ndarray, forces_view: np.ndarray, mass: np.ndarray, placement: np.ndarray,
+                 velocity: np.ndarray, tau: np.ndarray, forces: np.ndarray) -> None:
+    """The single pass's copies out of pinocchio's Data for state 0, after its crba and rnea (one state).
+
+    mass[0] = data.M transposed (crba's upper triangle: open_reads mirrors it), placement[0] = oMi, velocity[0] =
+    data.v, tau[0] = data.tau, forces[0] = data.f, from the views of data_views.py (:meth:`RigidBody._open_pass`
+    leaves them to the stage kernel when it evaluates one state without its reads).
+    """
+    mass[0] = mass_transposed
+    placement[0] = placement_view
+    velocity[0] = velocity_view
+    tau[0] = tau_view
+    forces[0] = forces_view
 
 
 @kernel
@@ -391,7 +409,7 @@ class RigidBody:
     # ------------------------------------------------------------------------------------------------ kinematics
     def kinematics(self, record: Evaluation, *, with_mass: bool = True, close: bool = True,
                    shared: np.ndarray | None = None, loops: bool = True, velocity: bool = True,
-                   bias: bool = False) -> None:
+                   bias: bool = False, reads: bool = True) -> None:
         """Per state: q (loops closed), the dependent velocities and known accelerations, T, the points' joints, M.
 
         With loops and ``close``, the dependent coordinates are solved by Newton's method from the state's dq_D,
@@ -413,6 +431,8 @@ class RigidBody:
             bias: The forward evaluation's pass: with the single pass (:attr:`single_pass`) and with_mass, also
                 rnea(q, v, a_known) without external wrenches per state, the base of the bias (stages.forward_stage)
                 (record.unforced; else None, and the bias is an rnea of its own, :meth:`rnea_pass`).
+            reads: False, without shared states and closed loops: the points' joints and M's mirror are left to
+                the caller, whose stage kernel reads them first (:meth:`reads_arguments`, stages.forward_bound).
 
         Raises:
             SolverError: If the loops cannot close or are at a singular configuration.
@@ -420,7 +440,10 @@ class RigidBody:
         b = record.batch
         closing = loops and self.loop_reactions.active
         if shared is None and not closing:  # (the common case, without the sharing's bookkeeping)
-            self._open_pass(record, self._rows(b), None, with_mass, close, bias)
+            if b == 1 and not reads and close and with_mass and bias and self.single_pass:
+                self._one_state_pass(record)
+            else:
+                self._open_pass(record, self._rows(b), None, with_mass, close, bias, reads)
             return
         if shared is None:
             fresh = moving = self._rows(b)
@@ -602,8 +625,35 @@ class RigidBody:
                                                    np.ones(b, dtype=np.bool_), (tau, placement, forces))
         return buffers
 
+    def reads_arguments(self, record: Evaluation) -> tuple[tuple[Any, ...], tuple[Any, ...], bool]:
+        """What a single pass with reads=False leaves to the caller's stage kernel (stages.forward_bound).
+
+        Returns:
+            The arguments of :func:`open_reads` for the record's states, all fresh; the arguments of
+            :func:`state_copies`; and whether the pass leaves those copies out of the Data too (one state).
+        """
+        b, views = record.batch, self.views
+        buffers = self._open_buffers(b)
+        reads = (self._rows(b), buffers.fresh, True, buffers.placement, buffers.velocity, self.point_joints,
+                 record.rotation, record.translation, record.joint_velocity, record.mass)
+        copies = (views.mass_transposed, views.placement, views.v, views.tau, views.f, record.mass, buffers.placement,
+                  buffers.velocity, buffers.tau, buffers.forces)
+        return reads, copies, b == 1
+
+    def _one_state_pass(self, record: Evaluation) -> None:
+        """:meth:`_open_pass` of one state in the single pass without its reads and copies: the pinocchio calls.
+
+        q = integrate(q_ref, dq), crba(q, WORLD) and rnea(q, v, a_known) without external wrenches; the stage
+        kernel copies M, oMi, data.v, tau and data.f out of the Data and reads them (:meth:`reads_arguments`).
+        """
+        model, data, q = self.model, self.data, record.q[0]
+        q[:] = pin.integrate(model, self.assembly.q_ref, record.dq[0])
+        pin.crba(model, data, q, _WORLD)
+        pin.rnea(model, data, q, record.v[0], record.a_known[0])
+        record.unforced = self._open_buffers(1).unforced
+
     def _open_pass(self, record: Evaluation, rows: np.ndarray, fresh: np.ndarray | None, with_mass: bool,
-                   close: bool, bias: bool) -> None:
+                   close: bool, bias: bool, reads: bool = True) -> None:
         """Without (closed) loops: q = integrate(q_ref, dq), one pinocchio pass per state, then the reads.
 
         q of the fresh states from their increments over the batch (:func:`open_configurations`; pin.integrate
@@ -612,8 +662,10 @@ class RigidBody:
         a_known) without external wrenches, whose data.v are forwardKinematics(q, v)'s and whose tau and data.f are
         kept for the bias (record.unforced; stages.forward_stage); else forwardKinematics(q, v) and crba. Each pass
         copies oMi, data.v (and data.M, tau, data.f) into arrays of the batch; one kernel then reads the points' joints
-        and mirrors M (:func:`open_reads`). A state that shares state 0's configuration (not fresh) takes its q and
-        no crba (its placements and M are copied afterwards, :meth:`kinematics`).
+        and mirrors M (:func:`open_reads`; without ``reads``, the caller's stage kernel does, and of one state in
+        the single pass also the copies: :func:`state_copies`, :meth:`reads_arguments`). A state that shares state
+        0's configuration (not fresh) takes its q and no crba (its placements and M are copied afterwards,
+        :meth:`kinematics`).
         """
         model, data, views, q_ref = self.model, self.data, self.views, self.assembly.q_ref
         buffers = self._open_buffers(record.batch)
@@ -628,6 +680,7 @@ class RigidBody:
         view_placement, view_v, view_tau, view_f, mass_t = views.placement, views.v, views.tau, views.f, \
             views.mass_transposed
         world = pin.Convention.WORLD
+        copies = reads or not single or len(rows) > 1  # (else the stage kernel copies: reads_arguments)
         for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
             if stepped:
@@ -641,9 +694,12 @@ class RigidBody:
             if single:
                 if new:
                     pin.crba(model, data, q_i, world)
-                    mass[i] = mass_t
-                    placement[i] = view_placement
+                    if copies:
+                        mass[i] = mass_t
+                        placement[i] = view_placement
                 pin.rnea(model, data, q_i, v[i], a_known[i])
+                if not copies:
+                    continue
                 tau[i] = view_tau
                 forces[i] = view_f
             else:
@@ -654,8 +710,9 @@ class RigidBody:
                         pin.crba(model, data, q_i)
                         mass[i] = mass_t
             velocity[i] = view_v
-        open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation, record.translation,
-                   record.joint_velocity, mass)
+        if reads:
+            open_reads(rows, mask, with_mass, placement, velocity, self.point_joints, record.rotation,
+                       record.translation, record.joint_velocity, mass)
         record.unforced = buffers.unforced if single else None  # (one tuple per batch size: stages binds it)
 
     @staticmethod

@@ -35,7 +35,7 @@ import numpy as np
 from .derivative import accelerations_and_residual, exp_jacobians, reduced_rhs, state_derivative
 from .elements.drives import delivered_power
 from .elements.friction import friction_powers
-from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum
+from .forces import DISSIPATION, PATCH, SLIP_RATE, WINCH_POWER, element_column, element_sum, point_element_forces
 from .friction_loop import (
     ITERATE,
     LAGGED,
@@ -46,7 +46,9 @@ from .friction_loop import (
     tally_counts,
 )
 from .jit import kernel
+from .packed import PACKED, Pack, f1, f2, f3, f4, i1, i2, pack, u1, u2
 from .reaction_increments import reaction_increments, wrench_increments
+from .rigid_body import open_reads, state_copies
 from .solve import ReducedSolve, reduced_cholesky
 
 if TYPE_CHECKING:
@@ -126,6 +128,52 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                                     power, shared, motion, xdot)
         return (DERIVED, -1, 0) if singular < 0 else (SINGULAR, singular, 0)
     return DIVERGED, -1, 0
+
+
+# The kinds of forward_stage's bound arguments, in its order (packed.py): forward_bound unpacks them.
+FORWARD_KINDS = (
+    "f3", "f3", "i1", "i1", "b_", "f2", "f2", "f3", "f2", "f2", "i1", "i1", "f3", "f2", "f2", "f3", "b_", "f1", "i1",
+    "f3", "f4", "f4", "b_", "b_", "f2", "f3", "b_", "i2", "f2", "f2", "i1", "f3", "f3", "b_", "i1", "f3", "f3", "f3",
+    "n_", "n_", "x_", "n_", "f2", "f1", "f2", "f2", "f2", "b_", "f2", "f4", "f2", "i1", "b_", "f1", "f1", "f1", "f1",
+    "f1",
+    # the prologue's (forward_bound): its flags, open_reads' but with_mass and M, point_element_forces' but the
+    # states, the rotations, translations, velocities (open_reads') and the wrenches (forward_stage's)
+    "b_", "b_", "i1", "u1", "f3", "f3", "i1", "f4", "f3", "f3", "i1", "f1", "f2", "u2",
+    # and of one state the single pass's copies out of the Data (rigid_body.state_copies): its flag, the views
+    "b_", "f2", "f2", "f2", "f1", "f2",
+)
+
+
+@kernel
+def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarray, numbers: np.ndarray,
+                  states: np.ndarray, shared: np.ndarray, motion: np.ndarray, xdot: np.ndarray) -> tuple[int, int, int]:
+    """:func:`forward_stage` with its bound arguments packed (packed.pack of FORWARD_KINDS): one dispatch of 8.
+
+    With the prologue (the single pass without shared states, ForwardStages.run), first the kernels that the
+    pass and the element forces left to it, which no pinocchio call separates from forward_stage: of one state
+    the copies out of pinocchio's Data (rigid_body.state_copies), the points' joints and M's mirror
+    (rigid_body.open_reads) and, with point elements, their forces and wrenches (forces.point_element_forces).
+    """
+    A, S, I = addresses, shapes, integers  # noqa: N806, E741 (the pack's three arrays, read 72 times)
+    if I[11] != 0:
+        if I[13] != 0:  # (into M, the pass's oMi and data.v, and the unforced rnea's tau and data.f)
+            state_copies(f2(A, S, 58), f2(A, S, 59), f2(A, S, 60), f1(A, S, 61), f2(A, S, 62), f3(A, S, 0),
+                         f3(A, S, 48), f3(A, S, 49), f2(A, S, 20), f3(A, S, 21))
+        rotation, translation, joint_velocity = f4(A, S, 51), f3(A, S, 52), f3(A, S, 53)
+        open_reads(i1(A, S, 46), u1(A, S, 47), True, f3(A, S, 48), f3(A, S, 49), i1(A, S, 50), rotation,
+                   translation, joint_velocity, f3(A, S, 0))
+        if I[12] != 0:
+            point_element_forces(rotation, translation, joint_velocity, states, i1(A, S, 54), f1(A, S, 55),
+                                 f2(A, S, 56), u2(A, S, 57), f3(A, S, 14), False)
+    return forward_stage(
+        f3(A, S, 0), f3(A, S, 1), i1(A, S, 2), i1(A, S, 3), I[0] != 0, f2(A, S, 4), f2(A, S, 5), f3(A, S, 6),
+        f2(A, S, 7), f2(A, S, 8), i1(A, S, 9), i1(A, S, 10), f3(A, S, 11), f2(A, S, 12), f2(A, S, 13), f3(A, S, 14),
+        I[1] != 0, f1(A, S, 15), i1(A, S, 16), f3(A, S, 17), f4(A, S, 18), f4(A, S, 19), I[2] != 0, I[3] != 0,
+        f2(A, S, 20), f3(A, S, 21), I[4] != 0, i2(A, S, 22), f2(A, S, 23), f2(A, S, 24), i1(A, S, 25), f3(A, S, 26),
+        f3(A, S, 27), I[5] != 0, i1(A, S, 28), f3(A, S, 29), f3(A, S, 30), f3(A, S, 31), I[6], I[7], numbers[0],
+        I[8], f2(A, S, 32), f1(A, S, 33), f2(A, S, 34), f2(A, S, 35), f2(A, S, 36), I[9] != 0, f2(A, S, 37),
+        f4(A, S, 38), f2(A, S, 39), i1(A, S, 40), I[10] != 0, f1(A, S, 41), f1(A, S, 42), f1(A, S, 43),
+        f1(A, S, 44), f1(A, S, 45), states, shared, motion, xdot)
 
 
 @kernel
@@ -222,6 +270,20 @@ def derivative_stage(v: np.ndarray, dq: np.ndarray, derivative_index: np.ndarray
                             xdot)
 
 
+# The kinds of derivative_stage's bound arguments (packed.py): derivative_bound unpacks them.
+DERIVATIVE_KINDS = ("f2", "f2", "i1", "f4", "f1", "i1", "f2", "i1", "b_", "f1", "f1", "f2", "f1", "f1", "f1")
+
+
+@kernel
+def derivative_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarray, shared: np.ndarray,
+                     motion: np.ndarray, xdot: np.ndarray) -> int:
+    """:func:`derivative_stage` with its bound arguments packed (packed.pack of DERIVATIVE_KINDS)."""
+    A, S = addresses, shapes  # noqa: N806 (the pack's arrays)
+    return derivative_stage(f2(A, S, 0), f2(A, S, 1), i1(A, S, 2), f4(A, S, 3), f1(A, S, 4), i1(A, S, 5),
+                            f2(A, S, 6), i1(A, S, 7), integers[0] != 0, f1(A, S, 8), f1(A, S, 9), f2(A, S, 10),
+                            f1(A, S, 11), f1(A, S, 12), f1(A, S, 13), shared, motion, xdot)
+
+
 # ---------------------------------------------------------------------------------------------------- arrays
 class ForwardPlan:
     """The arrays of the forward evaluations of one batch size b, allocated once, and the stages' constants.
@@ -246,7 +308,8 @@ class ForwardPlan:
         self.base = (np.empty((b, nj, 12)), np.empty((b, nj, 6)))  # the bias rnea's liMi and data.f per state
         self.trial_out = np.empty((b * trials, len(assembly.friction_joints), 6))  # the trials' reactions
         self.composed = np.empty((b, nj, 12))  # the oMi that the trials' increments compose (or copy)
-        self.bound: dict[tuple[bool, bool, bool], _Bound] = {}  # (trials, keep, derivative) -> the arguments
+        # (trials, keep, derivative, prologue) -> the arguments
+        self.bound: dict[tuple[bool, bool, bool, bool], _Bound] = {}
 
 
 
@@ -257,9 +320,13 @@ class _Bound(NamedTuple):
     unforced: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # the single pass's buffers they were gathered with
     mass: np.ndarray  # the record's M they were gathered with (the plan's)
     base: tuple[np.ndarray, np.ndarray] | None  # record.rnea_base
+    fields: dict[str, Any]  # the record's fields of the results: the plan's arrays (and the friction loop's)
     forward: Any  # forward_stage's but the states (a tuple)
     solved: tuple[Any, Any]  # solved_stage's before the reactions and states, and after (tuples)
     derivative: Any  # derivative_stage's but shared, motion and x' (a tuple)
+    packed_forward: Pack | None  # forward's packed (forward_bound; None with NUMBA_DISABLE_JIT)
+    packed_derivative: Pack | None  # derivative's packed (derivative_bound)
+    prologue: tuple[Any, Any, Any]  # open_reads', state_copies' (one state) and point_element_forces' (but two)
 
 
 class _Constants:
@@ -316,7 +383,8 @@ class ForwardStages:
                                                 self.derivative, b)
         return plan
 
-    def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool) -> None:
+    def run(self, record: Evaluation, plan: ForwardPlan, iterate: bool, derivative: bool,
+            prologue: bool = False) -> None:
         """The bias, the reduced solve with the friction, the accelerations and reactions and (derivative) x'.
 
         Without loops (the single pass, record.unforced) no pinocchio call sits between the element forces and x':
@@ -332,6 +400,9 @@ class ForwardStages:
             plan: The arrays of its batch size.
             iterate: Solve the friction loop even with the lagged loop (FrictionLoop.trials).
             derivative: Compute x' (record.xdot).
+            prologue: The single pass ran without its reads and the element forces without the point elements'
+                kernel (RigidBody.kinematics reads=False, ElementForces.apply points=False): the stage kernel runs
+                them first (:func:`forward_bound`).
 
         Raises:
             SolverError: If a reduced mass matrix is not positive definite, the accelerations are not finite, or a
@@ -344,20 +415,29 @@ class ForwardStages:
         if unforced is None:  # with loops: the bias rnea (the kernel adds no increments)
             self.rigid.rnea_pass(record, record.a_known, record.wrench, out=plan.bias,
                                  keep=plan.base if keep else None)
-        key = (trials, keep, derivative)
+        key = (trials, keep, derivative, prologue)
         bound = plan.bound.get(key)
         if bound is None or bound.unforced is not unforced or bound.mass is not record.mass:
-            bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative)
-        record.bias, record.rnea_base, record.factor, record.rhs_free = plan.bias, bound.base, plan.factor, \
-            plan.rhs_free
-        record.a, record.a_free, record.drive_load = plan.a, plan.friction.a_free, plan.drive_load
+            bound = plan.bound[key] = self._arguments(record, plan, trials, keep, derivative, prologue)
+        record.__dict__.update(bound.fields)  # (the plan's arrays that hold the results: written below)
         shared = record.shared
         shared = self._not_shared if shared is None else shared
         # (a new array: an integrator keeps it)
         xdot = np.empty((record.batch, self._size)) if derivative else self._no_xdot
-        # (mypy cannot count a bound tuple's arguments)
-        code, state, pivot = forward_stage(*bound.forward, record.states, shared, record.motion,  # type: ignore[call-arg]
-                                           xdot)
+        packed = bound.packed_forward
+        if packed is not None:
+            code, state, pivot = forward_bound(packed.addresses, packed.shapes, packed.integers, packed.numbers,
+                                               record.states, shared, record.motion, xdot)
+        else:  # (NUMBA_DISABLE_JIT: the arguments themselves; mypy cannot count a bound tuple's arguments)
+            if prologue:
+                reads, copies, points = bound.prologue
+                if copies is not None:
+                    state_copies(*copies)
+                open_reads(*reads)
+                if self.forces.points.n:
+                    point_element_forces(*points[:3], record.states, *points[3:], False)  # type: ignore[call-arg]
+            code, state, pivot = forward_stage(*bound.forward, record.states, shared,  # type: ignore[call-arg]
+                                               record.motion, xdot)
         if code == NOT_DEFINITE:
             ReducedSolve.check(state, pivot, record.times)
         if code == REDUCED:  # the trials' reactions by an rnea each
@@ -368,18 +448,23 @@ class ForwardStages:
             raise self.derivative.diverged(record)
         if code == SINGULAR:
             raise self.derivative.singular_flyer(record, state)
-        self.friction_loop.finish(record, plan.friction)
-        self.reactions(record, plan.residual)
+        if self._loops:
+            self.loop_reactions.reactions(record, plan.residual)
         if not derivative:
             return
         if code != DERIVED:  # (after the loop reactions, which change the drive loads)
-            singular = derivative_stage(*bound.derivative, shared, record.motion, xdot)  # type: ignore[call-arg]
+            packed = bound.packed_derivative
+            if packed is not None:
+                singular = derivative_bound(packed.addresses, packed.shapes, packed.integers, shared, record.motion,
+                                            xdot)
+            else:
+                singular = derivative_stage(*bound.derivative, shared, record.motion, xdot)  # type: ignore[call-arg]
             if singular >= 0:
                 raise self.derivative.singular_flyer(record, singular)
         record.xdot = xdot
 
-    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool,
-                   derivative: bool) -> _Bound:
+    def _arguments(self, record: Evaluation, plan: ForwardPlan, trials: bool, keep: bool, derivative: bool,
+                   prologue: bool) -> _Bound:
         """The stage kernels' arguments of a plan's records but the states, the shared columns, motion and x'."""
         friction_loop, buffers, consts, derivative_index = self.friction_loop, plan.friction, self._constants, \
             self.derivative.index
@@ -413,7 +498,19 @@ class ForwardStages:
         solved = ((params, friction_index, layout, n_moving, mode, tol, max_iter, q),
                   (rows, flat, self._totals, a_known, transfer, derivative_index, loops, plan.bias, mass, joint_tau,
                    plan.a, plan.residual, plan.drive_load))
-        return _Bound(unforced, mass, base if keep else None, forward, solved, derivative_arguments)
+        reads, copies, one_state = self.rigid.reads_arguments(record)
+        points = self.forces.point_arguments(record, plan.elements)
+        packed = (prologue, prologue and self.forces.points.n > 0, *reads[:2], *reads[3:6], *reads[6:9],
+                  *points[3:7], one_state, *copies[:5])
+        fields = {"bias": plan.bias, "rnea_base": base if keep else None, "factor": plan.factor,
+                  "rhs_free": plan.rhs_free, "a": plan.a, "a_free": plan.friction.a_free, "drive_load": plan.drive_load,
+                  **friction_loop.finished(buffers)}
+        if not loops:  # (reactions)
+            fields["total_wrench"] = wrench
+        return _Bound(unforced, mass, base if keep else None, fields, forward, solved, derivative_arguments,
+                      pack(FORWARD_KINDS, forward + packed) if PACKED else None,
+                      pack(DERIVATIVE_KINDS, derivative_arguments) if PACKED else None,
+                      (reads, copies if one_state else None, points))
 
     def reactions(self, record: Evaluation, residual: np.ndarray) -> None:
         """With loops the multipliers, the total wrenches and the drive loads r_P - C_P^T lambda; else the wrenches.
