@@ -14,10 +14,18 @@ __all__ = ["models_dir", "viz_dir", "shipped_scenario_files", "shipped_scenario_
 
 
 def _data_dir(package: str, folder: str) -> Path:
+    """The data folder of the crane_pin that is imported: its checkout's ``folder``, else the installed ``package``.
+
+    A checkout on PYTHONPATH (a git worktree) wins over an editable install of another checkout, whose finder
+    would map ``package`` to that other checkout's folder.
+    """
+    checkout = Path(__file__).resolve().parent.parent
+    if (checkout / "pyproject.toml").is_file() and (checkout / folder / "__init__.py").is_file():
+        return checkout / folder
     try:
         return Path(str(resources.files(package)))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / folder
+        return checkout / folder
 
 
 def models_dir() -> Path:

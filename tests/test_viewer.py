@@ -13,9 +13,11 @@ which the animation must hold to 1e-12 at every frame that falls on a sample.
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 import urllib.request
@@ -621,6 +623,67 @@ def test_page_opens_paused_at_the_url_time_with_the_cursor_there(
         assert pixels[:, scene].std(axis=(0, 1)).max() > 10.0  # the scene itself is drawn
     changed = np.abs(shots[1.5][:, scene] - shots[9.0][:, scene]).max(axis=2) > 30.0
     assert changed.mean() > 0.005  # the crane has slewed about 70 degrees between 1.5 s and 9 s
+
+
+def page_commands(page: Path) -> list[dict[str, Any]]:
+    """The scene commands of a meshcat 0.3.2 static page, decoded: each is a data-URL fetch of msgpack bytes."""
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]*)"\)', page.read_text("utf-8"))
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+
+
+LATE_STILL_POSE_JS = """
+const [late, paths] = arguments;
+for (const [path, matrix] of late) {
+  viewer.handle_command({type: "set_transform", path: path, matrix: matrix});  // as a fetch callback would
+}
+const pose = () => paths.map(p => {
+  const node = viewer.scene_tree.find(p.split("/").filter(s => s.length > 0)).object;
+  return [node.position.toArray(), node.quaternion.toArray(), node.scale.toArray()];
+});
+return new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(pose()))));
+"""
+
+
+@needs_chromium
+def test_paused_page_holds_the_clip_pose_when_still_poses_land_late(forest_page: Path, browser: Any) -> None:
+    """Paused at t, every animated node holds the clip's key of frame t fps, also after a late still pose.
+
+    meshcat's page applies each scene command in its own fetch callback, set_animation first; under load the
+    still pose of frame 0 (set_transform of the animated nodes) lands after the page has sought. Here the page's own
+    still-pose commands are handed to the viewer once more after ``ready``: position, quaternion and scale of each
+    node must then equal the page's keyframe values, as three.js stores them (float32), exactly: t is on a frame
+    (t fps an integer, t exact in float32), so the interpolants return the key itself.
+    """
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    commands = page_commands(forest_page)
+    (animation,) = [c for c in commands if c["type"] == "set_animation"]
+    tracks = {a["path"]: (a["clip"]["fps"], {t["name"]: t["keys"] for t in a["clip"]["tracks"]})
+              for a in animation["animations"]}
+    still = [(c["path"], c["matrix"]) for c in commands if c["type"] == "set_transform" and c["path"] in tracks]
+    assert {path for path, _ in still} == set(tracks)  # every animated node has a still pose
+    still_scale = {path: np.linalg.norm(np.reshape(matrix, (4, 4))[:3, :3], axis=1) for path, matrix in still}
+    paths = sorted(tracks)
+    for t in (1.5, 6.5, 9.0):
+        open_replay(browser, forest_page, f"#t={t:g}&paused")
+        WebDriverWait(browser, 10.0).until(lambda d, t=t: d.find_element("id", "crane-pin-time").text == f"{t:.2f}")
+        assert browser.execute_script("return viewer.animator.playing") is False
+        shown = browser.execute_script(LATE_STILL_POSE_JS, still, paths)
+        moved = 0.0
+        for path, (position, quaternion, scale) in zip(paths, shown, strict=True):
+            fps, keys = tracks[path]
+            frame = round(t * fps)
+            assert frame == t * fps
+            key = {name: next(k["value"] for k in track if k["time"] == frame) for name, track in keys.items()}
+            np.testing.assert_array_equal(position, np.float32(key[".position"]), err_msg=f"{path} at {t} s")
+            np.testing.assert_array_equal(quaternion, np.float32(key[".quaternion"]), err_msg=f"{path} at {t} s")
+            if ".scale" in key:
+                np.testing.assert_array_equal(scale, np.float32(key[".scale"]), err_msg=f"{path} at {t} s")
+            else:  # the mesh scale of the still pose, which the clip leaves alone
+                np.testing.assert_allclose(scale, still_scale[path], rtol=1e-12, err_msg=f"{path} at {t} s")
+            matrix = dict(still)[path]
+            moved = max(moved, float(np.linalg.norm(np.array(position) - np.array(matrix[12:15]))))
+        assert moved > 0.1  # [m] the still pose is elsewhere (0.24 m at 1.5 s): the late commands moved nodes
 
 
 @needs_chromium

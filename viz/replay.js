@@ -13,8 +13,6 @@
   const margin = { left: 62, right: 12, top: 8, bottom: 28, gap: 22 }; // [CSS px]
   const colors = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2"];
   const api = { ready: false };
-  const SETTLE_MS = 1500; // [ms] after a seek, a paused scene re-applies its pose (late scene commands reset it)
-  let settleUntil = 0;
   window.cranePinReplay = api;
 
   function animator() {
@@ -34,16 +32,24 @@
     return replay.t_start + clipTime();
   }
 
-  function seek(t) {
+  function showClipTime(clip) {
+    // Every animated node takes the clip's value at `clip` [s], whatever a scene command wrote to it before.
+    // three.js (r129 in meshcat 0.3.2) writes a track's value to its node only when it differs from the value of
+    // the mixer's previous update (PropertyMixer.apply compares accu0 with accu1): once paused, mixer.update(0)
+    // never undoes a still pose (set_transform) that lands after the seek. Stopping an action hands its bindings
+    // back; playing it again reads each node's current value as the binding's original state (saveOriginalState,
+    // accu0 = accu1 = that value), so the seek's update writes every value that differs from what the node holds.
     const a = animator();
-    const clip = Math.max(0, Math.min(clipDuration, t - replay.t_start));
-    if (!a.playing) {
-      a.play(); // enables the actions so that a seek shows; the clock stays stopped
-      a.pause();
+    for (const action of a.actions) {
+      action.stop(); // also rewinds the action and clears a finished clip's pause
+      action.play(); // the animator's clock is not touched: a paused replay stays paused
     }
-    a.seek(clip);
+    a.seek(clip); // action.time = clip, mixer.update(0), set_dirty()
     a.display_progress(clip);
-    settleUntil = performance.now() + SETTLE_MS;
+  }
+
+  function seek(t) {
+    showClipTime(Math.max(0, Math.min(clipDuration, t - replay.t_start)));
   }
 
   // ---------------------------------------------------------------------------------------------- the plots
@@ -175,12 +181,6 @@
 
   // ---------------------------------------------------------------------------------------------- the clock
   function tick() {
-    const a = animator();
-    if (a && api.ready && !a.playing && performance.now() < settleUntil) {
-      // meshcat's page may still apply the still pose (frame 0) after the animation loaded: show the seek's pose
-      a.mixer.update(0);
-      window.viewer.set_dirty();
-    }
     const t = simTime();
     readout.textContent = t.toFixed(2);
     cursor.style.left = `${canvas.offsetLeft + timeToX(t)}px`;
@@ -208,13 +208,7 @@
     a.update = function () {
       if (this.playing && this.actions.length > 0 && this.actions.every((action) => action.paused)) {
         this.pause();
-        for (const action of this.actions) {
-          action.paused = false;
-          action.time = clipDuration;
-        }
-        this.mixer.update(0);
-        this.display_progress(clipDuration);
-        this.viewer.set_dirty();
+        showClipTime(clipDuration);
         return;
       }
       update();
@@ -222,16 +216,17 @@
   }
 
   function keepThePausedPose(viewer) {
-    // meshcat's static page applies its commands as data-URL fetches that resolve in any order: a still pose
-    // (set_transform) may land after the seek. Every command that lands while the replay is paused re-applies
-    // the paused pose, however late it comes.
+    // meshcat's static page applies each scene command in its own data-URL fetch callback (the live page: one
+    // websocket message each), set_animation first: the animator has its actions, and the page seeks, while the
+    // still pose of frame 0 (set_transform of the animated nodes) may still be on its way, more so on a loaded
+    // machine. A command that lands while the replay is paused puts the paused pose back at once, in the same
+    // task, before anything is drawn; a playing replay writes its next frame anyway.
     const handle = viewer.handle_command.bind(viewer);
     viewer.handle_command = function (command) {
       handle(command);
       const a = animator();
-      if (api.ready && a && !a.playing) {
-        a.mixer.update(0);
-        viewer.set_dirty();
+      if (api.ready && a && !a.playing && a.actions.length > 0) {
+        showClipTime(clipTime());
       }
     };
   }
