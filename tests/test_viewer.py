@@ -706,6 +706,9 @@ def test_page_plays_on_open_and_the_plot_seeks(forest_page: Path, browser: Any) 
     from selenium.webdriver.support.ui import WebDriverWait
 
     open_replay(browser, forest_page)
+    # meshcat's time scale (its Animations control) at 0.1: the 10 s clip lasts 100 s, so the key lands while it
+    # plays also on a loaded machine, where a software-rendered frame takes 0.4 s and send_keys 6 s
+    browser.execute_script("viewer.animator.mixer.timeScale = 0.1")
     WebDriverWait(browser, 10.0).until(lambda d: d.execute_script("return cranePinReplay.simTime()") > 0.3)
     assert browser.execute_script("return viewer.animator.playing") is True
     browser.find_element("tag name", "body").send_keys(" ")  # pause
@@ -728,6 +731,25 @@ def test_page_plays_on_open_and_the_plot_seeks(forest_page: Path, browser: Any) 
     ).release().perform()
     assert browser.execute_script("return cranePinReplay.simTime()") == pytest.approx(7.0, abs=pixel)
     WebDriverWait(browser, 5.0).until(lambda d: abs(shown_time(d) - 7.0) <= pixel + 0.005)
+
+
+@needs_chromium
+def test_a_finished_replay_stays_at_its_last_frame(forest_page: Path, browser: Any) -> None:
+    """Played to its end, the replay stops at t_end with the last key shown (meshcat alone rewinds to frame 0)."""
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    open_replay(browser, forest_page, "#t=9.7")
+    WebDriverWait(browser, 20.0).until(lambda d: d.execute_script("return viewer.animator.playing") is False)
+    assert browser.execute_script("return cranePinReplay.simTime()") == pytest.approx(REPLAY_DURATION, abs=1e-6)
+    end = f"{REPLAY_DURATION:.2f}"
+    WebDriverWait(browser, 10.0).until(lambda d: d.find_element("id", "crane-pin-time").text == end)
+    (animation,) = [c for c in page_commands(forest_page) if c["type"] == "set_animation"]
+    last = {a["path"]: a["clip"]["tracks"] for a in animation["animations"]}
+    path = f"/meshcat/{viewer.MODEL_NODE}/visuals/boom_0"
+    (position,) = [t["keys"][-1]["value"] for t in last[path] if t["name"] == ".position"]
+    shown = browser.execute_script(
+        "return viewer.scene_tree.find(arguments[0].split('/').filter(s => s)).object.position.toArray()", path)
+    np.testing.assert_array_equal(shown, np.float32(position))  # the key of frame 300 (t = 10 s), not of frame 0
 
 
 @needs_chromium

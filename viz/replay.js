@@ -203,15 +203,19 @@
   }
 
   function stayAtTheEnd(a) {
-    // meshcat rewinds a finished clip to 0; a replay keeps its last frame instead
-    const update = a.update.bind(a);
+    // meshcat's update rewinds the clip (action.reset()) in the same call whose mixer step finished it; a replay
+    // keeps its last frame instead: meshcat's update, with the end handled after the step
     a.update = function () {
-      if (this.playing && this.actions.length > 0 && this.actions.every((action) => action.paused)) {
-        this.pause();
-        showClipTime(clipDuration);
+      if (!this.playing) {
         return;
       }
-      update();
+      this.mixer.update(this.clock.getDelta());
+      this.viewer.set_dirty();
+      this.display_progress(this.actions.reduce((latest, action) => Math.max(latest, action.time), 0));
+      if (this.actions.length > 0 && this.actions.every((action) => action.paused)) {
+        this.pause();
+        showClipTime(clipDuration);
+      }
     };
   }
 
