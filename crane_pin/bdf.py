@@ -30,7 +30,7 @@ import numpy as np
 
 from .dynamics.linalg import lu_factor_inplace, lu_solve_factored
 
-__all__ = ["BDF", "BdfDenseOutput", "initial_step", "rms_norm"]
+__all__ = ["BDF", "BdfDenseOutput", "OneStepSolver", "initial_step", "rms_norm"]
 
 MAX_ORDER = 5
 NEWTON_MAXITER = 4
@@ -118,7 +118,41 @@ class BdfDenseOutput:
         return y
 
 
-class BDF:
+class OneStepSolver:
+    """What scipy's OdeSolver.step does around a method's ``_step_impl``: the status and the end of the interval.
+
+    The one-step solvers of crane-pin (:class:`BDF`, crane_pin.radau.StageBatchedRadau) set ``t``, ``t_bound``,
+    ``t_old``, ``n`` and ``status`` and implement ``_step_impl() -> (success, message)``.
+    """
+
+    t: float
+    t_bound: float
+    t_old: float | None
+    n: int
+    status: str
+
+    def _step_impl(self) -> tuple[bool, str | None]:
+        raise NotImplementedError
+
+    def step(self) -> str | None:
+        """One step (scipy's OdeSolver.step): None, or the reason of a failure with status 'failed'."""
+        if self.status != "running":
+            raise RuntimeError("Attempt to step on a failed or finished solver.")
+        if self.n == 0 or self.t == self.t_bound:
+            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
+            return None
+        t = self.t
+        success, message = self._step_impl()
+        if not success:
+            self.status = "failed"
+        else:
+            self.t_old = t
+            if self.t - self.t_bound >= 0:
+                self.status = "finished"
+        return message
+
+
+class BDF(OneStepSolver):
     """Implicit variable-order BDF (NDF) with a user Jacobian, dense matrices (module docstring)."""
 
     def __init__(self, fun: Callable[[float, np.ndarray], np.ndarray], t0: float, y0: np.ndarray, t_bound: float,
@@ -224,23 +258,6 @@ class BDF:
         return converged, k + 1, y, d
 
     # ---------------------------------------------------------------------------------------------- stepping
-    def step(self) -> str | None:
-        """One step (scipy's OdeSolver.step): None, or the reason of a failure with status 'failed'."""
-        if self.status != "running":
-            raise RuntimeError("Attempt to step on a failed or finished solver.")
-        if self.n == 0 or self.t == self.t_bound:
-            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
-            return None
-        t = self.t
-        success, message = self._step_impl()
-        if not success:
-            self.status = "failed"
-        else:
-            self.t_old = t
-            if self.t - self.t_bound >= 0:
-                self.status = "finished"
-        return message
-
     def _step_impl(self) -> tuple[bool, str | None]:
         t, D, max_step = self.t, self.D, self.max_step
         min_step = 10 * abs(np.nextafter(t, math.inf) - t)

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg.lapack import get_lapack_funcs
 
-from .bdf import initial_step, rms_norm
+from .bdf import OneStepSolver, initial_step, rms_norm
 
 __all__ = ["StageBatchedRadau", "RadauDenseOutput", "BatchRhs", "lapack_factor", "lapack_solve"]
 
@@ -138,7 +138,7 @@ class RadauDenseOutput:
         return y
 
 
-class StageBatchedRadau:
+class StageBatchedRadau(OneStepSolver):
     """scipy's Radau with the stage evaluations of each Newton iteration batched (module docstring).
 
     The interface is the part of scipy's OdeSolver that :class:`crane_pin.integrators.ScipyStepper` uses:
@@ -262,23 +262,6 @@ class StageBatchedRadau:
         if self.t_old is None or self.sol is None:
             raise RuntimeError("Dense output is available after a successful step was made.")
         return self.sol
-
-    def step(self) -> str | None:
-        """One step (scipy's OdeSolver.step): None, or the reason of a failure with status 'failed'."""
-        if self.status != "running":
-            raise RuntimeError("Attempt to step on a failed or finished solver.")
-        if self.n == 0 or self.t == self.t_bound:
-            self.t_old, self.t, self.status = self.t, self.t_bound, "finished"
-            return None
-        t = self.t
-        success, message = self._step_impl()
-        if not success:
-            self.status = "failed"
-        else:
-            self.t_old = t
-            if self.t - self.t_bound >= 0:
-                self.status = "finished"
-        return message
 
     def _solve_collocation(self, t: float, y: np.ndarray, h: float, z0: np.ndarray, scale: np.ndarray,
                            lu_real: Any, lu_complex: Any) -> tuple[bool, int, np.ndarray, float | None]:

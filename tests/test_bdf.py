@@ -2,14 +2,12 @@
 
 The port is checked against scipy's own BDF: with the same LU routines inside, both take the same steps to the bit,
 so the algorithm is the same; with their own LUs (LAPACK's getrf against the core's elimination) they differ only by
-rounding. Its accuracy is checked on a linear stiff system against exp(A t) x0, and a bdf run of the forest crane
-is checked not to import scipy.integrate (0.2-0.25 s of a process's start-up).
+rounding. Its accuracy is checked on a linear stiff system against exp(A t) x0. That a bdf run imports no
+scipy.integrate is checked with the radau one's (tests/test_integrators.py).
 """
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -18,7 +16,6 @@ from scipy.linalg import expm
 
 from crane_pin.bdf import BDF
 from crane_pin.dynamics.linalg import lu_factor_inplace, lu_solve_factored, lu_solve_inplace
-from crane_pin.integrators import make_stepper
 
 Problem = tuple[Callable[[float, np.ndarray], np.ndarray], Callable[[float, np.ndarray], np.ndarray], np.ndarray,
                 float, float, float | np.ndarray]
@@ -151,15 +148,3 @@ def test_bdf_rejects_non_finite_newton_matrices_as_scipy_does() -> None:
     with pytest.raises(ValueError, match="infs or NaNs"):
         solver.solve_lu(solver.lu(np.eye(2)), np.array([np.nan, 0.0]))
     assert np.isnan(solver.solve_lu(factors, np.ones(2))).all()
-
-
-def test_the_bdf_stepper_is_the_port_and_imports_no_scipy_integrate() -> None:
-    """make_stepper('bdf', jac=...) steps with crane_pin.bdf.BDF; a 1 ms bdf run of the forest crane, in a fresh
-    interpreter, leaves scipy.integrate unimported."""
-    stepper = make_stepper("bdf", lambda t, x: -x, 0.0, np.ones(1), 1.0, jac=lambda t, x: -np.eye(1))
-    assert isinstance(stepper.solver, BDF)  # type: ignore[attr-defined]
-    code = ("import sys; from crane_pin.simulate import simulate; r = simulate('forest-crane', "
-            "overrides=['duration=0.001']); assert r.attrs['solver_stats']['method'] == 'bdf'; "
-            "print(int('scipy.integrate' in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "0"

@@ -261,19 +261,22 @@ def test_lapack_factor_checks_finiteness_exactly() -> None:
         assert ours.dtype == scipy_s.dtype and ours.tobytes() == scipy_s.tobytes()
 
 
-def test_the_radau_stepper_is_crane_pin_s_and_imports_no_scipy_integrate() -> None:
-    """make_stepper('radau', jac=..., fun_batch=...) steps with crane_pin.radau.StageBatchedRadau; a 1 ms radau run
-    of the loader crane, in a fresh interpreter, leaves scipy.integrate unimported (0.2-0.25 s of start-up)."""
+@pytest.mark.parametrize(("method", "scenario"), [("bdf", "forest-crane"), ("radau", "mobile-crane")])
+def test_the_stiff_steppers_are_crane_pin_s_and_import_no_scipy_integrate(method: str, scenario: str) -> None:
+    """make_stepper('bdf' or 'radau', jac=..., fun_batch=...) steps with crane_pin.bdf.BDF or
+    crane_pin.radau.StageBatchedRadau; a 1 ms run of the scenario with that method, in a fresh interpreter, leaves
+    scipy.integrate unimported (0.2-0.25 s of start-up)."""
     import subprocess
     import sys
 
+    from crane_pin.bdf import BDF
     from crane_pin.radau import StageBatchedRadau
 
-    stepper = make_stepper("radau", lambda t, x: -x, 0.0, np.ones(1), 1.0, jac=lambda t, x: -np.eye(1),
+    stepper = make_stepper(method, lambda t, x: -x, 0.0, np.ones(1), 1.0, jac=lambda t, x: -np.eye(1),
                            fun_batch=lambda t, x: -x)
-    assert isinstance(stepper.solver, StageBatchedRadau)  # type: ignore[attr-defined]
-    code = ("import sys; from crane_pin.simulate import simulate; r = simulate('mobile-crane', "
-            "overrides=['duration=0.001']); assert r.attrs['solver_stats']['method'] == 'radau'; "
+    assert isinstance(stepper.solver, {"bdf": BDF, "radau": StageBatchedRadau}[method])  # type: ignore[attr-defined]
+    code = (f"import sys; from crane_pin.simulate import simulate; r = simulate({scenario!r}, "
+            f"overrides=['duration=0.001']); assert r.attrs['solver_stats']['method'] == {method!r}; "
             "print(int('scipy.integrate' in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "0"
