@@ -23,6 +23,7 @@ The interface is the part of scipy's OdeSolver that :class:`crane_pin.integrator
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any
 
@@ -118,7 +119,7 @@ class BdfDenseOutput:
         return y
 
 
-class OneStepSolver:
+class OneStepSolver(ABC):
     """What scipy's OdeSolver.step does around a method's ``_step_impl``: the status and the end of the interval.
 
     The one-step solvers of crane-pin (:class:`BDF`, crane_pin.radau.StageBatchedRadau) set ``t``, ``t_bound``,
@@ -131,8 +132,9 @@ class OneStepSolver:
     n: int
     status: str
 
+    @abstractmethod
     def _step_impl(self) -> tuple[bool, str | None]:
-        raise NotImplementedError
+        """The method's step from (t, y): (success, None or the reason of a failure); t, y and t_old move on."""
 
     def step(self) -> str | None:
         """One step (scipy's OdeSolver.step): None, or the reason of a failure with status 'failed'."""
