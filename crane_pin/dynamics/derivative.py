@@ -112,12 +112,13 @@ def reduced_rhs(joint_tau: np.ndarray, bias: np.ndarray, transfer: np.ndarray, i
     """rhs_F = T^T (tau_joint - b), (b, nF) (without loops: the free rows of tau_joint - b) [N] or [N m]."""
     free = _indices(index)[0]
     for i in range(rhs.shape[0]):
-        if loops:
+        if loops:  # (the k sums side by side, each over j in order: no chain of dependent additions)
             for k in range(rhs.shape[1]):
-                total = 0.0
-                for j in range(joint_tau.shape[1]):
-                    total += (joint_tau[i, j] - bias[i, j]) * transfer[i, j, k]
-                rhs[i, k] = total
+                rhs[i, k] = 0.0
+            for j in range(joint_tau.shape[1]):
+                difference = joint_tau[i, j] - bias[i, j]
+                for k in range(rhs.shape[1]):
+                    rhs[i, k] += difference * transfer[i, j, k]
         else:
             for k in range(len(free)):
                 rhs[i, k] = joint_tau[i, free[k]] - bias[i, free[k]]
@@ -134,17 +135,23 @@ def residual_state(bias: np.ndarray, a: np.ndarray, a_known: np.ndarray, mass: n
         a_known: (nv,).
         mass: M, (nv, nv).
         tau: The generalized forces, (nv,).
-        step: Scratch, (nv,): a - a_known.
+        step: Scratch, (nv,): the sums of M (a - a_known).
         out: r, written.
+
+    M (a - a_known) is summed over j in order for every row side by side (M is symmetric: its rows are read), so
+    that no row's sum waits on its previous addition; a_j - a_known_j = 0 (the prescribed rows) adds exact zeros
+    and is skipped.
     """
     nv = len(out)
-    for j in range(nv):
-        step[j] = a[j] - a_known[j]
     for c in range(nv):
-        value = 0.0
-        for j in range(nv):
-            value += step[j] * mass[j, c]
-        out[c] = bias[c] + value - tau[c]
+        step[c] = 0.0
+    for j in range(nv):
+        difference = a[j] - a_known[j]
+        if difference != 0.0:
+            for c in range(nv):
+                step[c] += difference * mass[j, c]
+    for c in range(nv):
+        out[c] = bias[c] + step[c] - tau[c]
 
 
 @kernel
@@ -173,15 +180,18 @@ def accelerations_and_residual(a_known: np.ndarray, transfer: np.ndarray, index:
     step, tau = np.empty(nv), np.empty(nv)
     for i in range(b):
         if solved:
-            for j in range(nv):
-                if loops:
-                    value = 0.0
-                    for k in range(a_free.shape[1]):
-                        value += transfer[i, j, k] * a_free[i, k]
-                    a[i, j] = a_known[i, j] + value
-                else:
+            if loops:  # T a_F: the rows' sums side by side, each over k in order
+                for j in range(nv):
+                    step[j] = 0.0
+                for k in range(a_free.shape[1]):
+                    free_k = a_free[i, k]
+                    for j in range(nv):
+                        step[j] += transfer[i, j, k] * free_k
+                for j in range(nv):
+                    a[i, j] = a_known[i, j] + step[j]
+            else:
+                for j in range(nv):
                     a[i, j] = a_known[i, j]
-            if not loops:
                 for k in range(len(free)):
                     a[i, free[k]] = a_free[i, k]
         for j in range(nv):

@@ -80,6 +80,7 @@ def body_energies(placement: np.ndarray, joints: np.ndarray, local: np.ndarray, 
     load joints of nu^T I nu (nu their spatial velocities, I their spatial inertias (k, 6, 6)).
     """
     nv = v.shape[1]
+    mass_v = np.empty(nv)
     for i in range(centres.shape[0]):
         energy = 0.0
         for n in range(len(joints)):
@@ -88,12 +89,15 @@ def body_energies(placement: np.ndarray, joints: np.ndarray, local: np.ndarray, 
             for r in range(3):
                 energy -= centres[i, n, r] * weight[n, r]
         potential[i] = energy
+        for r in range(nv):  # M v: the rows' sums side by side, each over c in order
+            mass_v[r] = 0.0
+        for c in range(nv):
+            v_c = v[i, c]
+            for r in range(nv):
+                mass_v[r] += mass[i, r, c] * v_c
         energy = 0.0
         for r in range(nv):
-            row = 0.0
-            for c in range(nv):
-                row += mass[i, r, c] * v[i, c]
-            energy += v[i, r] * row
+            energy += v[i, r] * mass_v[r]
         kinetic[i] = 0.5 * energy
         energy = 0.0
         for m in range(len(load_joints)):

@@ -149,11 +149,15 @@ def _dependent_values(values: np.ndarray, jacobian: np.ndarray, solve: np.ndarra
     n_rows, nv = jacobian.shape[0], jacobian.shape[1]
     for d in range(len(dependent)):
         values[dependent[d]] = 0.0
-    for r in range(n_rows):
-        total = 0.0
-        for c in range(nv):
-            total += jacobian[r, c] * values[c]
-        constraint[r] = total + gamma[r] if with_gamma else total
+    for r in range(n_rows):  # (the rows' sums side by side, each over c in order)
+        constraint[r] = 0.0
+    for c in range(nv):
+        value = values[c]
+        for r in range(n_rows):
+            constraint[r] += jacobian[r, c] * value
+    if with_gamma:
+        for r in range(n_rows):
+            constraint[r] = constraint[r] + gamma[r]
     for d in range(len(dependent)):
         total = 0.0
         for r in range(n_rows):

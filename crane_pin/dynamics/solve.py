@@ -18,18 +18,20 @@ __all__ = ["ReducedSolve", "cholesky_solve", "cholesky_solve_state", "reduced_ch
 
 
 @kernel
-def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, loops: bool,
+def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, loops: bool, shared: np.ndarray,
                      factor: np.ndarray) -> tuple[int, int]:
     """The Cholesky factors L of M_F = T^T M T = L L^T per state.
 
     Without loops T selects the free coordinates: M_F = M[free, free]. The upper triangle of M_F is read (as
-    LAPACK's dpotrf with uplo = U).
+    LAPACK's dpotrf with uplo = U). A state that shares state 0's configuration (shared != 0: a Jacobian's
+    velocity and bristle columns, whose M and T are state 0's copies) takes state 0's factor.
 
     Args:
         mass: M [kg] or [kg m^2], (b, nv, nv), symmetric.
         transfer: T, (b, nv, nF) (read with loops only).
         free: Indices of the free coordinates in v, (nF,).
         loops: Whether T has dependent rows (then M_F is formed by products, (T^T M) T).
+        shared: Per state what it shares with state 0 (RigidBody.kinematics), or (0,): nothing.
         factor: L, (b, nF, nF), written (lower triangle; the upper one is zero).
 
     Returns:
@@ -42,6 +44,11 @@ def reduced_cholesky(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, l
     left = np.empty((n, nv))
     column = np.empty(n)
     for s in range(mass.shape[0]):
+        if s > 0 and shared.shape[0] > 0 and shared[s] != 0:
+            for i in range(n):
+                for j in range(n):
+                    factor[s, i, j] = factor[0, i, j]
+            continue
         if loops:  # (T^T M) T, each entry summed in index order; T's zeros (most of it) add exact zeros: skipped
             left[:, :] = 0.0
             for u in range(nv):
@@ -128,6 +135,7 @@ class ReducedSolve:
     def __init__(self, free: np.ndarray, loops: bool) -> None:
         self.free = np.asarray(free, dtype=np.int64)
         self.loops = loops
+        self._not_shared = np.zeros(0, dtype=np.int64)  # (every state its own configuration)
         self._factors: dict[int, np.ndarray] = {}  # per batch size: the factors' array (valid like the record's)
 
     def factor(self, mass: np.ndarray, transfer: np.ndarray, times: np.ndarray) -> Any:
@@ -142,7 +150,7 @@ class ReducedSolve:
             if len(self._factors) > 8:  # a few batch sizes recur (1, the Jacobian's, the samples'); others are rare
                 self._factors.clear()
             factor = self._factors[b] = np.zeros((b, len(self.free), len(self.free)))
-        self.check(*reduced_cholesky(mass, transfer, self.free, self.loops, factor), times)
+        self.check(*reduced_cholesky(mass, transfer, self.free, self.loops, self._not_shared, factor), times)
         return factor
 
     @staticmethod

@@ -105,7 +105,7 @@ def forward_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                           bias, base_forces)
     state, pivot = reduced_stage(mass, transfer, free, derivative_index, loops, joint_tau, bias, factor, rhs_free,
                                  params, friction_index, layout, states, rows, v, a_known, wrench, trials, flat,
-                                 dependent, loop_solve, loop_wrench_matrix, cut_reaction_matrix)
+                                 dependent, loop_solve, loop_wrench_matrix, cut_reaction_matrix, shared)
     if state >= 0:
         return NOT_DEFINITE, state, pivot
     reactions = no_reactions
@@ -182,13 +182,15 @@ def reduced_stage(mass: np.ndarray, transfer: np.ndarray, free: np.ndarray, deri
                   params: np.ndarray, friction_index: np.ndarray, layout: np.ndarray, states: np.ndarray,
                   rows: np.ndarray, v: np.ndarray, a_known: np.ndarray, wrench: np.ndarray, trials: bool,
                   flat: np.ndarray, dependent: np.ndarray, loop_solve: np.ndarray, loop_wrench_matrix: np.ndarray,
-                  cut_reaction_matrix: np.ndarray) -> tuple[int, int]:
+                  cut_reaction_matrix: np.ndarray, shared: np.ndarray) -> tuple[int, int]:
     """The reduced factor and right-hand side, and the friction trials (module docstring).
+
+    shared: per state what it shares with state 0, or (0,) (a state with state 0's configuration takes its factor).
 
     Returns:
         (state, pivot) of the first state whose M_F is not positive definite (nothing else is computed), or (-1, 0).
     """
-    state, pivot = reduced_cholesky(mass, transfer, free, loops, factor)
+    state, pivot = reduced_cholesky(mass, transfer, free, loops, shared, factor)
     if state >= 0:
         return state, pivot
     reduced_rhs(joint_tau, bias, transfer, derivative_index, loops, rhs_free)
