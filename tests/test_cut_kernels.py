@@ -16,7 +16,15 @@ import pytest
 from conftest import CaseWriter
 from test_loops import SLIDER_CRANK, SLIDER_SCENARIO
 
-from crane_pin.dynamics.cuts.loops import Placements, _lu_solve, placement_pass, solve_closure, solve_closure_batch
+from crane_pin.dynamics.cuts.loops import (
+    Placements,
+    _lu_solve,
+    jacobian_table,
+    placement_pass,
+    solve_closure,
+    solve_closure_batch,
+    world_jacobian,
+)
 from crane_pin.dynamics.data_views import DataViews
 from crane_pin.scenario import load_scenario
 from crane_pin.simulate import build_system
@@ -103,6 +111,37 @@ def test_a_batch_closes_as_its_states_one_by_one(looped: object) -> None:
         np.testing.assert_array_equal(q_k, q[k])
         np.testing.assert_array_equal(single, batch[k])
         assert (residual_k, iterations_k) == (residual[k], iterations[k])
+
+
+def test_the_closure_without_a_jacobian_pass_is_the_closure_with_one(looped: object) -> None:
+    """data.J made from forwardKinematics' oMi (world_jacobian) is computeJointJacobians' data.J to the bit, at
+    configurations off the closure; so the closure of a batch with the tables gives the same q, residuals, Newton
+    counts, placements and J as with a Jacobian pass per state."""
+    system = looped
+    model, loops, rigid = system.model, system.loops, system.rigid  # type: ignore[attr-defined]
+    tables = rigid.tables
+    assert tables is not None
+    data = model.createData()
+    views = DataViews(model, data)
+    jacobian = np.empty((6, model.nv))
+    for _ in range(5):
+        q = _near(system, 0.5)
+        pin.computeJointJacobians(model, data, q)
+        world_jacobian(tables.tree, tables.subspace, views.placement.copy(), jacobian)
+        np.testing.assert_array_equal(jacobian, data.J)
+    pair = jacobian_table(model, data, views, tables.tree, tables.subspace, [_near(system, 0.5) for _ in range(3)])
+    assert pair is not None
+    q_ref, columns = system.q_ref, system.dependent  # type: ignore[attr-defined]
+    dq = 2e-2 * RNG.standard_normal((4, model.nv))
+    results = []
+    for with_tables in (None, pair):
+        batch = dq.copy()
+        q, residual, iterations, placements = solve_closure_batch(model, data, views, loops, q_ref, batch, columns,
+                                                                  tables=with_tables)
+        assert np.all(residual <= 1e-12)
+        results.append((q, residual, iterations, *placements, batch))
+    for without, with_tables in zip(*results, strict=True):
+        np.testing.assert_array_equal(with_tables, without)
 
 
 def test_the_kernels_lu_solve_equals_numpys_and_stops_at_an_exactly_singular_matrix() -> None:

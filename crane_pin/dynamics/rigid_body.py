@@ -33,6 +33,7 @@ from .cuts.loops import (
     ROWS,
     ClosureArrays,
     Placements,
+    jacobian_table,
     joint_placement,
     placement_pass,
     solve_closure_batch,
@@ -399,6 +400,9 @@ class RigidBody:
         self._closed: Placements | None = None  # the placement passes of the last configurations (_velocity_pass)
         self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
         self._integration = integration_table(model)  # None: pin.integrate per state
+        # the closure's placement passes without a Jacobian pass: data.J made from oMi (loops.world_jacobian)
+        self._closure_tables = None if self._tables is None or not len(assembly.loops) else jacobian_table(
+            model, self.data, self.views, self._tables.tree, self._tables.subspace, random_configurations(model, 3, 1))
         # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
         self.single_pass = self._tables is not None and not self.loop_reactions.active
 
@@ -517,7 +521,8 @@ class RigidBody:
             open_configurations(table, asm.q_ref, dq, self._rows(len(rows)), self._open_buffers(len(rows)).fresh,
                                 closure.q)
         q, residual, _, placements = solve_closure_batch(self.model, self.data, self.views, loops, asm.q_ref, dq,
-                                                         asm.dependent, out=closure, integrated=integrated)
+                                                         asm.dependent, out=closure, integrated=integrated,
+                                                         tables=self._closure_tables)
         if len(residual) and not residual.max() <= 1e-9:  # (nan is not)
             k = int(np.argmax(~(residual <= 1e-9)))
             raise SolverError(

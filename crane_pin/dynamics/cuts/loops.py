@@ -38,8 +38,8 @@ from .planar import PlanarCut
 from .revolute import RevoluteCut
 from .spherical import SphericalCut
 
-__all__ = ["Loops", "CutFrames", "ClosureArrays", "Placements", "placement_pass", "solve_closure",
-           "solve_closure_batch", "CUT_TYPES", "CUT_CODES", "CLOSURE_TOL"]
+__all__ = ["Loops", "CutFrames", "ClosureArrays", "Placements", "jacobian_table", "placement_pass", "solve_closure",
+           "solve_closure_batch", "world_jacobian", "CUT_TYPES", "CUT_CODES", "CLOSURE_TOL"]
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 CLOSURE_TOL = 1e-12  # [m] or [rad]: the dependent coordinates are solved to this residual
@@ -57,6 +57,7 @@ N1, N2, E_A, E_B, GAP = 0, 1, 2, 3, 4
 VEL, OMEGA, ACC, ALPHA = 0, 1, 2, 3
 _NONE_3D, _NONE_2D = np.empty((0, 0, 0)), np.empty((0, 0))  # closure_step's least-squares outputs, when square
 _NO_INDEX = np.zeros(0, dtype=np.int64)  # closure_step's q_index when q is integrated in Python
+_NO_TABLES = (np.zeros((0, 3), dtype=np.int64), np.zeros((0, 6)))  # closure_step: data.J from the passes
 
 
 # ------------------------------------------------------------------------------------------------ one cut
@@ -511,12 +512,42 @@ def cut_frames_batch(placement: np.ndarray, rows: np.ndarray, joints: np.ndarray
 
 
 @kernel
+def world_jacobian(tree: np.ndarray, subspace: np.ndarray, placement: np.ndarray, out: np.ndarray) -> None:
+    """data.J of computeJointJacobians from one state's oMi buffer: each joint's columns oMi.act(S) (world axes).
+
+    Column k of joint i (R, p = oMi): J_ang = R S_ang, J_lin = R S_lin + p x J_ang, the velocity of the point at the
+    world origin, summed as pinocchio's SE3 action sums them (:func:`jacobian_table` checks it bit for bit).
+
+    Args:
+        tree: TreeTables.tree (parent, idx_v, nv per joint).
+        subspace: TreeTables.subspace, (nv, 6) [v, w] in the joints' axes.
+        placement: The state's oMi buffer, (njoints, 12) (:attr:`DataViews.placement`).
+        out: J, (6, nv), written.
+    """
+    for i in range(1, tree.shape[0]):
+        r = placement[i]
+        px, py, pz = r[9], r[10], r[11]
+        for k in range(tree[i, 1], tree[i, 1] + tree[i, 2]):
+            s = subspace[k]
+            wx = r[0] * s[3] + r[3] * s[4] + r[6] * s[5]
+            wy = r[1] * s[3] + r[4] * s[4] + r[7] * s[5]
+            wz = r[2] * s[3] + r[5] * s[4] + r[8] * s[5]
+            out[0, k] = (r[0] * s[0] + r[3] * s[1] + r[6] * s[2]) + (py * wz - pz * wy)
+            out[1, k] = (r[1] * s[0] + r[4] * s[1] + r[7] * s[2]) + (pz * wx - px * wz)
+            out[2, k] = (r[2] * s[0] + r[5] * s[1] + r[8] * s[2]) + (px * wy - py * wx)
+            out[3, k] = wx
+            out[4, k] = wy
+            out[5, k] = wz
+
+
+@kernel
 def closure_step(placement: np.ndarray, joint_jacobian: np.ndarray, frame_joints: np.ndarray,
                  rotation_local: np.ndarray, translation_local: np.ndarray, table: np.ndarray, support: np.ndarray,
                  active: np.ndarray, rows: np.ndarray, columns: np.ndarray, q_index: np.ndarray, q_ref: np.ndarray,
                  tol: float, last: bool, iteration: int, dq: np.ndarray, q: np.ndarray, rotation: np.ndarray,
                  translation: np.ndarray, residual: np.ndarray, iterations: np.ndarray, going: np.ndarray,
-                 going_jacobian: np.ndarray, going_residual: np.ndarray) -> int:
+                 going_jacobian: np.ndarray, going_residual: np.ndarray, tree: np.ndarray,
+                 subspace: np.ndarray) -> int:
     """One Newton iteration of the closure of the active states: their residuals, then the steps of the open ones.
 
     For each active state i (its oMi buffer and data.J at i): the cut frames' placements into rotation[i] and
@@ -553,6 +584,9 @@ def closure_step(placement: np.ndarray, joint_jacobian: np.ndarray, frame_joints
         going: Out: the states that go on, in order (its first entries).
         going_jacobian: Out, if not square: their C_rows,columns, (b, m, n).
         going_residual: Out, if not square: their Phi_rows, (b, m).
+        tree: TreeTables.tree, or (0, 3): joint_jacobian holds data.J of each state already.
+        subspace: TreeTables.subspace: with tree, each active state's data.J is made here from its oMi buffer
+            (:func:`world_jacobian`; the placement pass ran forwardKinematics only).
 
     Returns:
         How many states go on.
@@ -565,8 +599,11 @@ def closure_step(placement: np.ndarray, joint_jacobian: np.ndarray, frame_joints
     phi, sub = np.empty((m, 1)), np.empty((m, n))
     square = m == n
     count = 0
+    jacobians = tree.shape[0] > 0
     for a in range(len(active)):
         i = active[a]
+        if jacobians:
+            world_jacobian(tree, subspace, placement[i], joint_jacobian[i])
         cut_frames(placement[i], frame_joints, rotation_local, translation_local, rotation[i], translation[i])
         cut_residuals(rotation[i : i + 1], translation[i : i + 1], table, phi_full)
         size = 0.0
@@ -934,6 +971,7 @@ def solve_closure_batch(
     tol: float = CLOSURE_TOL,
     out: ClosureArrays | None = None,
     integrated: bool = False,
+    tables: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> ClosureArrays:
     """Newton's method on Phi(integrate(q_ref, dq)) = 0 for the entries dq[:, columns] of b states at once.
 
@@ -956,6 +994,9 @@ def solve_closure_batch(
         out: Where to write (default: new arrays, :meth:`Loops.closure_arrays`).
         integrated: out's q already holds integrate(q_ref, dq) of the states (one kernel for the batch,
             :func:`~crane_pin.dynamics.rigid_body.open_configurations`): the first pass takes it (requires out).
+        tables: (tree, subspace) of TreeTables when :func:`jacobian_table` found that :func:`world_jacobian`
+            reproduces data.J bit for bit: each placement pass is then forwardKinematics(q) and a copy of oMi, and
+            closure_step makes data.J from it (no Jacobian pass, no copy of data.J). Default: computeJointJacobians.
 
     Returns:
         q (b, nq); max |Phi| of the rows (b,) (above tol: not closed); iterations (b,); the placements of the
@@ -976,20 +1017,24 @@ def solve_closure_batch(
     frame_joints, rotation_local, translation_local = (loops.frame_joints, loops.frame_rotation_local,
                                                        loops.frame_translation_local)
     table, support = loops.table, loops.support
+    tree, subspace = _NO_TABLES if tables is None else tables
     states: range | list[int] = range(b)
     for iteration in range(max_iter + 1):
         integrate = (iteration == 0 and not integrated) or (iteration > 0 and not additive)
         for i in states:
             if integrate:
                 q[i] = pin.integrate(model, q_ref, dq[i])
-            pin.computeJointJacobians(model, data, q[i])
+            if tables is None:
+                pin.computeJointJacobians(model, data, q[i])
+                placements.jacobian[i] = jacobian
+            else:
+                pin.forwardKinematics(model, data, q[i])
             placements.placement[i] = placement
-            placements.jacobian[i] = jacobian
         count = closure_step(placements.placement, placements.jacobian, frame_joints, rotation_local,
                              translation_local, table, support, active, rows, columns, q_index, q_ref, tol,
                              iteration == max_iter, iteration, dq, q, placements.frame_rotation,
                              placements.frame_translation, residual, iterations, going, going_jacobian,
-                             going_residual)
+                             going_residual, tree, subspace)
         if count == 0:
             break
         active = going[:count].copy()
@@ -998,6 +1043,26 @@ def solve_closure_batch(
             dq[active[:, None], columns[None, :]] -= _least_squares_steps(going_jacobian[:count],
                                                                           going_residual[:count])
     return arrays
+
+
+def jacobian_table(model: pin.Model, data: pin.Data, views: DataViews, tree: np.ndarray, subspace: np.ndarray,
+                   configurations: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray] | None:
+    """(tree, subspace) for :func:`solve_closure_batch` if :func:`world_jacobian` reproduces pinocchio bit for bit.
+
+    At each configuration: forwardKinematics leaves the oMi of computeJointJacobians, and the kernel's J from them
+    equals data.J exactly (so that the closure, C and T are those of the Jacobian pass); else None.
+    """
+    jacobian = np.empty((6, model.nv))
+    for q in configurations:
+        pin.computeJointJacobians(model, data, q)
+        placement, expected = views.placement.copy(), np.array(data.J)
+        pin.forwardKinematics(model, data, q)
+        if not np.array_equal(views.placement, placement):
+            return None
+        world_jacobian(tree, subspace, placement, jacobian)
+        if not np.array_equal(jacobian, expected):
+            return None
+    return tree, subspace
 
 
 def _least_squares_steps(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
