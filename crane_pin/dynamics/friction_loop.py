@@ -41,6 +41,7 @@ from .elements.friction import (
     bristle_state,
     friction_state,
     projection_state,
+    projection_varies,
     split_derivative_state,
     split_state,
     unit_torque_value,
@@ -482,18 +483,20 @@ def _project(projection: np.ndarray, k: int, vector: np.ndarray, out: np.ndarray
 
 @kernel
 def _projected(params: np.ndarray, friction_q: np.ndarray, source: np.ndarray, q: np.ndarray,
-               joint_reactions: np.ndarray, cut_reactions: np.ndarray, s: int, qf: np.ndarray,
+               joint_reactions: np.ndarray, cut_reactions: np.ndarray, s: int, project: bool, qf: np.ndarray,
                projection: np.ndarray, reactions: np.ndarray, column: np.ndarray, u0: np.ndarray,
                gain: np.ndarray) -> None:
     """U_0 = G R_0 and dU/dN_a = G (R_1+j - R_0) of state s from its T trials' reactions.
 
     An element's reaction is a joint's data.f (source >= 0: its place among the friction joints) or a cut joint's
-    reaction (source < 0: cut -source - 1). reactions (T, 6) and column (6,) are scratch.
+    reaction (source < 0: cut -source - 1). reactions (T, 6) and column (6,) are scratch. project: G(q) of state
+    s into projection (else projection holds it: G does not depend on q, and an earlier state made it).
     """
     count = reactions.shape[0]
-    for k in range(len(friction_q)):
-        qf[k] = q[s, friction_q[k]]
-    projection_state(params, qf, projection)
+    if project:
+        for k in range(len(friction_q)):
+            qf[k] = q[s, friction_q[k]]
+        projection_state(params, qf, projection)
     for k in range(len(friction_q)):
         origin = source[k]
         for t in range(count):
@@ -569,9 +572,10 @@ def friction_solve(params: np.ndarray, index: np.ndarray, layout: np.ndarray, n_
         batch_iterations = 0
         largest = 0.0
         alone = b == 1  # a bool variable, not a literal: one compiled _iterate_state serves both
+        varies = projection_varies(params)  # (else G(0), made for the first state, serves them all)
         for s in range(b):
-            _projected(params, friction_q, source, q, joint_reactions, cut_reactions, s, qf, projection, reactions,
-                       column, u0, gain)
+            _projected(params, friction_q, source, q, joint_reactions, cut_reactions, s, s == 0 or varies, qf,
+                       projection, reactions, column, u0, gain)
             split_state(params, u0, frictionless)
             if n_active == 0:
                 _copy(frictionless, normal[s])

@@ -203,6 +203,12 @@ def projection_state(params: np.ndarray, q: np.ndarray, projection: np.ndarray) 
 
 
 @kernel
+def projection_varies(params: np.ndarray) -> bool:
+    """Whether G depends on q (the flag is the same in every row): else one G(0) serves every state."""
+    return params.shape[0] > 0 and params[0, _FIXED] == 0.0
+
+
+@kernel
 def split_state(params: np.ndarray, u: np.ndarray, normal: np.ndarray) -> None:
     """N of one state from its projected reactions U = [R_A (2), R_B (2), f.e, m.e] [N] of every joint.
 
