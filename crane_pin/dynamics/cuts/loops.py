@@ -12,9 +12,11 @@ integrated; the dependent ones are solved by Newton's method in every evaluation
 The kernels: every cut of every loop of a batch of states is evaluated by one kernel per quantity (residuals,
 Jacobians, drift, unit wrenches), which dispatches on the cut's type code in the table built once by :class:`Loops`
 (one row per cut: code, first row, rows). The Newton iteration of the closure runs pinocchio's placement pass per
-state in Python (computeJointJacobians, and basic copies of oMi and data.J out of the data's views; pin.integrate
-only at the start, as the steps move 1-DOF joints) and its cut frames (oMf = oMi M_f, as updateFramePlacements
-would), steps, residuals and convergence tests in one kernel per iteration. The one-cut kernels that the batch
+state in Python (forwardKinematics and a basic copy of oMi out of the data's views, data.J then made from oMi in the
+kernel, :func:`world_jacobian`, where :func:`jacobian_table` found it equal to computeJointJacobians' bit for bit;
+else computeJointJacobians and copies of oMi and data.J; pin.integrate only at the start, as the steps move 1-DOF
+joints) and its cut frames (oMf = oMi M_f, as updateFramePlacements would), steps, residuals and convergence tests
+in one kernel per iteration. The one-cut kernels that the batch
 kernels call are in this module too.
 """
 
@@ -976,9 +978,9 @@ def solve_closure_batch(
     """Newton's method on Phi(integrate(q_ref, dq)) = 0 for the entries dq[:, columns] of b states at once.
 
     Each iteration makes one placement pass per state that has not closed (computeJointJacobians, and a copy of
-    oMi and data.J out of the views), then one kernel takes the cut frames, the residuals and the steps of all of
-    them (:func:`closure_step`; a least-squares step if the system is not square). A state whose Jacobian is
-    singular stops where it is.
+    oMi and data.J out of the views; with tables forwardKinematics and a copy of oMi), then one kernel takes data.J
+    (with tables), the cut frames, the residuals and the steps of all of them (:func:`closure_step`; a
+    least-squares step if the system is not square). A state whose Jacobian is singular stops where it is.
 
     Args:
         model: The model.
