@@ -24,20 +24,24 @@ Segments (``type`` in the scenario):
   like every other segment: a prescribed drive follows q_start + value(t), so a table that starts at 0 starts the
   drive smoothly from its initial value, and a table whose end slopes are not zero makes the velocity jump there.
 
-``Profile.__call__`` runs in the hot path (several times per evaluation of the equations of motion): the segments
-use plain floats and the math module with constants computed once; ``Profile.evaluate`` is the vectorized variant
-for plots and inverse dynamics.
+The segments' arithmetic is one compiled kernel, crane_pin/dynamics/elements/drives.py :func:`segment_value`: a
+profile of the segments above is encoded once as rows of numbers (:func:`profile_table`), and the kernel
+:func:`profile_values` evaluates k such profiles at b times in one call. The drives call it once per evaluation of the
+equations of motion for all their profiles (the hot path); ``Profile.__call__`` (one time) and ``Profile.evaluate``
+(an array of times: plots, checks, inverse dynamics) call the same kernel for one profile. A segment that is not
+one of these (a spline of a measured motion, a controller's hold) computes its own values, and a profile with one
+is evaluated by its segments' calls.
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from bisect import bisect_right
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,6 +57,10 @@ __all__ = [
     "Step",
     "Table",
     "Profile",
+    "ProfileTable",
+    "SegmentCode",
+    "profile_table",
+    "table_values",
     "parse_segments",
     "read_table",
     "checked_float",
@@ -60,9 +68,11 @@ __all__ = [
     "INTERPOLATIONS",
 ]
 
-_TWO_PI = 2.0 * math.pi
-
 INTERPOLATIONS = ("linear", "cubic")
+
+# The kinds of the encoded segments (ProfileTable.kinds; the kernel drives.segment_value switches on them)
+CYCLOIDAL, POLY345, LINEAR, STEP, TABLE = range(1, 6)
+_PARAMETERS = 6  # numbers per encoded segment (ProfileTable.parameters' columns)
 
 FloatArray = NDArray[np.float64]
 Triple = tuple[float, float, float]
@@ -97,6 +107,98 @@ def checked_float(value: Any, location: str, *, minimum: float | None = None, ex
     return number
 
 
+class SegmentCode(NamedTuple):
+    """One segment encoded for the compiled evaluation (:func:`profile_table`).
+
+    Attributes:
+        kind: CYCLOIDAL, POLY345, LINEAR, STEP or TABLE.
+        parameters: Its numbers, up to 6 (the columns of ProfileTable.parameters):
+            ramps (t0, t1, 1/T, delta, delta/T, delta/T^2); linear (t0, rate); step (t0, delta);
+            table (first value, last value), its knots and cubics in ``knots`` and ``coefficients``.
+        knots: A table's sample times [s] (else empty).
+        coefficients: A table's cubic of each interval, (c0, c1, c2, c3) highest power first, one row per knot (the
+            last knot's row is zero: no interval starts there), shape (len(knots), 4).
+    """
+
+    kind: int
+    parameters: tuple[float, ...]
+    knots: tuple[float, ...] = ()
+    coefficients: tuple[tuple[float, float, float, float], ...] = ()
+
+
+class ProfileTable(NamedTuple):
+    """Profiles of encoded segments as one array: the table of the kernel drives.profile_values.
+
+    ``array`` (float64; counts and indices are exact in it) holds, one after the other: k, s (segments), m (knots),
+    then each profile's start value (k), where its segments start (k + 1: profile j's are the segments first[j] to
+    first[j + 1] - 1), each segment's kind (s) and its 6 numbers (6 s, :class:`SegmentCode`; a table's first two are
+    the index of its first knot and its number of knots), the tables' sample times [s] (m) and their cubics, one row
+    of 4 per knot (4 m). One array: the kernel's call unboxes one argument instead of six.
+
+    Attributes:
+        array: The encoded profiles.
+        n_profiles: k.
+    """
+
+    array: np.ndarray
+    n_profiles: int
+
+
+def profile_table(profiles: Sequence[Profile]) -> ProfileTable | None:
+    """The profiles encoded for the compiled evaluation, or None if one of them computes its own values.
+
+    A profile is encoded when it evaluates as :class:`Profile` does (a subclass that overrides ``__call__`` or
+    ``evaluate``, such as a controller's commanded profile, is not) and its moving segments are all encoded ones
+    (:meth:`Segment.code`).
+    """
+    starts: list[float] = []
+    first = [0]
+    kinds: list[int] = []
+    parameters: list[float] = []
+    knots: list[float] = []
+    coefficients: list[float] = []
+    for profile in profiles:
+        kind = type(profile)
+        if kind.__call__ is not Profile.__call__ or kind.evaluate is not Profile.evaluate:
+            return None
+        for segment in profile._moving:
+            code = segment.code()
+            if code is None:
+                return None
+            row = code.parameters
+            if code.kind == TABLE:
+                row = (float(len(knots)), float(len(code.knots)), *row)
+                knots.extend(code.knots)
+                coefficients.extend(c for cubic in code.coefficients for c in cubic)
+            kinds.append(code.kind)
+            parameters.extend(row + (0.0,) * (_PARAMETERS - len(row)))
+        starts.append(profile.start)
+        first.append(len(kinds))
+    numbers = [len(starts), len(kinds), len(knots), *starts, *first, *kinds, *parameters, *knots, *coefficients]
+    return ProfileTable(np.array(numbers, dtype=float), len(starts))
+
+
+def table_values(table: ProfileTable, times: FloatArray, *, at_rest: bool = False,
+                 out: FloatArray | None = None) -> FloatArray:
+    """Values, rates and second rates of encoded profiles at the times: the compiled kernel's call.
+
+    Args:
+        table: k encoded profiles (:func:`profile_table`).
+        times: b times [s], shape (b,), float64.
+        at_rest: Held at their values: the rates zero (the static equilibrium).
+        out: Where to write them, shape (3, b, k), C-contiguous (default: a new array).
+
+    Returns:
+        Shape (3, b, k): value, rate, second rate.
+    """
+    from crane_pin.dynamics.elements.drives import profile_values  # (the kernel: loads numba and the core)
+
+    if out is None:
+        out = np.empty((3, len(times), table.n_profiles))
+    profile_values(table.array, times, at_rest, out)
+    return out
+
+
 class Segment(ABC):
     """One additive piece of a drive profile: an offset f(t) that is zero before the segment starts."""
 
@@ -105,11 +207,46 @@ class Segment(ABC):
 
     @abstractmethod
     def __call__(self, t: float) -> Triple:
-        """Offset, its velocity and its acceleration at time t [s] (plain floats, hot path)."""
+        """Offset, its velocity and its acceleration at time t [s] (plain floats)."""
 
     @abstractmethod
     def evaluate(self, t: FloatArray) -> ArrayTriple:
         """Offset, velocity and acceleration at every time of the array t [s] (vectorized)."""
+
+    def code(self) -> SegmentCode | None:
+        """The segment encoded for the compiled evaluation (:func:`profile_table`); None: it computes its own."""
+        return None
+
+
+class _Encoded(Segment):
+    """A segment whose values are the compiled kernel's (drives.segment_value), from its :meth:`code`."""
+
+    @abstractmethod
+    def code(self) -> SegmentCode:
+        """The segment's kind and numbers (:class:`SegmentCode`)."""
+
+    @cached_property
+    def _table(self) -> ProfileTable:
+        table = profile_table((Profile((self,)),))
+        assert table is not None
+        return table
+
+    def __call__(self, t: float) -> Triple:
+        """Offset, velocity and acceleration at time t [s]."""
+        value, rate, second = table_values(self._table, np.array([float(t)])).ravel().tolist()
+        return value, rate, second
+
+    def evaluate(self, t: FloatArray) -> ArrayTriple:
+        """Offset, velocity and acceleration at every time of t [s] (any shape)."""
+        return _values_like(self._table, t)
+
+
+def _values_like(table: ProfileTable, t: ArrayLike) -> ArrayTriple:
+    """One encoded profile at the times t [s] (any shape): three arrays shaped like t."""
+    times = np.asarray(t, dtype=float)
+    values = table_values(table, np.ascontiguousarray(times.ravel()))
+    shape = times.shape
+    return values[0, :, 0].reshape(shape), values[1, :, 0].reshape(shape), values[2, :, 0].reshape(shape)
 
 
 @dataclass(frozen=True)
@@ -129,12 +266,15 @@ class Hold(Segment):
 
 
 @dataclass(frozen=True)
-class _Ramp(Segment):
+class _Ramp(_Encoded):
     """A rest-to-rest ramp by delta over t0..t0+T, shaped by a normalized function g(s), g(0) = 0, g(1) = 1.
 
-    f = delta g(s),  df/dt = delta g'(s) / T,  d2f/dt2 = delta g''(s) / T^2,  s = (t - t0) / T.
+    f = delta g(s),  df/dt = delta g'(s) / T,  d2f/dt2 = delta g''(s) / T^2,  s = (t - t0) / T for t0 < t < t0 + T;
+    exactly (0, 0, 0) before and (delta, 0, 0) after.
     """
 
+    kind: ClassVar[int]
+    """CYCLOIDAL or POLY345."""
     t0: float
     """Start time [s]."""
     T: float
@@ -154,34 +294,9 @@ class _Ramp(Segment):
         object.__setattr__(self, "_vel_scale", self.delta / self.T)
         object.__setattr__(self, "_acc_scale", self.delta / (self.T * self.T))
 
-    @staticmethod
-    @abstractmethod
-    def _shape(s: float) -> Triple:
-        """Normalized g(s), g'(s), g''(s) for 0 < s < 1."""
-
-    @staticmethod
-    @abstractmethod
-    def _shape_array(s: FloatArray) -> ArrayTriple:
-        """Vectorized g(s), g'(s), g''(s)."""
-
-    def __call__(self, t: float) -> Triple:
-        """Offset, velocity and acceleration at time t [s]; exactly (0, 0, 0) before and (delta, 0, 0) after."""
-        if t <= self.t0:
-            return 0.0, 0.0, 0.0
-        if t >= self._t1:
-            return self.delta, 0.0, 0.0
-        g, dg, ddg = self._shape((t - self.t0) * self._inv_T)
-        return self.delta * g, self._vel_scale * dg, self._acc_scale * ddg
-
-    def evaluate(self, t: FloatArray) -> ArrayTriple:
-        """Vectorized :meth:`__call__`."""
-        inside = (t > self.t0) & (t < self._t1)
-        s = np.where(inside, (t - self.t0) * self._inv_T, 0.0)
-        g, dg, ddg = self._shape_array(s)
-        value = np.where(t >= self._t1, self.delta, np.where(inside, self.delta * g, 0.0))
-        velocity = np.where(inside, self._vel_scale * dg, 0.0)
-        acceleration = np.where(inside, self._acc_scale * ddg, 0.0)
-        return value, velocity, acceleration
+    def code(self) -> SegmentCode:
+        """(t0, t0 + T, 1/T, delta, delta/T, delta/T^2)."""
+        return SegmentCode(self.kind, (self.t0, self._t1, self._inv_T, self.delta, self._vel_scale, self._acc_scale))
 
 
 @dataclass(frozen=True)
@@ -189,16 +304,7 @@ class Cycloidal(_Ramp):
     """Cycloidal ramp: g(s) = s - sin(2 pi s) / (2 pi), g' = 1 - cos(2 pi s), g'' = 2 pi sin(2 pi s)."""
 
     type: ClassVar[str] = "cycloidal"
-
-    @staticmethod
-    def _shape(s: float) -> Triple:
-        angle = _TWO_PI * s
-        return s - math.sin(angle) / _TWO_PI, 1.0 - math.cos(angle), _TWO_PI * math.sin(angle)
-
-    @staticmethod
-    def _shape_array(s: FloatArray) -> ArrayTriple:
-        angle = _TWO_PI * s
-        return s - np.sin(angle) / _TWO_PI, 1.0 - np.cos(angle), _TWO_PI * np.sin(angle)
+    kind: ClassVar[int] = CYCLOIDAL
 
 
 @dataclass(frozen=True)
@@ -206,20 +312,11 @@ class Poly345(_Ramp):
     """3-4-5 polynomial ramp: g(s) = 10 s^3 - 15 s^4 + 6 s^5, g' = 30 s^2 (1-s)^2, g'' = 60 s (1-s)(1-2s)."""
 
     type: ClassVar[str] = "poly345"
-
-    @staticmethod
-    def _shape(s: float) -> Triple:
-        r = 1.0 - s
-        return s * s * s * (10.0 + s * (6.0 * s - 15.0)), 30.0 * s * s * r * r, 60.0 * s * r * (1.0 - 2.0 * s)
-
-    @staticmethod
-    def _shape_array(s: FloatArray) -> ArrayTriple:
-        r = 1.0 - s
-        return s * s * s * (10.0 + s * (6.0 * s - 15.0)), 30.0 * s * s * r * r, 60.0 * s * r * (1.0 - 2.0 * s)
+    kind: ClassVar[int] = POLY345
 
 
 @dataclass(frozen=True)
-class Linear(Segment):
+class Linear(_Encoded):
     """Constant velocity from t0 on: f = rate (t - t0) for t > t0, else 0."""
 
     type: ClassVar[str] = "linear"
@@ -229,20 +326,13 @@ class Linear(Segment):
     rate: float
     """Velocity after t0 (drive units per [s])."""
 
-    def __call__(self, t: float) -> Triple:
-        """Offset, velocity and acceleration at time t [s]."""
-        if t > self.t0:
-            return self.rate * (t - self.t0), self.rate, 0.0
-        return 0.0, 0.0, 0.0
-
-    def evaluate(self, t: FloatArray) -> ArrayTriple:
-        """Vectorized :meth:`__call__`."""
-        after = t > self.t0
-        return np.where(after, self.rate * (t - self.t0), 0.0), np.where(after, self.rate, 0.0), np.zeros_like(t)
+    def code(self) -> SegmentCode:
+        """(t0, rate)."""
+        return SegmentCode(LINEAR, (self.t0, self.rate))
 
 
 @dataclass(frozen=True)
-class Step(Segment):
+class Step(_Encoded):
     """A jump at t0: f = delta for t >= t0, else 0; velocity and acceleration are 0."""
 
     type: ClassVar[str] = "step"
@@ -252,21 +342,19 @@ class Step(Segment):
     delta: float
     """Height of the jump (drive units)."""
 
-    def __call__(self, t: float) -> Triple:
-        """Offset, velocity and acceleration at time t [s]."""
-        return (self.delta if t >= self.t0 else 0.0), 0.0, 0.0
-
-    def evaluate(self, t: FloatArray) -> ArrayTriple:
-        """Vectorized :meth:`__call__`."""
-        return np.where(t >= self.t0, self.delta, 0.0), np.zeros_like(t), np.zeros_like(t)
+    def code(self) -> SegmentCode:
+        """(t0, delta)."""
+        return SegmentCode(STEP, (self.t0, self.delta))
 
 
 @dataclass(frozen=True)
-class Table(Segment):
+class Table(_Encoded):
     """Samples (time, value) interpolated linearly or by a not-a-knot cubic spline; held outside their range.
 
     On each interval [t_i, t_i+1] the offset is the cubic  f = ((c0 dt + c1) dt + c2) dt + c3,  dt = t - t_i
-    (c0 = c1 = 0 for linear interpolation), so both interpolations share one evaluation.
+    (c0 = c1 = 0 for linear interpolation), so both interpolations share one evaluation. Before the first sample
+    the value is the first sample's, after the last the last's, with zero rates; at t_i the interval that starts
+    there is used (the last sample: the last interval's end).
     """
 
     type: ClassVar[str] = "table"
@@ -279,10 +367,7 @@ class Table(Segment):
     """Sample times [s], strictly increasing, at least 2."""
     values: tuple[float, ...]
     """Sample values (drive units), one per time."""
-    _knots: list[float] = field(init=False, repr=False, compare=False)
-    _coefficients: list[tuple[float, float, float, float]] = field(init=False, repr=False, compare=False)
-    _knot_array: FloatArray = field(init=False, repr=False, compare=False)
-    _coefficient_array: FloatArray = field(init=False, repr=False, compare=False)
+    _coefficients: tuple[tuple[float, float, float, float], ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         x = np.asarray(self.times, dtype=float)
@@ -299,37 +384,13 @@ class Table(Segment):
             coefficients = np.zeros((4, x.size - 1))
             coefficients[2] = np.diff(y) / np.diff(x)
             coefficients[3] = y[:-1]
-        object.__setattr__(self, "_knots", x.tolist())
-        object.__setattr__(self, "_coefficients", [tuple(column) for column in coefficients.T.tolist()])
-        object.__setattr__(self, "_knot_array", x)
-        object.__setattr__(self, "_coefficient_array", coefficients)
+        rows = [tuple(column) for column in coefficients.T.tolist()] + [(0.0, 0.0, 0.0, 0.0)]
+        object.__setattr__(self, "_coefficients", tuple(rows))
 
-    def __call__(self, t: float) -> Triple:
-        """Offset, velocity and acceleration at time t [s]."""
-        knots = self._knots
-        if t < knots[0]:
-            return self.values[0], 0.0, 0.0
-        if t > knots[-1]:
-            return self.values[-1], 0.0, 0.0
-        i = min(bisect_right(knots, t) - 1, len(knots) - 2)
-        c0, c1, c2, c3 = self._coefficients[i]
-        dt = t - knots[i]
-        return ((c0 * dt + c1) * dt + c2) * dt + c3, (3.0 * c0 * dt + 2.0 * c1) * dt + c2, 6.0 * c0 * dt + 2.0 * c1
-
-    def evaluate(self, t: FloatArray) -> ArrayTriple:
-        """Vectorized :meth:`__call__`."""
-        x = self._knot_array
-        i = np.clip(np.searchsorted(x, t, side="right") - 1, 0, x.size - 2)
-        c0, c1, c2, c3 = self._coefficient_array[:, i]
-        dt = t - x[i]
-        value = ((c0 * dt + c1) * dt + c2) * dt + c3
-        velocity = (3.0 * c0 * dt + 2.0 * c1) * dt + c2
-        acceleration = 6.0 * c0 * dt + 2.0 * c1
-        before = t < x[0]
-        after = t > x[-1]
-        outside = before | after
-        value = np.where(before, self.values[0], np.where(after, self.values[-1], value))
-        return value, np.where(outside, 0.0, velocity), np.where(outside, 0.0, acceleration)
+    def code(self) -> SegmentCode:
+        """(first value, last value), the sample times and the interval cubics."""
+        return SegmentCode(TABLE, (float(self.values[0]), float(self.values[-1])), tuple(map(float, self.times)),
+                           self._coefficients)
 
 
 @dataclass(frozen=True)
@@ -351,8 +412,16 @@ class Profile:
     def __post_init__(self) -> None:
         object.__setattr__(self, "_moving", tuple(s for s in self.segments if not isinstance(s, Hold)))
 
+    @cached_property
+    def _table(self) -> ProfileTable | None:
+        return profile_table((self,))
+
     def __call__(self, t: float) -> Triple:
-        """Value, velocity and acceleration at time t [s] (plain floats; hot path)."""
+        """Value, velocity and acceleration at time t [s] (plain floats)."""
+        table = self._table
+        if table is not None:
+            value, velocity, acceleration = table_values(table, np.array([float(t)])).ravel().tolist()
+            return value, velocity, acceleration
         value = self.start
         velocity = 0.0
         acceleration = 0.0
@@ -372,6 +441,9 @@ class Profile:
         Returns:
             Three float arrays shaped like t.
         """
+        table = self._table
+        if table is not None:
+            return _values_like(table, t)
         times = np.asarray(t, dtype=float)
         value = np.full_like(times, self.start)
         velocity = np.zeros_like(times)

@@ -247,3 +247,75 @@ def test_table_file_comments_and_blank_lines_are_skipped(tmp_path: Path) -> None
     (segment,) = parse([{"type": "table", "file": "drive.csv"}], tmp_path)
     assert segment == Table(tmp_path / "drive.csv", "linear", (0.0, 2.0), (0.0, 0.25))
     assert segment(1.0) == (0.125, 0.125, 0.0)
+
+
+# ------------------------------------------------------------------------------------- the compiled evaluation
+def test_drives_batch_equals_each_profiles_own_values_and_independent_formulas() -> None:
+    """k encoded profiles at b times in one kernel call (the drives' hot path): each entry equals the profile's own
+    call to the bit, and the closed forms computed here with numpy and scipy (independent of the kernel)."""
+    from scipy.interpolate import CubicSpline
+
+    from crane_pin.dynamics.elements.drives import evaluate_profiles
+    from crane_pin.profiles import profile_table
+
+    spline_table = cubic_table("cubic")
+    linear_table = Table(Path("ramp.csv"), "linear", (0.0, 1.0, 3.0), (0.0, 2.0, 1.0))
+    profiles = [Profile((CYCLOIDAL, Hold(), LINEAR), start=0.35), Profile((POLY345, STEP), start=-1.0),
+                Profile((spline_table,), start=0.1), Profile((linear_table,)), Profile(())]
+    table = profile_table(profiles)
+    assert table is not None and table.n_profiles == 5
+    rng = np.random.default_rng(7)
+    times = np.concatenate([rng.uniform(-1.0, 16.0, 300), np.array(TIMES), np.array([2.0, 2.0, 2.0, 3.0])])
+    values = evaluate_profiles(profiles, times, table=table)
+    assert values.shape == (3, len(times), 5)
+    for i, t in enumerate(times.tolist()):
+        for j, profile in enumerate(profiles):
+            assert tuple(values[:, i, j]) == profile(t)
+    # closed forms: cycloidal + linear, 3-4-5 + step, the tables by scipy's spline and numpy's interpolation
+    s = np.clip((times - 1.0) / 3.0, 0.0, 1.0)
+    inside = (times > 1.0) & (times < 4.0)
+    after = times > 2.0
+    expected = 0.35 + 0.25 * (s - np.sin(2 * np.pi * s) / (2 * np.pi)) + np.where(after, 0.3 * (times - 2.0), 0.0)
+    np.testing.assert_allclose(values[0, :, 0], expected, rtol=0, atol=1e-15)
+    rate = np.where(inside, 0.25 / 3.0 * (1 - np.cos(2 * np.pi * s)), 0.0) + np.where(after, 0.3, 0.0)
+    np.testing.assert_allclose(values[1, :, 0], rate, rtol=0, atol=1e-15)
+    u = np.clip((times - 10.0) / 4.0, 0.0, 1.0)
+    poly = -1.0 - 1.2 * (10 * u**3 - 15 * u**4 + 6 * u**5) + np.where(times >= 5.0, 1500.0, 0.0)
+    np.testing.assert_allclose(values[0, :, 1], poly, rtol=0, atol=1e-12)
+    spline = CubicSpline(spline_table.times, spline_table.values, bc_type="not-a-knot")
+    held = np.clip(times, spline_table.times[0], spline_table.times[-1])
+    np.testing.assert_allclose(values[0, :, 2], 0.1 + spline(held), rtol=0, atol=1e-14)
+    in_table = (times >= 0.0) & (times <= 4.0)
+    np.testing.assert_allclose(values[1, :, 2], np.where(in_table, spline(held, 1), 0.0), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(values[0, :, 3], np.interp(times, (0.0, 1.0, 3.0), (0.0, 2.0, 1.0)), rtol=0,
+                               atol=1e-15)
+    assert (values[:, :, 4] == np.array([[0.0], [0.0], [0.0]])).all()
+    # held: the same values at zero rates
+    rest = evaluate_profiles(profiles, times, at_rest=True, table=table)
+    assert (rest[0] == values[0]).all() and not rest[1:].any()
+
+
+def test_profiles_that_compute_their_own_values_are_not_encoded() -> None:
+    """A subclass that overrides the call (a controller's commanded profile) or a segment that is not encoded (a
+    spline of a measured motion) keeps its own values: the drives call it, in Python."""
+    from crane_pin.control.commanded import CommandedProfile
+    from crane_pin.profiles import profile_table
+
+    base = Profile((CYCLOIDAL,), start=0.35)
+    commanded = CommandedProfile(base, "prescribed")
+    assert profile_table([base]) is not None
+    assert profile_table([base, commanded]) is None
+
+    class Sine(Segment):
+        type = "sine"
+
+        def __call__(self, t: float) -> tuple[float, float, float]:
+            return math.sin(t), math.cos(t), -math.sin(t)
+
+        def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return np.sin(t), np.cos(t), -np.sin(t)
+
+    mixed = Profile((CYCLOIDAL, Sine()), start=1.0)
+    assert profile_table([mixed]) is None
+    assert mixed(2.0) == (1.0 + CYCLOIDAL(2.0)[0] + math.sin(2.0), CYCLOIDAL(2.0)[1] + math.cos(2.0),
+                          CYCLOIDAL(2.0)[2] - math.sin(2.0))

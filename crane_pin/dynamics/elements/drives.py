@@ -1,27 +1,121 @@
 """Drives on joint coordinates: prescribed, flexible and force drives (PHYSICS.md section 5).
 
-The drive functions are profiles (Python objects, crane_pin/profiles.py), evaluated once per time in Python
-(:func:`evaluate_profiles`); the flexible and force drive loads, the URDF joint damping and their generalized forces,
-energy and powers are one kernel (:func:`drive_loads`), and the power of all drives another
+The drive functions are profiles (crane_pin/profiles.py). Their segments' arithmetic is the kernel
+:func:`segment_value`, and :func:`profile_values` evaluates k encoded profiles at b times in one call
+(profiles.profile_table encodes them once per Drives; a profile that computes its own values, such as a controller's,
+is called in Python: :func:`evaluate_profiles`). The flexible and force drive loads, the URDF joint damping and their
+generalized forces, energy and powers are one kernel (:func:`drive_loads`), and the power of all drives another
 (:func:`delivered_power`).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from ...profiles import Profile
+from ...profiles import CYCLOIDAL, LINEAR, POLY345, STEP, Profile, ProfileTable, profile_table
 from ..jit import kernel
 
-__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power"]
+__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power", "profile_values",
+           "segment_value"]
 
-# Below this many times, scalar profile calls beat the vectorized ones: the loader's 4 profiles take about 4.5 us a
-# time by scalar calls and 115-155 us a batch of 4 to 64 times vectorized (numpy's overhead, not the arithmetic).
+# Below this many times, scalar profile calls beat the vectorized ones (profiles that are not encoded: a
+# controller's): 4 profiles took about 4.5 us a time by scalar calls and 115-155 us a batch of 4 to 64 times
+# vectorized (numpy's overhead, not the arithmetic).
 _SCALAR_BATCH = 32
+_TWO_PI = 2.0 * math.pi
+
+
+@kernel
+def segment_value(kind: int, p: np.ndarray, t: float, knots: np.ndarray,
+                  coefficients: np.ndarray) -> tuple[float, float, float]:
+    """Offset, rate and second rate of one encoded segment at t [s] (profiles.SegmentCode: kind, numbers p).
+
+    ramps, s = (t - t0) / T for t0 < t < t1 = t0 + T (before: 0; from t1 on: delta, at zero rates):
+        f = delta g(s), df/dt = (delta / T) g'(s), d2f/dt2 = (delta / T^2) g''(s);
+        cycloidal g = s - sin(2 pi s) / (2 pi), g' = 1 - cos(2 pi s), g'' = 2 pi sin(2 pi s);
+        3-4-5 g = 10 s^3 - 15 s^4 + 6 s^5, g' = 30 s^2 (1 - s)^2, g'' = 60 s (1 - s)(1 - 2 s)
+    linear:  f = rate (t - t0), df/dt = rate for t > t0, else 0
+    step:    f = delta for t >= t0, else 0; zero rates
+    table:   the cubic of the interval [t_i, t_i+1) that holds t (the last sample: the last interval), dt = t - t_i:
+             f = ((c0 dt + c1) dt + c2) dt + c3, df/dt = (3 c0 dt + 2 c1) dt + c2, d2f/dt2 = 6 c0 dt + 2 c1;
+             the first value before the first sample and the last after the last, at zero rates
+    """
+    if kind == CYCLOIDAL or kind == POLY345:
+        if t <= p[0]:
+            return 0.0, 0.0, 0.0
+        if t >= p[1]:
+            return p[3], 0.0, 0.0
+        s = (t - p[0]) * p[2]
+        if kind == CYCLOIDAL:
+            angle = _TWO_PI * s
+            g, dg, ddg = s - math.sin(angle) / _TWO_PI, 1.0 - math.cos(angle), _TWO_PI * math.sin(angle)
+        else:
+            r = 1.0 - s
+            g, dg, ddg = s * s * s * (10.0 + s * (6.0 * s - 15.0)), 30.0 * s * s * r * r, 60.0 * s * r * (1.0 - 2.0 * s)
+        return p[3] * g, p[4] * dg, p[5] * ddg
+    if kind == LINEAR:
+        if t > p[0]:
+            return p[1] * (t - p[0]), p[1], 0.0
+        return 0.0, 0.0, 0.0
+    if kind == STEP:
+        return (p[1] if t >= p[0] else 0.0), 0.0, 0.0
+    start, count = int(p[0]), int(p[1])  # a table: its knots and cubics
+    if t < knots[start]:
+        return p[2], 0.0, 0.0
+    if t > knots[start + count - 1]:
+        return p[3], 0.0, 0.0
+    low, high = 0, count  # the first knot after t (bisect right), then its interval, the last one at most
+    while low < high:
+        middle = (low + high) // 2
+        if t < knots[start + middle]:
+            high = middle
+        else:
+            low = middle + 1
+    i = start + min(low - 1, count - 2)
+    c0, c1, c2, c3 = coefficients[i, 0], coefficients[i, 1], coefficients[i, 2], coefficients[i, 3]
+    dt = t - knots[i]
+    return ((c0 * dt + c1) * dt + c2) * dt + c3, (3.0 * c0 * dt + 2.0 * c1) * dt + c2, 6.0 * c0 * dt + 2.0 * c1
+
+
+@kernel
+def profile_values(table: np.ndarray, times: np.ndarray, at_rest: bool, out: np.ndarray) -> None:
+    """The values of k encoded profiles (profiles.ProfileTable.array) at b times into out (3, b, k).
+
+    out[0], out[1], out[2]: value, rate, second rate.
+
+    q_dr(t) = start + sum of its segments' offsets (:func:`segment_value`, in their order); at_rest: the rates
+    zero. A time equal to the one before it (a Jacobian's columns) copies that one's values.
+    """
+    k, n_segments, m = int(table[0]), int(table[1]), int(table[2])
+    starts = table[3:3 + k]
+    first = table[3 + k:4 + 2 * k]
+    kinds = table[4 + 2 * k:4 + 2 * k + n_segments]
+    at = 4 + 2 * k + n_segments
+    parameters = table[at:at + 6 * n_segments].reshape((n_segments, 6))
+    knots = table[at + 6 * n_segments:at + 6 * n_segments + m]
+    coefficients = table[at + 6 * n_segments + m:at + 6 * n_segments + 5 * m].reshape((m, 4))
+    for i in range(times.shape[0]):
+        t = times[i]
+        for j in range(k):
+            if i > 0 and t == times[i - 1]:
+                value, rate, second = out[0, i - 1, j], out[1, i - 1, j], out[2, i - 1, j]
+            else:
+                value, rate, second = starts[j], 0.0, 0.0
+                for segment in range(int(first[j]), int(first[j + 1])):
+                    f, df, ddf = segment_value(int(kinds[segment]), parameters[segment], t, knots, coefficients)
+                    value += f
+                    rate += df
+                    second += ddf
+                if at_rest:
+                    rate = second = 0.0
+            out[0, i, j] = value
+            out[1, i, j] = rate
+            out[2, i, j] = second
 
 
 @dataclass(frozen=True)
@@ -49,17 +143,19 @@ class Drive:
 
 
 def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest: bool = False,
-                      out: np.ndarray | None = None) -> np.ndarray:
+                      out: np.ndarray | None = None, table: ProfileTable | None = None) -> np.ndarray:
     """Values, rates and second rates of several profiles at several times, each time once.
 
-    A few times are scalar calls; a batch at one time (a Jacobian's columns) is one scalar call per profile, spread
-    over the batch; other batches are the profiles' vectorized evaluations.
+    Encoded profiles (``table``: profiles.profile_table of the profiles) are one call of :func:`profile_values`.
+    Else a few times are scalar calls; a batch at one time (a Jacobian's columns) is one scalar call per profile,
+    spread over the batch; other batches are the profiles' vectorized evaluations.
 
     Args:
         profiles: k profiles.
-        times: b times [s].
+        times: b times [s], float64.
         at_rest: Held at their values: the rates zero (the static equilibrium).
-        out: Where to write them, shape (3, b, k) (default: a new array).
+        out: Where to write them, shape (3, b, k), C-contiguous (default: a new array).
+        table: The profiles encoded, or None (they are called).
 
     Returns:
         Shape (3, b, k): value, rate, second rate (C-contiguous when new).
@@ -67,6 +163,11 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest
     b, k = len(times), len(profiles)
     if not k:
         return np.zeros((3, b, 0)) if out is None else out
+    if table is not None:
+        if out is None:
+            out = np.empty((3, b, k))
+        profile_values(table.array, times, at_rest, out)
+        return out
     if b < _SCALAR_BATCH:
         values = _scalar_values(profiles, times.tolist()).reshape(3, b, k)
         if out is None:
@@ -219,6 +320,8 @@ class Drives:
         self.c = np.array([d.damping for d in self.flexible])
         self._prescribed_profiles = [d.profile for d in self.prescribed]
         self._loaded_profiles = [d.profile for d in self.flexible + self.force]  # the kernel's profiles, in order
+        self._prescribed_table = profile_table(self._prescribed_profiles)  # (None: a profile computes its own)
+        self._loaded_table = profile_table(self._loaded_profiles)
         self._motions: dict[int, tuple[bytes, np.ndarray]] = {}  # b -> (times, motion): prescribed_motion's memo
 
     def prescribed_motion(self, times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
@@ -228,12 +331,12 @@ class Drives:
         the same times again (Radau's stages, a Jacobian's columns). The result is shared: read it, do not write it.
         """
         if at_rest:
-            return evaluate_profiles(self._prescribed_profiles, times, at_rest=True)
+            return evaluate_profiles(self._prescribed_profiles, times, at_rest=True, table=self._prescribed_table)
         key = times.tobytes()
         kept = self._motions.get(len(times))
         if kept is not None and kept[0] == key:
             return kept[1]
-        motion = evaluate_profiles(self._prescribed_profiles, times)
+        motion = evaluate_profiles(self._prescribed_profiles, times, table=self._prescribed_table)
         if len(self._motions) > 8:
             self._motions.clear()
         self._motions[len(times)] = (key, motion)
@@ -274,7 +377,7 @@ class Drives:
             loads: The arrays to write (:meth:`outputs`).
             at_rest: The flexible drives' references held at their values at ``times`` (dq_dr/dt = 0).
         """
-        evaluate_profiles(self._loaded_profiles, times, at_rest=at_rest, out=loads.profiles)
+        evaluate_profiles(self._loaded_profiles, times, at_rest=at_rest, out=loads.profiles, table=self._loaded_table)
 
     def evaluate(self, q: np.ndarray, v: np.ndarray, loads: DriveLoads, joint_tau: np.ndarray, index: np.ndarray,
                  params: np.ndarray) -> None:
