@@ -41,6 +41,7 @@ from .cuts.loops import (
 from .cuts.reactions import LoopReactions
 from .data_views import DataViews, force_vector_view
 from .jit import kernel
+from .packed import PACKED, Pack, f1, f2, f3, pack
 from .reaction_increments import (
     TreeTables,
     constant_subspaces,
@@ -128,18 +129,33 @@ def open_reads(rows: np.ndarray, fresh: np.ndarray, with_mass: bool, placement: 
 @kernel
 def state_copies(mass_transposed: np.ndarray, placement_view: np.ndarray, velocity_view: np.ndarray,
                  tau_view: np.ndarray, forces_view: np.ndarray, mass: np.ndarray, placement: np.ndarray,
-                 velocity: np.ndarray, tau: np.ndarray, forces: np.ndarray) -> None:
-    """The single pass's copies out of pinocchio's Data for state 0, after its crba and rnea (one state).
+                 velocity: np.ndarray, tau: np.ndarray, forces: np.ndarray, row: int, configuration: bool) -> None:
+    """The single pass's copies out of pinocchio's Data for the state in ``row``, after its crba and rnea.
 
-    mass[0] = data.M transposed (crba's upper triangle: open_reads mirrors it), placement[0] = oMi, velocity[0] =
-    data.v, tau[0] = data.tau, forces[0] = data.f, from the views of data_views.py (:meth:`RigidBody._open_pass`
-    leaves them to the stage kernel when it evaluates one state without its reads).
+    With ``configuration`` (a fresh state: its crba ran) mass[row] = data.M transposed (crba's upper triangle:
+    open_reads mirrors it) and placement[row] = oMi (rnea leaves both as crba left them); always velocity[row] =
+    data.v, tau[row] = data.tau, forces[row] = data.f, from the views of data_views.py. Of one state without its
+    reads the stage kernel runs it (stages.forward_bound); of a batch :meth:`RigidBody._open_pass`, per state
+    (:func:`state_copies_bound`).
     """
-    mass[0] = mass_transposed
-    placement[0] = placement_view
-    velocity[0] = velocity_view
-    tau[0] = tau_view
-    forces[0] = forces_view
+    if configuration:
+        mass[row] = mass_transposed
+        placement[row] = placement_view
+    velocity[row] = velocity_view
+    tau[row] = tau_view
+    forces[row] = forces_view
+
+
+# The kinds of state_copies' arrays (packed.py), in its order: the Data's five views, the batch's five arrays.
+STATE_COPIES_KINDS = ("f2", "f2", "f2", "f1", "f2", "f3", "f3", "f3", "f2", "f3")
+
+
+@kernel
+def state_copies_bound(addresses: np.ndarray, shapes: np.ndarray, row: int, configuration: bool) -> None:
+    """:func:`state_copies` with its arrays packed (packed.pack of STATE_COPIES_KINDS): one dispatch of 4."""
+    A, S = addresses, shapes  # noqa: N806 (the pack's two arrays)
+    state_copies(f2(A, S, 0), f2(A, S, 1), f2(A, S, 2), f1(A, S, 3), f2(A, S, 4), f3(A, S, 5), f3(A, S, 6),
+                 f3(A, S, 7), f2(A, S, 8), f3(A, S, 9), row, configuration)
 
 
 @kernel
@@ -394,6 +410,8 @@ class RigidBody:
         self._buffers: dict[int, _LoopBuffers] = {}  # b -> the loop passes' scratch
         self._closed: Placements | None = None  # the placement passes of the last configurations (_velocity_pass)
         self._open: dict[int, _OpenBuffers] = {}  # b -> the open pass's copies
+        # b -> (record.mass, the open buffers, state_copies' pack and arrays)
+        self._copies: dict[int, tuple[np.ndarray, _OpenBuffers, Pack | None, tuple[Any, ...]]] = {}
         self._integration = integration_table(model)  # None: pin.integrate per state
         # without (closed) loops, one pinocchio pass per state gives the kinematics, M and the bias rnea
         self.single_pass = self._tables is not None and not self.loop_reactions.active
@@ -640,6 +658,23 @@ class RigidBody:
                   buffers.velocity, buffers.tau, buffers.forces)
         return reads, copies, b == 1
 
+    def _copy_arguments(self, record: Evaluation, buffers: _OpenBuffers) -> tuple[Pack | None, tuple[Any, ...]]:
+        """The arrays of :func:`state_copies` for the record's batch, and their pack (None: NUMBA_DISABLE_JIT).
+
+        Packed once per batch size (and again when the record's M or the open buffers are new arrays).
+        """
+        b = record.batch
+        held = self._copies.get(b)
+        if held is None or held[0] is not record.mass or held[1] is not buffers:
+            if len(self._copies) > 8:
+                self._copies.clear()
+            views = self.views
+            arrays = (views.mass_transposed, views.placement, views.v, views.tau, views.f, record.mass,
+                      buffers.placement, buffers.velocity, buffers.tau, buffers.forces)
+            held = self._copies[b] = (record.mass, buffers, pack(STATE_COPIES_KINDS, arrays) if PACKED else None,
+                                      arrays)
+        return held[2], held[3]
+
     def _one_state_pass(self, record: Evaluation) -> None:
         """:meth:`_open_pass` of one state in the single pass without its reads and copies: the pinocchio calls.
 
@@ -676,11 +711,12 @@ class RigidBody:
         if table is not None and stepped:
             open_configurations(table, q_ref, dq, rows, mask, q)
         single = bias and with_mass and self.single_pass
-        placement, velocity, tau, forces = buffers.placement, buffers.velocity, buffers.tau, buffers.forces
-        view_placement, view_v, view_tau, view_f, mass_t = views.placement, views.v, views.tau, views.f, \
-            views.mass_transposed
+        placement, velocity = buffers.placement, buffers.velocity
+        view_placement, view_v, mass_t = views.placement, views.v, views.mass_transposed
         world = pin.Convention.WORLD
         copies = reads or not single or len(rows) > 1  # (else the stage kernel copies: reads_arguments)
+        if single and copies:
+            copy_pack, copy_arrays = self._copy_arguments(record, buffers)
         for i in rows.tolist():  # (Python ints: numpy scalars index the rows more slowly)
             new = fresh is None or bool(fresh[i])
             if stepped:
@@ -694,14 +730,14 @@ class RigidBody:
             if single:
                 if new:
                     pin.crba(model, data, q_i, world)
-                    if copies:
-                        mass[i] = mass_t
-                        placement[i] = view_placement
                 pin.rnea(model, data, q_i, v[i], a_known[i])
                 if not copies:
                     continue
-                tau[i] = view_tau
-                forces[i] = view_f
+                if copy_pack is not None:  # (one kernel call: five numpy copies cost 1.2 us a state)
+                    state_copies_bound(copy_pack.addresses, copy_pack.shapes, i, new)
+                else:
+                    state_copies(*copy_arrays, i, new)  # type: ignore[call-arg]
+                continue
             else:
                 pin.forwardKinematics(model, data, q_i, v[i])
                 if new:

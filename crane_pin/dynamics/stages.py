@@ -158,7 +158,7 @@ def forward_bound(addresses: np.ndarray, shapes: np.ndarray, integers: np.ndarra
     if I[11] != 0:
         if I[13] != 0:  # (into M, the pass's oMi and data.v, and the unforced rnea's tau and data.f)
             state_copies(f2(A, S, 58), f2(A, S, 59), f2(A, S, 60), f1(A, S, 61), f2(A, S, 62), f3(A, S, 0),
-                         f3(A, S, 48), f3(A, S, 49), f2(A, S, 20), f3(A, S, 21))
+                         f3(A, S, 48), f3(A, S, 49), f2(A, S, 20), f3(A, S, 21), 0, True)
         rotation, translation, joint_velocity = f4(A, S, 51), f3(A, S, 52), f3(A, S, 53)
         open_reads(i1(A, S, 46), u1(A, S, 47), True, f3(A, S, 48), f3(A, S, 49), i1(A, S, 50), rotation,
                    translation, joint_velocity, f3(A, S, 0))
@@ -432,7 +432,7 @@ class ForwardStages:
             if prologue:
                 reads, copies, points = bound.prologue
                 if copies is not None:
-                    state_copies(*copies)
+                    state_copies(*copies, 0, True)  # type: ignore[call-arg]
                 open_reads(*reads)
                 if self.forces.points.n:
                     point_element_forces(*points[:3], record.states, *points[3:], False)  # type: ignore[call-arg]
