@@ -60,6 +60,7 @@ __all__ = [
     "ProfileTable",
     "SegmentCode",
     "profile_table",
+    "table_value",
     "table_values",
     "parse_segments",
     "read_table",
@@ -191,12 +192,28 @@ def table_values(table: ProfileTable, times: FloatArray, *, at_rest: bool = Fals
     Returns:
         Shape (3, b, k): value, rate, second rate.
     """
-    from crane_pin.dynamics.elements.drives import profile_values  # (the kernel: loads numba and the core)
-
     if out is None:
         out = np.empty((3, len(times), table.n_profiles))
-    profile_values(table.array, times, at_rest, out)
+    _kernels()[1](table.array, times, at_rest, out)
     return out
+
+
+def table_value(table: ProfileTable, t: float) -> Triple:
+    """Value, rate and second rate of the first encoded profile of table at time t [s] (the kernel's scalar call)."""
+    value: Triple = _kernels()[0](table.array, 0, float(t))
+    return value
+
+
+_KERNELS: list[Any] = []
+
+
+def _kernels() -> list[Any]:
+    """The kernels drives.profile_value and drives.profile_values, imported on first use (numba and the core)."""
+    if not _KERNELS:
+        from crane_pin.dynamics.elements.drives import profile_value, profile_values
+
+        _KERNELS.extend((profile_value, profile_values))
+    return _KERNELS
 
 
 class Segment(ABC):
@@ -233,8 +250,7 @@ class _Encoded(Segment):
 
     def __call__(self, t: float) -> Triple:
         """Offset, velocity and acceleration at time t [s]."""
-        value, rate, second = table_values(self._table, np.array([float(t)])).ravel().tolist()
-        return value, rate, second
+        return table_value(self._table, t)
 
     def evaluate(self, t: FloatArray) -> ArrayTriple:
         """Offset, velocity and acceleration at every time of t [s] (any shape)."""
@@ -420,8 +436,7 @@ class Profile:
         """Value, velocity and acceleration at time t [s] (plain floats)."""
         table = self._table
         if table is not None:
-            value, velocity, acceleration = table_values(table, np.array([float(t)])).ravel().tolist()
-            return value, velocity, acceleration
+            return table_value(table, t)
         value = self.start
         velocity = 0.0
         acceleration = 0.0

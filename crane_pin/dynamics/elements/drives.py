@@ -20,8 +20,8 @@ import numpy as np
 from ...profiles import CYCLOIDAL, LINEAR, POLY345, STEP, Profile, ProfileTable, profile_table
 from ..jit import kernel
 
-__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power", "profile_values",
-           "segment_value"]
+__all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power", "profile_value",
+           "profile_values", "segment_value"]
 
 # Below this many times, scalar profile calls beat the vectorized ones (profiles that are not encoded: a
 # controller's): 4 profiles took about 4.5 us a time by scalar calls and 115-155 us a batch of 4 to 64 times
@@ -83,34 +83,51 @@ def segment_value(kind: int, p: np.ndarray, t: float, knots: np.ndarray,
 
 
 @kernel
+def _decoded(table: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The fields of an encoded table (profiles.ProfileTable.array): starts, first, kinds, parameters, knots, cubics."""
+    k, n_segments, m = int(table[0]), int(table[1]), int(table[2])
+    at = 4 + 2 * k + n_segments
+    parameters = table[at:at + 6 * n_segments].reshape((n_segments, 6))
+    at += 6 * n_segments
+    return (table[3:3 + k], table[3 + k:4 + 2 * k], table[4 + 2 * k:4 + 2 * k + n_segments], parameters,
+            table[at:at + m], table[at + m:at + 5 * m].reshape((m, 4)))
+
+
+@kernel
+def _profile_at(starts: np.ndarray, first: np.ndarray, kinds: np.ndarray, parameters: np.ndarray,
+                knots: np.ndarray, coefficients: np.ndarray, j: int, t: float) -> tuple[float, float, float]:
+    """Profile j at t [s]: q_dr = start + the sum of its segments' offsets (:func:`segment_value`, in their order)."""
+    value, rate, second = starts[j], 0.0, 0.0
+    for segment in range(int(first[j]), int(first[j + 1])):
+        f, df, ddf = segment_value(int(kinds[segment]), parameters[segment], t, knots, coefficients)
+        value += f
+        rate += df
+        second += ddf
+    return value, rate, second
+
+
+@kernel
+def profile_value(table: np.ndarray, j: int, t: float) -> tuple[float, float, float]:
+    """Value, rate and second rate of the encoded profile j (profiles.ProfileTable.array) at t [s]."""
+    starts, first, kinds, parameters, knots, coefficients = _decoded(table)
+    return _profile_at(starts, first, kinds, parameters, knots, coefficients, j, t)
+
+
+@kernel
 def profile_values(table: np.ndarray, times: np.ndarray, at_rest: bool, out: np.ndarray) -> None:
     """The values of k encoded profiles (profiles.ProfileTable.array) at b times into out (3, b, k).
 
-    out[0], out[1], out[2]: value, rate, second rate.
-
-    q_dr(t) = start + sum of its segments' offsets (:func:`segment_value`, in their order); at_rest: the rates
-    zero. A time equal to the one before it (a Jacobian's columns) copies that one's values.
+    out[0], out[1], out[2]: value, rate, second rate (:func:`profile_value`); at_rest: the rates zero. A time
+    equal to the one before it (a Jacobian's columns) copies that one's values.
     """
-    k, n_segments, m = int(table[0]), int(table[1]), int(table[2])
-    starts = table[3:3 + k]
-    first = table[3 + k:4 + 2 * k]
-    kinds = table[4 + 2 * k:4 + 2 * k + n_segments]
-    at = 4 + 2 * k + n_segments
-    parameters = table[at:at + 6 * n_segments].reshape((n_segments, 6))
-    knots = table[at + 6 * n_segments:at + 6 * n_segments + m]
-    coefficients = table[at + 6 * n_segments + m:at + 6 * n_segments + 5 * m].reshape((m, 4))
+    starts, first, kinds, parameters, knots, coefficients = _decoded(table)
     for i in range(times.shape[0]):
         t = times[i]
-        for j in range(k):
+        for j in range(starts.shape[0]):
             if i > 0 and t == times[i - 1]:
                 value, rate, second = out[0, i - 1, j], out[1, i - 1, j], out[2, i - 1, j]
             else:
-                value, rate, second = starts[j], 0.0, 0.0
-                for segment in range(int(first[j]), int(first[j + 1])):
-                    f, df, ddf = segment_value(int(kinds[segment]), parameters[segment], t, knots, coefficients)
-                    value += f
-                    rate += df
-                    second += ddf
+                value, rate, second = _profile_at(starts, first, kinds, parameters, knots, coefficients, j, t)
                 if at_rest:
                     rate = second = 0.0
             out[0, i, j] = value
