@@ -113,7 +113,7 @@ class SegmentCode(NamedTuple):
 
     Attributes:
         kind: CYCLOIDAL, POLY345, LINEAR, STEP or TABLE.
-        parameters: Its numbers, up to 6 (the columns of ProfileTable.parameters):
+        parameters: Its numbers, up to 6 (a segment's row of 6 in ProfileTable.array):
             ramps (t0, t1, 1/T, delta, delta/T, delta/T^2); linear (t0, rate); step (t0, delta);
             table (first value, last value), its knots and cubics in ``knots`` and ``coefficients``.
         knots: A table's sample times [s] (else empty).
