@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...profiles import CYCLOIDAL, LINEAR, POLY345, STEP, Profile, ProfileTable, profile_table
+from ...profiles import CYCLOIDAL, LINEAR, POLY345, STEP, Profile, ProfileTable, profile_table, table_values
 from ..jit import kernel
 
 __all__ = ["Drive", "Drives", "DriveLoads", "evaluate_profiles", "drive_loads", "delivered_power", "profile_value",
@@ -181,10 +181,7 @@ def evaluate_profiles(profiles: Sequence[Profile], times: np.ndarray, *, at_rest
     if not k:
         return np.zeros((3, b, 0)) if out is None else out
     if table is not None:
-        if out is None:
-            out = np.empty((3, b, k))
-        profile_values(table.array, times, at_rest, out)
-        return out
+        return table_values(table, times, at_rest=at_rest, out=out)
     if b < _SCALAR_BATCH:
         values = _scalar_values(profiles, times.tolist()).reshape(3, b, k)
         if out is None:
