@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .dynamics.linalg import lu_factor_inplace, lu_solve_factored
+from .dynamics.linalg import NOT_FINITE_F, lu_factor_inplace, lu_solve_factored, newton_correction
 
 __all__ = ["BDF", "BdfDenseOutput", "OneStepSolver", "initial_step", "rms_norm"]
 
@@ -241,12 +241,16 @@ class BDF(OneStepSolver):
         dy_norm_old = None
         converged = False
         tol = self.newton_tol
+        matrix, pivots = factors
         k = 0
         for k in range(NEWTON_MAXITER):  # noqa: B007 (k counts the iterations after the loop)
-            f = self.fun(t_new, y)
-            if not np.isfinite(f).all():
+            f = np.asarray(self.fun(t_new, y), dtype=float)
+            dy = np.empty(self.n)
+            code = newton_correction(matrix, pivots, c, f, psi, d, dy)  # dy of (I - c J) dy = c f - psi - d
+            if code == NOT_FINITE_F:
                 break
-            dy = self.solve_lu(factors, c * f - psi - d)
+            if code:  # (scipy's lu_solve's check)
+                raise ValueError("array must not contain infs or NaNs")
             dy_norm = rms_norm(dy / scale)
             rate = None if dy_norm_old is None else dy_norm / dy_norm_old
             if rate is not None and (rate >= 1 or rate ** (NEWTON_MAXITER - k) / (1 - rate) * dy_norm > tol):
@@ -262,7 +266,7 @@ class BDF(OneStepSolver):
     # ---------------------------------------------------------------------------------------------- stepping
     def _step_impl(self) -> tuple[bool, str | None]:
         t, D, max_step = self.t, self.D, self.max_step
-        min_step = 10 * abs(np.nextafter(t, math.inf) - t)
+        min_step = 10 * abs(math.nextafter(t, math.inf) - t)
         if self.h_abs > max_step:
             h_abs = max_step
             _change_differences(D, self.order, max_step / self.h_abs)
@@ -287,7 +291,7 @@ class BDF(OneStepSolver):
                 factors = None
             h = t_new - t
             h_abs = abs(h)
-            y_predict = np.sum(D[: order + 1], axis=0)
+            y_predict = np.add.reduce(D[: order + 1], axis=0)  # (np.sum's reduction without its wrapper)
             scale = atol + rtol * np.abs(y_predict)
             psi = np.dot(D[1 : order + 1].T, _GAMMA[1 : order + 1]) / _ALPHA[order]
             converged = False

@@ -310,7 +310,11 @@ class ResultsWriter:
     """Append samples to an HDF5 results file while a run goes; rename it into place when the run is complete.
 
     The samples go into resizable, chunked float64 datasets (``CHUNK_ROWS`` samples per chunk) of a temporary file
-    beside the target, so memory does not grow with the run's length. :meth:`finish` writes the attributes and
+    beside the target, so memory does not grow with the run's length. Each dataset buffers its rows from a chunk
+    boundary on and writes them as whole chunks, raw (h5py's write_direct_chunk: the file's layout of an unfiltered
+    float64 chunk is the buffer's C order). That skips HDF5's selection and conversion, about two thirds of the
+    cost of a plain write; the last, partial chunk is written padded with zeros beyond the extent and written again
+    when its rows are complete. :meth:`finish` writes the attributes and
     renames the file onto the target (atomically, signals held); :meth:`abandon` writes what was appended, with the
     attribute ``complete = False``, to ``out.partial.h5`` (:func:`partial_path`) and leaves an existing ``out.h5``
     alone; :meth:`discard` removes the temporary file. The file format is that of :meth:`Results.write`. The file
@@ -325,15 +329,17 @@ class ResultsWriter:
         ResultsError: The path cannot be written.
     """
 
-    CHUNK_ROWS = 1024
-    """Samples per HDF5 chunk (and per block when a Results is copied)."""
+    CHUNK_ROWS = 4096
+    """Samples per HDF5 chunk (and per block when a Results is copied): one chunk per write of WRITE_ROWS samples.
+    A third of the writer's time of a 20 s cycle at 1 kHz went to 1024-row chunks (their calls and index)."""
     WRITE_ROWS = 4096
-    """Samples buffered before they are written: few h5py calls per dataset; memory stays bounded (a few MB)."""
-    CHUNK_BYTES = 1 << 16
+    """Samples buffered before they are written: few h5py calls per dataset; memory stays bounded (twice this many
+    rows of every dataset: about 20 MB for the forest crane's hundred datasets)."""
+    CHUNK_BYTES = 1 << 18
     """Largest chunk [bytes]: a dataset of wide rows gets fewer rows per chunk."""
     CACHE_BYTES = 1 << 17
-    """HDF5 chunk cache per dataset [bytes]: two chunks. h5py's default (1 MB per dataset) would hold about 100 MB
-    of dirty chunks for a run's hundred datasets: memory that grows with the run until the cache is full."""
+    """HDF5 chunk cache per dataset [bytes]. The writer's chunks go to the file raw and whole, past the cache; h5py's
+    default (1 MB per dataset) would be memory that the run's hundred datasets never use."""
 
     def __init__(self, path: str | Path) -> None:
         self.given = Path(path)
@@ -351,7 +357,7 @@ class ResultsWriter:
         self._h5.attrs[FORMAT_VERSION_KEY] = FORMAT_VERSION
         self._h5.attrs["complete"] = False  # until finish(): a file left by a killed process says what it is
         self._datasets: dict[str, h5py.Dataset] = {}
-        self._pending: list[dict[str, np.ndarray]] = []
+        self._buffers: dict[str, _ChunkBuffer] = {}
         self._pending_rows = 0
 
     @property
@@ -377,10 +383,17 @@ class ResultsWriter:
                 self._datasets[name] = self._h5.create_dataset(
                     name, shape=(0, *shape), maxshape=(None, *shape), chunks=(chunk, *shape), dtype=np.float64
                 )
+                self._buffers[name] = _ChunkBuffer(chunk, shape, self.WRITE_ROWS)
         if set(arrays) != set(self._datasets):
             raise ResultsError(f"{self.given}: the samples appended name other datasets than the first ones")
-        self._pending.append({name: np.asarray(value) for name, value in arrays.items()})
-        self._pending_rows += len(arrays["time"])
+        rows = len(arrays["time"])
+        for name, value in arrays.items():
+            buffer = self._buffers[name]
+            if buffer.filled + rows > len(buffer.rows):
+                buffer.write(self._datasets[name])
+                buffer.reserve(rows)
+            buffer.add(value)
+        self._pending_rows += rows
         if self._pending_rows >= self.WRITE_ROWS:
             self._write_pending()
 
@@ -405,18 +418,13 @@ class ResultsWriter:
             )
 
     def _write_pending(self) -> None:
-        """Write the buffered samples: one resize and one write per dataset (h5py costs ~0.1 ms a call)."""
-        if not self._pending:
+        """Write the buffered samples: per dataset one resize and a raw write per chunk (:class:`_ChunkBuffer`)."""
+        if not self._pending_rows:
             return
-        count = self._pending_rows
-        stop = self.rows + count
         for name, dataset in self._datasets.items():
-            block = np.concatenate([part[name] for part in self._pending]) if len(self._pending) > 1 else (
-                self._pending[0][name])
-            dataset.resize(stop, axis=0)
-            dataset[self.rows : stop] = block
-        self._pending, self._pending_rows = [], 0
-        self.rows = stop  # only now: an append cut short by a signal is trimmed away by finish/abandon
+            self._buffers[name].write(dataset)
+        self.rows += self._pending_rows  # only now: an append cut short by a signal is trimmed away by finish/abandon
+        self._pending_rows = 0
 
     def finish(
         self, attrs: Mapping[str, Any], dataset_attrs: Mapping[str, Mapping[str, Any]] | None = None
@@ -479,6 +487,57 @@ class ResultsWriter:
                 raise ResultsError(f"{destination}: cannot write: {exc.strerror or exc}") from exc
             raise
         return destination
+
+
+class _ChunkBuffer:
+    """The rows of one dataset of a :class:`ResultsWriter` from its last chunk boundary on, written as whole chunks.
+
+    ``rows[:filled]`` are the dataset's rows from ``base`` (a multiple of ``chunk``) on; :meth:`write` extends the
+    dataset to ``base + filled`` rows and writes every chunk of the buffer raw (the last one padded with zeros), then
+    keeps the last chunk's rows, if it is partial, at the buffer's start (it is written again, completed, next time).
+    """
+
+    def __init__(self, chunk: int, shape: tuple[int, ...], rows: int) -> None:
+        self.chunk, self.shape = chunk, shape
+        self.base = self.filled = self.extent = 0  # (extent: the dataset's rows; h5py's shape costs 30 us a read)
+        self.rows = np.zeros((self._capacity(rows), *shape))
+
+    def _capacity(self, rows: int) -> int:
+        """Whole chunks for the rows and a partial chunk kept from the last write."""
+        return (-(-rows // self.chunk) + 1) * self.chunk
+
+    def reserve(self, rows: int) -> None:
+        """Room for rows more (after :meth:`write`: a larger append than the writer's batch)."""
+        if self.filled + rows > len(self.rows):
+            grown = np.zeros((self._capacity(self.filled + rows), *self.shape))
+            grown[: self.filled] = self.rows[: self.filled]
+            self.rows = grown
+
+    def add(self, values: np.ndarray) -> None:
+        """Append rows (the caller has made room)."""
+        k = len(values)
+        self.rows[self.filled : self.filled + k] = values
+        self.filled += k
+
+    def write(self, dataset: h5py.Dataset) -> None:
+        """Extend the dataset to base + filled rows and write the buffer's chunks into it."""
+        if not self.filled:
+            return
+        chunk, filled = self.chunk, self.filled
+        end = -(-filled // chunk) * chunk
+        self.rows[filled:end] = 0.0  # (the padding beyond the extent: defined bytes)
+        if self.extent < self.base + filled:
+            self.extent = self.base + filled
+            dataset.resize(self.extent, axis=0)
+        zeros = (0,) * len(self.shape)
+        for start in range(0, end, chunk):
+            dataset.id.write_direct_chunk((self.base + start, *zeros), self.rows[start : start + chunk])
+        kept = filled % chunk
+        done = filled - kept
+        if kept:
+            self.rows[:kept] = self.rows[done:filled]
+        self.base += done
+        self.filled = kept
 
 
 def _umask() -> int:

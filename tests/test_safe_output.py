@@ -181,6 +181,39 @@ def test_the_samples_are_streamed_into_chunked_resizable_datasets(pendulum: Scen
         np.testing.assert_array_equal(results[name], reference[name], err_msg=name)
 
 
+@pytest.mark.parametrize("complete", [True, False])
+def test_the_writer_s_whole_chunks_hold_every_row_appended(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                          complete: bool) -> None:
+    """Rows appended in batches of every size against small chunks (8 rows; by CHUNK_BYTES = 96 B, 4 for the
+    3-wide dataset and 3 for the (2, 2) one) and a small write buffer (20 rows), a batch larger than the buffer
+    among them: the file holds exactly the rows appended, bit for bit, in datasets chunked as CHUNK_ROWS and
+    CHUNK_BYTES say, complete (finish) or partial (abandon)."""
+    monkeypatch.setattr(ResultsWriter, "CHUNK_ROWS", 8)
+    monkeypatch.setattr(ResultsWriter, "WRITE_ROWS", 20)
+    monkeypatch.setattr(ResultsWriter, "CHUNK_BYTES", 96)  # 4 rows of 3 floats, 3 rows of (2, 2)
+    rng = np.random.default_rng(7)
+    batches = [1, 7, 8, 2, 45, 3, 16, 5, 1]  # 88 rows: partial chunks, whole ones, and 45 > WRITE_ROWS
+    appended: dict[str, list[np.ndarray]] = {"time": [], "q": [], "wide": []}
+    writer = ResultsWriter(tmp_path / "chunks.h5")
+    start = 0
+    for rows in batches:
+        batch = {"time": np.arange(start, start + rows, dtype=float), "q": rng.standard_normal((rows, 3)),
+                 "wide": rng.standard_normal((rows, 2, 2))}
+        writer.append(batch)
+        for name, values in batch.items():
+            appended[name].append(values)
+        start += rows
+    path = writer.finish({"scenario": "chunks"}) if complete else writer.abandon({"scenario": "chunks"})
+    assert path == (tmp_path / "chunks.h5" if complete else partial_path(tmp_path / "chunks.h5"))
+    with h5py.File(path, "r") as h5:
+        assert (h5["time"].chunks, h5["q"].chunks, h5["wide"].chunks) == ((8,), (4, 3), (3, 2, 2))
+        assert h5["q"].maxshape == (None, 3) and bool(h5.attrs.get("complete", True)) is complete
+        for name, parts in appended.items():
+            expected = np.concatenate(parts)
+            assert h5[name].shape == expected.shape == (88, *expected.shape[1:])
+            assert h5[name][()].tobytes() == expected.tobytes(), name
+
+
 def test_a_run_beyond_the_memory_cap_completes_from_the_file(pendulum: Scenario, reference: Results,
                                                              tmp_path: Path) -> None:
     """With memory_limit below the run's size the samples live only in the file: the returned Results reads them

@@ -3,16 +3,21 @@
 The friction loop's Newton steps, the loop closure's Newton steps and C_D^-1, and the free-flyers' exponential
 Jacobians all solve small dense systems inside kernels; :func:`lu_solve_inplace` is the one elimination they call.
 Its two halves, :func:`lu_factor_inplace` and :func:`lu_solve_factored`, also factor the BDF integrator's Newton
-matrix once and solve with it several times (crane_pin/bdf.py).
+matrix once and solve with it several times (crane_pin/bdf.py: :func:`newton_correction`).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from .jit import kernel
 
-__all__ = ["lu_factor_inplace", "lu_solve_factored", "lu_solve_inplace"]
+__all__ = ["lu_factor_inplace", "lu_solve_factored", "lu_solve_inplace", "newton_correction", "NOT_FINITE_F",
+           "NOT_FINITE_RHS"]
+
+NOT_FINITE_F, NOT_FINITE_RHS = 1, 2  # newton_correction's codes (0: solved)
 
 
 @kernel
@@ -70,6 +75,28 @@ def lu_solve_factored(factors: np.ndarray, pivots: np.ndarray, rhs: np.ndarray) 
             for i in range(k + 1, m):
                 value -= factors[k, i] * rhs[i, j]
             rhs[k, j] = value / factors[k, k]
+
+
+@kernel
+def newton_correction(factors: np.ndarray, pivots: np.ndarray, c: float, f: np.ndarray, psi: np.ndarray,
+                      d: np.ndarray, out: np.ndarray) -> int:
+    """BDF's Newton correction dy of (I - c J) dy = c f - psi - d, with the factors of I - c J, into out (n,).
+
+    The right-hand side is c f_i - psi_i - d_i in numpy's order of ``c * f - psi - d`` (the same bits), solved by
+    :func:`lu_solve_factored`. Returns 0; NOT_FINITE_F if f is not finite (nothing is solved: Newton's iteration
+    stops, as bdf.py's test of f did); NOT_FINITE_RHS if the right-hand side is not (scipy's lu_solve raises then).
+    """
+    n = f.shape[0]
+    for i in range(n):
+        if not math.isfinite(f[i]):
+            return NOT_FINITE_F
+    for i in range(n):
+        value = c * f[i] - psi[i] - d[i]
+        if not math.isfinite(value):
+            return NOT_FINITE_RHS
+        out[i] = value
+    lu_solve_factored(factors, pivots, out.reshape((n, 1)))
+    return 0
 
 
 @kernel
