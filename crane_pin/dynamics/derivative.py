@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import SolverError
+from .elements.drives import profile_values
 from .jit import kernel
 from .linalg import lu_solve_inplace
 
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from .assembly import Assembly
     from .workspace import Evaluation
 
-__all__ = ["Derivative", "exp6_jacobian", "exp_jacobians", "residual_state", "unpack_states"]
+__all__ = ["Derivative", "exp6_jacobian", "exp_jacobians", "residual_state", "unpack_profiled", "unpack_states"]
 
 _TAYLOR3 = float(np.finfo(float).eps ** 0.25)  # pinocchio's TaylorSeriesExpansion precision<3>: eps^(1/4)
 
@@ -104,6 +105,18 @@ def unpack_states(states: np.ndarray, motion: np.ndarray, prescribed_reference: 
             dq[i, j] = motion[0, i, k] - prescribed_reference[k]
             v[i, j] = motion[1, i, k]
             a_known[i, j] = motion[2, i, k]
+
+
+@kernel
+def unpack_profiled(table: np.ndarray, times: np.ndarray, at_rest: bool, states: np.ndarray,
+                    prescribed_reference: np.ndarray, index: np.ndarray, motion: np.ndarray, dq: np.ndarray,
+                    v: np.ndarray, a_known: np.ndarray) -> None:
+    """The prescribed motion of encoded profiles, then :func:`unpack_states`, in one call.
+
+    motion (3, b, nP) is written by drives.profile_values from the profiles' table (Drives.prescribed_table).
+    """
+    profile_values(table, times, at_rest, motion)
+    unpack_states(states, motion, prescribed_reference, index, dq, v, a_known)
 
 
 @kernel
@@ -374,6 +387,14 @@ class Derivative:
                 "a": np.empty((b, nv)), "residual": np.empty((b, nv)), "drive_load": np.empty((b, self.n_prescribed)),
             }
         return arrays
+
+    def unpack_profiled(self, record: Evaluation, table: np.ndarray) -> None:
+        """The record's motion (its array, written) from the profiles' table, then dq, v and a_known.
+
+        One call of :func:`unpack_profiled`.
+        """
+        unpack_profiled(table, record.times, record.at_rest, record.states, self.prescribed_reference, self.index,
+                        record.motion, record.dq, record.v, record.a_known)
 
     def unpack(self, record: Evaluation) -> None:
         """The record's dq, v and a_known from its states and the prescribed motion (:func:`unpack_states`)."""

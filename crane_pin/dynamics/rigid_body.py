@@ -554,6 +554,16 @@ class RigidBody:
             record.q[rows] = q
         return placements
 
+    def open_configurations(self, record: Evaluation) -> None:
+        """The configurations q = integrate(q_ref, dq) of the record's states, and nothing else.
+
+        The loops are left open: the switching functions of a crane without pads (its joint limits and free-flyer
+        charts) need no kinematics.
+        """
+        model, q_ref, q, dq = self.model, self.assembly.q_ref, record.q, record.dq
+        for i in range(record.batch):
+            q[i] = pin.integrate(model, q_ref, dq[i])
+
     def placements(self, record: Evaluation) -> np.ndarray:
         """The joints' world placements oMi of the record's states, the loops closed, (b, njoints, 12).
 

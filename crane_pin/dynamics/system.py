@@ -148,9 +148,15 @@ class System:
         at_rest: the prescribed drives held where their profiles are at ``times``, at zero rate (v_P = a_P = 0).
         arrays: the record's arrays (default: the workspace's of the batch size).
         """
-        motion = self.assembly.drives.prescribed_motion(times, at_rest=at_rest)  # (kept for repeated times)
-        record = self.workspace.record(times, states, motion, at_rest, arrays)
-        self.derivative.unpack(record)
+        drives = self.assembly.drives
+        table = drives.prescribed_table
+        if table is None:  # (a profile computes its own values)
+            motion = drives.prescribed_motion(times, at_rest=at_rest)  # (kept for repeated times)
+            record = self.workspace.record(times, states, motion, at_rest, arrays)
+            self.derivative.unpack(record)
+        else:  # the encoded profiles and the unpacking: one kernel call
+            record = self.workspace.record(times, states, drives.motion_out(len(times)), at_rest, arrays)
+            self.derivative.unpack_profiled(record, table)
         return record
 
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:
@@ -299,7 +305,10 @@ class System:
         """
         events = self.events
         record = self._record(np.array([float(t)]), np.asarray(x, dtype=float)[None, :])
-        self.rigid.kinematics(record, with_mass=False, loops=events.close_loops)
+        if events.n_pads or events.close_loops:
+            self.rigid.kinematics(record, with_mass=False, loops=events.close_loops)
+        else:  # the limits and the charts: q alone
+            self.rigid.open_configurations(record)
         pads = None
         if events.n_pads:
             self.forces.support_forces(record)
