@@ -6,8 +6,9 @@ stiff solvers' Jacobian (batched forward differences, against pinocchio's analyt
 scale), a breakdown of where the time goes (with pinocchio's share: its calls per evaluation and their time, the
 rest being Python and numpy), the start-up floor of a process (the interpreter and the imports of a run), and the
 whole-cycle wall time and real-time factor of `crane-pin simulate` for the shipped cranes (the process's, and the
-solver's as simulate prints it), the wall time of a process that runs 1 ms of the forest cycle (warm kernel cache),
-and the first compilation of the kernels from a cold cache (a fresh NUMBA_CACHE_DIR).
+solver's as simulate prints it; --cycle-rounds alternated processes per tree, medians), the wall time of a process
+that runs 1 ms of the forest cycle (warm kernel cache), and the first compilation of the kernels from a cold cache
+(a fresh NUMBA_CACHE_DIR).
 
 "Before" is a git revision (default: 81c79b2, the numpy core, the last commit before its layers became numba
 kernels), checked out in a temporary worktree and imported from there in a child process; "after" is this checkout.
@@ -279,6 +280,8 @@ def main() -> None:
     parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
     parser.add_argument("--rounds", type=int, default=3, help="alternated before/after rounds (minimum taken)")
     parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
+    parser.add_argument("--cycle-rounds", type=int, default=3,
+                        help="alternated before/after processes per whole cycle (medians; default 3)")
     parser.add_argument("--probe", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--states", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--breakdown", action="store_true", help=argparse.SUPPRESS)
@@ -335,18 +338,27 @@ def main() -> None:
                 cold = _cold_compile(where)
                 print(f"The same with a cold kernel cache (the first run after an install): wall {cold.wall:.1f} s, "
                       f"CPU {cold.cpu:.1f} s ({cold.message})")
-                print("\nWhole cycles: `crane-pin simulate NAME` as a process, defaults (wall time incl. start-up; "
-                      "internal RTF: simulated time over the solver's wall, as simulate prints it)\n")
+                rounds = max(1, args.cycle_rounds)
+                print(f"\nWhole cycles: `crane-pin simulate NAME` as a process, defaults, {rounds} alternated "
+                      "before/after processes each (medians; wall time incl. start-up; internal RTF: simulated time "
+                      "over the solver's wall, as simulate prints it, median and range; speed-up: the median of the "
+                      "pairs' ratios)\n")
                 print("| scenario | before wall [s] | before RTF | before internal RTF | after wall [s] | after RTF | "
                       "after internal RTF | speed-up (internal) | before | after |")
                 print("|---|---|---|---|---|---|---|---|---|---|")
                 duration = 20.0
                 for name in CYCLES:
-                    rb = _cycle(name, tree, where / f"{name}-before.h5")
-                    ra = _cycle(name, None, where / f"{name}-after.h5")
-                    print(f"| {name} | {rb.wall:.1f} | {duration / rb.wall:.2f} | {rb.internal_rtf:.2f} | "
-                          f"{ra.wall:.1f} | {duration / ra.wall:.2f} | {ra.internal_rtf:.2f} | "
-                          f"{ra.internal_rtf / rb.internal_rtf:.1f} | {rb.message} | {ra.message} |")
+                    pairs = [(_cycle(name, tree, where / f"{name}-before.h5"),
+                              _cycle(name, None, where / f"{name}-after.h5")) for _ in range(rounds)]
+                    cells = []
+                    for runs in ([b for b, _ in pairs], [a for _, a in pairs]):
+                        wall, rtf = float(np.median([r.wall for r in runs])), [r.internal_rtf for r in runs]
+                        cells.append(f"{wall:.1f} | {duration / wall:.2f} | {np.median(rtf):.2f} "
+                                     f"({min(rtf):.2f}-{max(rtf):.2f})")
+                    ratio = float(np.median([a.internal_rtf / b.internal_rtf for b, a in pairs]))
+                    ended = [next((r.message for r in runs if r.message != "complete"), "complete")
+                             for runs in ([b for b, _ in pairs], [a for _, a in pairs])]
+                    print(f"| {name} | {cells[0]} | {cells[1]} | {ratio:.2f} | {ended[0]} | {ended[1]} |")
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], check=False)
 
