@@ -113,7 +113,7 @@ def unpack_profiled(table: np.ndarray, times: np.ndarray, at_rest: bool, states:
                     v: np.ndarray, a_known: np.ndarray) -> None:
     """The prescribed motion of encoded profiles, then :func:`unpack_states`, in one call.
 
-    motion (3, b, nP) is written by drives.profile_values from the profiles' table (Drives.prescribed_table).
+    motion (3, b, nP) is written by drives.profile_values from the profiles' table (Drives.prescribed_table.array).
     """
     profile_values(table, times, at_rest, motion)
     unpack_states(states, motion, prescribed_reference, index, dq, v, a_known)
@@ -385,8 +385,13 @@ class Derivative:
                 self._scratch.clear()
             arrays = self._scratch[b] = {
                 "a": np.empty((b, nv)), "residual": np.empty((b, nv)), "drive_load": np.empty((b, self.n_prescribed)),
+                "motion": np.zeros((3, b, self.n_prescribed)),  # (unpack_profiled writes it)
             }
         return arrays
+
+    def motion(self, b: int) -> np.ndarray:
+        """The array (3, b, nP) of the prescribed motion that :meth:`unpack_profiled` writes (one per batch size)."""
+        return self._arrays(b)["motion"]
 
     def unpack_profiled(self, record: Evaluation, table: np.ndarray) -> None:
         """The record's motion (its array, written) from the profiles' table, then dq, v and a_known.

@@ -155,8 +155,8 @@ class System:
             record = self.workspace.record(times, states, motion, at_rest, arrays)
             self.derivative.unpack(record)
         else:  # the encoded profiles and the unpacking: one kernel call
-            record = self.workspace.record(times, states, drives.motion_out(len(times)), at_rest, arrays)
-            self.derivative.unpack_profiled(record, table)
+            record = self.workspace.record(times, states, self.derivative.motion(len(times)), at_rest, arrays)
+            self.derivative.unpack_profiled(record, table.array)
         return record
 
     def configuration(self, t: float, x: np.ndarray) -> np.ndarray:

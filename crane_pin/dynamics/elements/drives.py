@@ -334,12 +334,10 @@ class Drives:
         self.c = np.array([d.damping for d in self.flexible])
         self._prescribed_profiles = [d.profile for d in self.prescribed]
         self._loaded_profiles = [d.profile for d in self.flexible + self.force]  # the kernel's profiles, in order
-        self._prescribed_table = profile_table(self._prescribed_profiles)  # (None: a profile computes its own)
+        # the prescribed profiles encoded (derivative.unpack_profiled), or None: a profile computes its own values
+        self.prescribed_table = profile_table(self._prescribed_profiles)
         self._loaded_table = profile_table(self._loaded_profiles)
         self._motions: dict[int, tuple[bytes, np.ndarray]] = {}  # b -> (times, motion): prescribed_motion's memo
-        self._motion_out: dict[int, np.ndarray] = {}  # b -> (3, b, nP): motion_out's arrays
-        # the encoded prescribed profiles' array (derivative.unpack_profiled), or None: prescribed_motion serves
-        self.prescribed_table = None if self._prescribed_table is None else self._prescribed_table.array
 
     def prescribed_motion(self, times: np.ndarray, *, at_rest: bool = False) -> np.ndarray:
         """Position, velocity and acceleration of the prescribed joints, shape (3, b, nP) (at_rest: v = a = 0).
@@ -348,28 +346,16 @@ class Drives:
         the same times again (Radau's stages, a Jacobian's columns). The result is shared: read it, do not write it.
         """
         if at_rest:
-            return evaluate_profiles(self._prescribed_profiles, times, at_rest=True, table=self._prescribed_table)
+            return evaluate_profiles(self._prescribed_profiles, times, at_rest=True, table=self.prescribed_table)
         key = times.tobytes()
         kept = self._motions.get(len(times))
         if kept is not None and kept[0] == key:
             return kept[1]
-        motion = evaluate_profiles(self._prescribed_profiles, times, table=self._prescribed_table)
+        motion = evaluate_profiles(self._prescribed_profiles, times, table=self.prescribed_table)
         if len(self._motions) > 8:
             self._motions.clear()
         self._motions[len(times)] = (key, motion)
         return motion
-
-    def motion_out(self, b: int) -> np.ndarray:
-        """An array (3, b, nP) for the prescribed motion of b states, which a kernel writes.
-
-        One per batch size: valid until the next evaluation of that size, as the record's other arrays.
-        """
-        out = self._motion_out.get(b)
-        if out is None:
-            if len(self._motion_out) > 8:
-                self._motion_out.clear()
-            out = self._motion_out[b] = np.zeros((3, b, len(self.prescribed)))
-        return out
 
     def profiles_changed(self) -> None:
         """Forget the kept motions: a drive's profile was extended (crane_pin/control)."""
