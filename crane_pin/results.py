@@ -324,6 +324,10 @@ class ResultsWriter:
 
     Args:
         path: The target file (checked by :func:`check_output` at once, before any sample exists).
+        rows: The samples the run will append, if known: the datasets are made that long at once, and trimmed to
+            what was appended when the file is closed (one resize per dataset instead of one per write: 87 resizes
+            per write cost a fifth of a cycle's appends). Chunks are allocated as they are written, so the file
+            holds only what was appended.
 
     Raises:
         ResultsError: The path cannot be written.
@@ -341,8 +345,9 @@ class ResultsWriter:
     """HDF5 chunk cache per dataset [bytes]. The writer's chunks go to the file raw and whole, past the cache; h5py's
     default (1 MB per dataset) would be memory that the run's hundred datasets never use."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, rows: int = 0) -> None:
         self.given = Path(path)
+        self._expected = max(0, int(rows))
         target = check_output(self.given)
         assert target is not None  # "-" is refused without stdout=True
         self.target = target
@@ -381,9 +386,10 @@ class ResultsWriter:
                 row_bytes = 8 * int(np.prod(shape, dtype=np.int64))
                 chunk = max(1, min(self.CHUNK_ROWS, self.CHUNK_BYTES // max(row_bytes, 1)))
                 self._datasets[name] = self._h5.create_dataset(
-                    name, shape=(0, *shape), maxshape=(None, *shape), chunks=(chunk, *shape), dtype=np.float64
+                    name, shape=(self._expected, *shape), maxshape=(None, *shape), chunks=(chunk, *shape),
+                    dtype=np.float64
                 )
-                self._buffers[name] = _ChunkBuffer(chunk, shape, self.WRITE_ROWS)
+                self._buffers[name] = _ChunkBuffer(chunk, shape, self.WRITE_ROWS, self._expected)
         if set(arrays) != set(self._datasets):
             raise ResultsError(f"{self.given}: the samples appended name other datasets than the first ones")
         rows = len(arrays["time"])
@@ -493,13 +499,15 @@ class _ChunkBuffer:
     """The rows of one dataset of a :class:`ResultsWriter` from its last chunk boundary on, written as whole chunks.
 
     ``rows[:filled]`` are the dataset's rows from ``base`` (a multiple of ``chunk``) on; :meth:`write` extends the
-    dataset to ``base + filled`` rows and writes every chunk of the buffer raw (the last one padded with zeros), then
+    dataset to ``base + filled`` rows (if it is shorter: one made as long as the run) and writes every chunk of the
+    buffer raw (the last one padded with zeros), then
     keeps the last chunk's rows, if it is partial, at the buffer's start (it is written again, completed, next time).
     """
 
-    def __init__(self, chunk: int, shape: tuple[int, ...], rows: int) -> None:
+    def __init__(self, chunk: int, shape: tuple[int, ...], rows: int, extent: int = 0) -> None:
         self.chunk, self.shape = chunk, shape
-        self.base = self.filled = self.extent = 0  # (extent: the dataset's rows; h5py's shape costs 30 us a read)
+        self.base = self.filled = 0
+        self.extent = extent  # the dataset's rows (h5py's shape costs 30 us a read)
         self.rows = np.zeros((self._capacity(rows), *shape))
 
     def _capacity(self, rows: int) -> int:
@@ -881,7 +889,7 @@ class Results:
         Raises:
             ResultsError: The file cannot be written.
         """
-        writer = ResultsWriter(path)
+        writer = ResultsWriter(path, len(self.time))
         try:
             for block in self.blocks():
                 writer.append(block)

@@ -181,20 +181,22 @@ def test_the_samples_are_streamed_into_chunked_resizable_datasets(pendulum: Scen
         np.testing.assert_array_equal(results[name], reference[name], err_msg=name)
 
 
+@pytest.mark.parametrize("announced", [0, 88, 200, 30])
 @pytest.mark.parametrize("complete", [True, False])
 def test_the_writer_s_whole_chunks_hold_every_row_appended(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                          complete: bool) -> None:
+                                                          complete: bool, announced: int) -> None:
     """Rows appended in batches of every size against small chunks (8 rows; by CHUNK_BYTES = 96 B, 4 for the
     3-wide dataset and 3 for the (2, 2) one) and a small write buffer (20 rows), a batch larger than the buffer
     among them: the file holds exactly the rows appended, bit for bit, in datasets chunked as CHUNK_ROWS and
-    CHUNK_BYTES say, complete (finish) or partial (abandon)."""
+    CHUNK_BYTES say, complete (finish) or partial (abandon); whatever the writer was told of the run's rows (none,
+    the 88 appended, more: a run cut short, fewer: datasets that grow past it)."""
     monkeypatch.setattr(ResultsWriter, "CHUNK_ROWS", 8)
     monkeypatch.setattr(ResultsWriter, "WRITE_ROWS", 20)
     monkeypatch.setattr(ResultsWriter, "CHUNK_BYTES", 96)  # 4 rows of 3 floats, 3 rows of (2, 2)
     rng = np.random.default_rng(7)
     batches = [1, 7, 8, 2, 45, 3, 16, 5, 1]  # 88 rows: partial chunks, whole ones, and 45 > WRITE_ROWS
     appended: dict[str, list[np.ndarray]] = {"time": [], "q": [], "wide": []}
-    writer = ResultsWriter(tmp_path / "chunks.h5")
+    writer = ResultsWriter(tmp_path / "chunks.h5", announced)
     start = 0
     for rows in batches:
         batch = {"time": np.arange(start, start + rows, dtype=float), "q": rng.standard_normal((rows, 3)),

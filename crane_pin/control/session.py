@@ -206,7 +206,7 @@ class Session:
         self._sensors: Sensors | None = None
         self._results: Results | None = None
         self._path: Path | None = None  # the file written by finish() or stop()
-        self.writer = ResultsWriter(output) if output is not None else None
+        self.writer = ResultsWriter(output, len(self.times)) if output is not None else None
         try:
             self.recorder = _Recorder(system, self.times, self.writer, self._point, float(scenario.output_rate))
             self.recorder.add(self._x0[None, :])
