@@ -9,11 +9,13 @@ Two tables per scenario (default: the five shipped cycles of bench/evaluation.py
    and Jacobians inside it; "events" is the event stepper's location of switching-function roots beyond those
    calls; "everything else" is the step loop's own code. The set-up and the end are outside the solver's wall
    that the run's internal RTF divides by.
-2. The forward stage kernel (dynamics/stages.py: forward_stage) and its parts, called alone with the arguments of
-   a real evaluation (the first states of the cycle's file, from t = 1 s on), per state at b = 1, 3 (a Radau stage
-   batch) and 256 (a batch of output samples), with and without x' as the run calls them; and, for scale, the
-   pinocchio calls a state needs (crba, rnea, forwardKinematics) on the same model. The parts run on the stage's
-   own arrays in the stage's order, so each sees the inputs it sees in the stage.
+2. One forward evaluation (System.forward) of the cycle's states from t = 1 s on, per state at b = 1, 3 (a Radau
+   stage batch) and 256 (a batch of output samples), with x' or without (the outputs) as the run calls them: its
+   time split into pinocchio's calls, the kernels called from Python, and the Python between them (every pinocchio
+   function and every kernel of crane_pin.dynamics wrapped in a timer). Then the forward stage kernel
+   (dynamics/stages.py) as the run calls it, and its parts called alone on the stage's own arrays in the stage's
+   order (each sees the inputs it sees in the stage; each call's dispatch is included, which weighs at b = 1); and,
+   for scale, the pinocchio calls a state needs (crba, rnea, forwardKinematics) on the same model.
 
 Times are CPU times (time.process_time); the kernel parts are the minimum of 30 repetitions. The machine's speed
 varies by up to 1.7x from minute to minute: compare parts within one run, not across runs.
@@ -137,9 +139,11 @@ def stage_parts(system: System, times: np.ndarray, states: np.ndarray, derivativ
     fields = buffer_fields(a["flat"], a["layout"])
     trial_a = fields[2]
     trials = a["trials"] and a["friction_joints"].shape[0] > 0
+    packed = bound.packed_forward
+    assert packed is not None, "bench/profile.py measures the compiled kernels (not NUMBA_DISABLE_JIT)"
     parts: dict[str, Callable[[], Any]] = {
-        "forward_stage (whole)": lambda: stages.forward_stage(*bound.forward, states, shared, motion,  # type: ignore[call-arg]
-                                                              xdot),
+        "forward stage (whole: one call, as the run makes it)": lambda: stages.forward_bound(
+            packed.addresses, packed.shapes, packed.integers, packed.numbers, states, shared, motion, xdot),
         "wrench increments": lambda: wrench_increments(
             a["tree"], a["subspace"], a["base_placement"], a["wrench"], a["wrench_joints"], a["unforced_tau"],
             a["unforced_forces"], a["keep"], a["bias"], a["base_forces"]) if a["single"] else None,
@@ -168,6 +172,59 @@ def stage_parts(system: System, times: np.ndarray, states: np.ndarray, derivativ
     return {label: _best(function) / b * 1e6 for label, function in parts.items()}
 
 
+def forward_split(system: System, times: np.ndarray, states: np.ndarray, derivative: bool) -> dict[str, float]:
+    """One forward evaluation of the batch per state [us] (untimed, the smallest of 20), and with every call from
+    Python timed (the mean of 20): pinocchio's calls, the kernels' (each with its dispatch), and the rest of the
+    timed evaluation (the Python between the calls, and the timers' own cost); the calls' counts per state."""
+    import crane_pin.dynamics as dynamics
+
+    spent = {"pinocchio": 0.0, "kernels": 0.0}
+    counts = {"pinocchio": 0, "kernels": 0}
+    patched: list[tuple[Any, str, Any]] = []
+
+    def timer(function: Any, key: str) -> Any:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[key] += time.perf_counter() - start
+                counts[key] += 1
+
+        return timed
+
+    for name in dir(pin):
+        function = getattr(pin, name)
+        if not name.startswith("_") and type(function).__module__ == "Boost.Python" and callable(function):
+            patched.append((pin, name, function))
+    modules = [module for name, module in sys.modules.items() if name.startswith(dynamics.__name__ + ".")]
+    for module in modules:
+        for name, value in vars(module).items():
+            if type(value).__name__ == "CPUDispatcher":
+                patched.append((module, name, value))
+    calls = 20
+    plain = _best(lambda: system.forward(times, states, derivative=derivative), repetitions=calls, inner=1)
+    for owner, name, function in patched:
+        setattr(owner, name, timer(function, "pinocchio" if owner is pin else "kernels"))
+    try:
+        start = time.perf_counter()
+        for _ in range(calls):
+            system.forward(times, states, derivative=derivative)
+        timed = time.perf_counter() - start
+    finally:
+        for owner, name, function in patched:
+            setattr(owner, name, function)
+    per_state = calls * len(times)
+    scale = 1e6 / per_state
+    return {"forward evaluation (untimed)": plain / len(times) * 1e6,
+            "timed: pinocchio's calls": spent["pinocchio"] * scale,
+            "timed: kernels called from Python": spent["kernels"] * scale,
+            "timed: the rest (Python between the calls, the timers)": (timed - spent["pinocchio"]
+                                                                      - spent["kernels"]) * scale,
+            "pinocchio calls (count)": counts["pinocchio"] / per_state,
+            "kernel calls from Python (count)": counts["kernels"] / per_state}
+
+
 def pinocchio_floor(system: System, q: np.ndarray, v: np.ndarray) -> dict[str, float]:
     """The pinocchio calls of one state on the system's model [us]."""
     model, data = system.model, system.model.createData()
@@ -193,11 +250,15 @@ def kernel_table(name: str, path: Path) -> None:
     columns = {"b = 1, x'": (1, True), "b = 3, x'": (3, True), "b = 256, outputs": (256, False)}
     table = {label: stage_parts(system, times[:b], states[:b], derivative) for label, (b, derivative) in
              columns.items()}
-    print(f"\n{name}: the forward stage kernel per state [us] (states from t = {times[0]:.3f} s on)\n")
+    split = {label: forward_split(system, times[:b], states[:b], derivative) for label, (b, derivative) in
+             columns.items()}
+    print(f"\n{name}: one forward evaluation and its stage kernel, per state [us] (states from t = {times[0]:.3f} s "
+          "on)\n")
     print("| part | " + " | ".join(columns) + " |")
     print("|---|" + "---|" * len(columns))
-    for part in table[next(iter(columns))]:
-        print(f"| {part} | " + " | ".join(f"{table[label][part]:.2f}" for label in columns) + " |")
+    for values in (split, table):
+        for part in values[next(iter(columns))]:
+            print(f"| {part} | " + " | ".join(f"{values[label][part]:.2f}" for label in columns) + " |")
     floor = pinocchio_floor(system, np.asarray(q[0]), np.asarray(v[0]))
     print("\npinocchio per state [us]: " + ", ".join(f"{key} {value:.2f}" for key, value in floor.items()))
 
