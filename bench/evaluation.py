@@ -11,9 +11,11 @@ that runs 1 ms of the forest cycle (warm kernel cache), and the first compilatio
 (a fresh NUMBA_CACHE_DIR).
 
 "Before" is a git revision (default: 81c79b2, the numpy core, the last commit before its layers became numba
-kernels), checked out in a temporary worktree and imported from there in a child process; "after" is this checkout.
-Both measure the same states, interleaved, so that the machine's load falls on both alike. Times are CPU times of
-the measuring process (time.process_time), minimum over repetitions.
+kernels), checked out in a temporary worktree; "after" is this checkout. One evaluation and the Jacobian are
+measured with both trees' crane_pin loaded in one child process, interleaved repetition by repetition, at the same
+states (--rounds such processes): separate processes of the same code differ by up to 1.7x here. The whole cycles
+are alternated processes of each tree. Times are CPU times of the measuring process (time.process_time), minimum
+over repetitions.
 
     python bench/evaluation.py                       # evaluations, breakdown, and the whole cycles
     python bench/evaluation.py --no-cycles           # evaluations and breakdown only
@@ -23,6 +25,7 @@ the measuring process (time.process_time), minimum over repetitions.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import subprocess
@@ -57,38 +60,77 @@ def _states(path: Path) -> None:
     np.savez(path, **arrays)
 
 
-def _probe(path: Path, reps: int, breakdown: bool) -> None:
-    """Print (JSON) the evaluation cost of each case at the states in path, with this interpreter's crane_pin."""
+def _systems(path: Path) -> dict[str, tuple[Any, list[tuple[float, np.ndarray]]]]:
+    """Per case, a system of this interpreter's crane_pin and its states at the times in path."""
     from crane_pin.scenario import load_scenario
     from crane_pin.simulate import build_system
 
     data = np.load(path)
-    out: dict[str, dict[str, float]] = {}
+    out = {}
     for name in CASES:
         system = build_system(load_scenario(name))
         z = data[f"{name}/z"] if f"{name}/z" in data else [None] * len(STATE_TIMES)
-        states = [(float(t), system.state_from(q, v, zz if system.friction.n else None))
-                  for t, q, v, zz in zip(data[f"{name}/t"], data[f"{name}/q"], data[f"{name}/v"], z, strict=True)]
+        out[name] = (system, [(float(t), system.state_from(q, v, zz if system.friction.n else None))
+                              for t, q, v, zz in zip(data[f"{name}/t"], data[f"{name}/q"], data[f"{name}/v"], z,
+                                                     strict=True)])
+    return out
+
+
+def _timings(system: Any, states: list[tuple[float, np.ndarray]]) -> tuple[float, float]:
+    """One repetition: CPU time [us] of one evaluation (50 rounds of the states) and of one Jacobian (5, state 1)."""
+    start = time.process_time()
+    for _ in range(50):
         for t, x in states:
             system.evaluate(t, x)
-        best = np.inf
-        for _ in range(reps):
-            start = time.process_time()
-            for _ in range(50):
-                for t, x in states:
-                    system.evaluate(t, x)
-            best = min(best, (time.process_time() - start) / (50 * len(states)))
-        t, x = states[1]
-        jac_best = np.inf
-        for _ in range(reps):
-            start = time.process_time()
-            for _ in range(5):
-                system.jacobian(t, x)
-            jac_best = min(jac_best, (time.process_time() - start) / 5)
-        out[name] = {"evaluation_us": best * 1e6, "jacobian_us": jac_best * 1e6, "columns": float(x.size)}
+    evaluation = (time.process_time() - start) / (50 * len(states))
+    t, x = states[1]
+    start = time.process_time()
+    for _ in range(5):
+        system.jacobian(t, x)
+    return evaluation * 1e6, (time.process_time() - start) / 5 * 1e6
+
+
+def _probe(path: Path, reps: int, breakdown: bool) -> None:
+    """Print (JSON) the evaluation cost of each case at the states in path, with this interpreter's crane_pin."""
+    out: dict[str, dict[str, float]] = {}
+    for name, (system, states) in _systems(path).items():
+        _timings(system, states)
+        best = [min(values) for values in zip(*(_timings(system, states) for _ in range(reps)), strict=True)]
+        out[name] = {"evaluation_us": best[0], "jacobian_us": best[1], "columns": float(states[1][1].size)}
         if breakdown:
             out[name].update(_breakdown(system, states))
     print(json.dumps(out))
+
+
+def _interleaved(path: Path, before: Path, reps: int) -> None:
+    """Print (JSON) {"before": ..., "after": ...}: both trees' crane_pin loaded in this one process, their
+    evaluations and Jacobians interleaved repetition by repetition (minimum of reps each).
+
+    Separate processes of the same code differ by up to 1.7x in one evaluation here (a process's memory layout
+    and the machine's minute); in one process, interleaved, the two trees meet the same conditions.
+    """
+    loaded: dict[str, dict[str, tuple[Any, list[tuple[float, np.ndarray]]]]] = {}
+    path_before = list(sys.path)
+    for label, tree in (("before", before), ("after", ROOT)):
+        for name in [name for name in sys.modules if name == "crane_pin" or name.startswith("crane_pin.")]:
+            del sys.modules[name]
+        sys.path[:] = [str(tree), *path_before]
+        importlib.invalidate_caches()
+        import crane_pin
+
+        if not Path(crane_pin.__file__).resolve().is_relative_to(tree.resolve()):
+            raise RuntimeError(f"crane_pin came from {crane_pin.__file__}, not from {tree}")
+        loaded[label] = _systems(path)
+    best = {label: {name: [np.inf, np.inf] for name in CASES} for label in loaded}
+    for repetition in range(reps + 1):  # (the first: warm-up)
+        for label, systems in loaded.items():
+            for name, (system, states) in systems.items():
+                timings = _timings(system, states)
+                if repetition:
+                    best[label][name] = [min(a, b) for a, b in zip(best[label][name], timings, strict=True)]
+    print(json.dumps({label: {name: {"evaluation_us": values[0], "jacobian_us": values[1],
+                                     "columns": float(loaded[label][name][1][1][1].size)}
+                              for name, values in cases.items()} for label, cases in best.items()}))
 
 
 def _breakdown(system: object, states: list[tuple[float, np.ndarray]]) -> dict[str, float]:
@@ -278,11 +320,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="81c79b2", help="git revision to compare with (default: 81c79b2)")
     parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
-    parser.add_argument("--rounds", type=int, default=3, help="alternated before/after rounds (minimum taken)")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="processes of the interleaved evaluations (minimum taken; default 3)")
     parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
     parser.add_argument("--cycle-rounds", type=int, default=3,
                         help="alternated before/after processes per whole cycle (medians; default 3)")
     parser.add_argument("--probe", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--interleave", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--before-tree", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--states", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--breakdown", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -292,30 +337,29 @@ def main() -> None:
     if args.probe:
         _probe(args.probe, args.reps, args.breakdown)
         return
+    if args.interleave:
+        _interleaved(args.interleave, args.before_tree, args.reps)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(tmp)
         tree = _worktree(args.before, where)
         try:
             states = where / "states.npz"
             _child(["--states", str(states)], None)
-            probe = ["--probe", str(states), "--reps", str(args.reps)]
-            befores, afters = [], []
-            for round_ in range(args.rounds):  # alternated: a burst of the host's load falls on both alike
-                befores.append(json.loads(_child(probe, tree)))
-                last = round_ == args.rounds - 1
-                afters.append(json.loads(_child(probe + (["--breakdown"] if last else []), None)))
-            before, again, after = befores[0], _fastest(befores), afters[-1]
-            fastest_after = _fastest(afters)
+            both = [json.loads(_child(["--interleave", str(states), "--before-tree", str(tree), "--reps",
+                                       str(args.reps)], None)) for _ in range(args.rounds)]
+            before, fastest_after = _fastest([b["before"] for b in both]), _fastest([b["after"] for b in both])
+            after = json.loads(_child(["--probe", str(states), "--reps", "1", "--breakdown"], None))
             for name in CASES:
                 after[name].update({key: fastest_after[name][key] for key in ("evaluation_us", "jacobian_us")})
-            print(f"One evaluation (CPU time, min of {args.reps} repetitions and {args.rounds} alternated rounds; "
-                  f"before = {args.before})\n")
+            print(f"One evaluation (CPU time; both trees in one process, interleaved: min of {args.reps} repetitions "
+                  f"and {args.rounds} processes; before = {args.before})\n")
             print("| case | before [us] | after [us] | speed-up | Jacobian before [ms] | after [ms] | columns |")
             print("|---|---|---|---|---|---|---|")
             for name in CASES:
-                b = min(before[name]["evaluation_us"], again[name]["evaluation_us"])
+                b = before[name]["evaluation_us"]
                 a = after[name]["evaluation_us"]
-                jb = min(before[name]["jacobian_us"], again[name]["jacobian_us"]) / 1e3
+                jb = before[name]["jacobian_us"] / 1e3
                 ja = after[name]["jacobian_us"] / 1e3
                 print(f"| {name} | {b:.0f} | {a:.0f} | {b / a:.1f} | {jb:.2f} | {ja:.2f} | "
                       f"{int(after[name]['columns'])} |")
