@@ -13,9 +13,10 @@ that runs 1 ms of the forest cycle (warm kernel cache), and the first compilatio
 "Before" is a git revision (default: 81c79b2, the numpy core, the last commit before its layers became numba
 kernels), checked out in a temporary worktree; "after" is this checkout. One evaluation and the Jacobian are
 measured with both trees' crane_pin loaded in one child process, interleaved repetition by repetition, at the same
-states (--rounds such processes): separate processes of the same code differ by up to 1.7x here. The whole cycles
-are alternated processes of each tree. Times are CPU times of the measuring process (time.process_time), minimum
-over repetitions.
+states, so that the machine's minute falls on both alike; each load of the code is still a draw of its own (the
+same code loaded twice in one process measured 21 and 31 us, friction off), so the figures are the minimum over
+--rounds such processes. The whole cycles are alternated processes of each tree. Times are CPU times of the
+measuring process (time.process_time), minimum over repetitions.
 
     python bench/evaluation.py                       # evaluations, breakdown, and the whole cycles
     python bench/evaluation.py --no-cycles           # evaluations and breakdown only
@@ -106,8 +107,9 @@ def _interleaved(path: Path, before: Path, reps: int) -> None:
     """Print (JSON) {"before": ..., "after": ...}: both trees' crane_pin loaded in this one process, their
     evaluations and Jacobians interleaved repetition by repetition (minimum of reps each).
 
-    Separate processes of the same code differ by up to 1.7x in one evaluation here (a process's memory layout
-    and the machine's minute); in one process, interleaved, the two trees meet the same conditions.
+    The two trees meet the machine's same minute; each load of the code keeps its own speed (its memory layout:
+    the same code loaded twice in one process differed by 1.5x), which the caller's minimum over processes takes
+    out.
     """
     loaded: dict[str, dict[str, tuple[Any, list[tuple[float, np.ndarray]]]]] = {}
     path_before = list(sys.path)
@@ -320,8 +322,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", default="81c79b2", help="git revision to compare with (default: 81c79b2)")
     parser.add_argument("--reps", type=int, default=7, help="repetitions (minimum taken)")
-    parser.add_argument("--rounds", type=int, default=3,
-                        help="processes of the interleaved evaluations (minimum taken; default 3)")
+    parser.add_argument("--rounds", type=int, default=5,
+                        help="processes of the interleaved evaluations (minimum taken; default 5)")
     parser.add_argument("--no-cycles", action="store_true", help="skip the whole-cycle runs")
     parser.add_argument("--cycle-rounds", type=int, default=3,
                         help="alternated before/after processes per whole cycle (medians; default 3)")
