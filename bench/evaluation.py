@@ -13,10 +13,10 @@ that runs 1 ms of the forest cycle (warm kernel cache), and the first compilatio
 "Before" is a git revision (default: 81c79b2, the numpy core, the last commit before its layers became numba
 kernels), checked out in a temporary worktree; "after" is this checkout. One evaluation and the Jacobian are
 measured with both trees' crane_pin loaded in one child process, interleaved repetition by repetition, at the same
-states, so that the machine's minute falls on both alike; each load of the code is still a draw of its own (the
-same code loaded twice in one process measured 21 and 31 us, friction off), so the figures are the minimum over
---rounds such processes. The whole cycles are alternated processes of each tree. Times are CPU times of the
-measuring process (time.process_time), minimum over repetitions.
+states, so that the machine's minute falls on both alike; a process is still a draw of its own (two trees with the
+same evaluation code, in one process, measured 21 and 31 us once, friction off, and 30-31 us both in the next two
+processes), so the figures are the minimum over --rounds such processes. The whole cycles are alternated processes
+of each tree. Times are CPU times of the measuring process (time.process_time), minimum over repetitions.
 
     python bench/evaluation.py                       # evaluations, breakdown, and the whole cycles
     python bench/evaluation.py --no-cycles           # evaluations and breakdown only
@@ -107,9 +107,8 @@ def _interleaved(path: Path, before: Path, reps: int) -> None:
     """Print (JSON) {"before": ..., "after": ...}: both trees' crane_pin loaded in this one process, their
     evaluations and Jacobians interleaved repetition by repetition (minimum of reps each).
 
-    The two trees meet the machine's same minute; each load of the code keeps its own speed (its memory layout:
-    the same code loaded twice in one process differed by 1.5x), which the caller's minimum over processes takes
-    out.
+    The two trees meet the machine's same minute; a process can still favour one of them (two trees with the same
+    evaluation code once differed by 1.5x in one process), which the caller's minimum over processes takes out.
     """
     loaded: dict[str, dict[str, tuple[Any, list[tuple[float, np.ndarray]]]]] = {}
     path_before = list(sys.path)
