@@ -499,9 +499,9 @@ class _ChunkBuffer:
     """The rows of one dataset of a :class:`ResultsWriter` from its last chunk boundary on, written as whole chunks.
 
     ``rows[:filled]`` are the dataset's rows from ``base`` (a multiple of ``chunk``) on; :meth:`write` extends the
-    dataset to ``base + filled`` rows (if it is shorter: one made as long as the run) and writes every chunk of the
-    buffer raw (the last one padded with zeros), then
-    keeps the last chunk's rows, if it is partial, at the buffer's start (it is written again, completed, next time).
+    dataset to ``base + filled`` rows (if it is shorter: one made as long as the run is not) and writes every chunk
+    of the buffer raw (the last one padded with zeros), then keeps the last chunk's rows, if it is partial, at the
+    buffer's start (it is written again, completed, next time).
     """
 
     def __init__(self, chunk: int, shape: tuple[int, ...], rows: int, extent: int = 0) -> None:
