@@ -58,7 +58,7 @@ def _states(path: Path) -> None:
         arrays[f"{name}/v"] = results["v"][rows]
         if "lugre/z" in results:
             arrays[f"{name}/z"] = results["lugre/z"][rows]
-    np.savez(path, **arrays)
+    np.savez(path, **arrays)  # type: ignore[arg-type]
 
 
 def _systems(path: Path) -> dict[str, tuple[Any, list[tuple[float, np.ndarray]]]]:
@@ -284,8 +284,8 @@ def _short_runs(before: Path, out: Path) -> tuple[float, float]:
         subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "crane_pin")], check=True)
     runs: dict[Path | None, list[float]] = {before: [], None: []}
     for _ in range(5):
-        for tree in runs:
-            runs[tree].append(_cycle("forest-crane", tree, out, ("--set", "duration=0.001")).wall)
+        for which in runs:
+            runs[which].append(_cycle("forest-crane", which, out, ("--set", "duration=0.001")).wall)
     return min(runs[before][1:]), min(runs[None][1:])
 
 
